@@ -1,0 +1,28 @@
+# Each target is one command from a fresh clone.
+export MUJOCO_GL ?= egl
+PY := .venv/bin/python
+
+.PHONY: setup run test test-fast lint bench
+
+.venv/.installed: pyproject.toml scripts/setup.sh
+	bash scripts/setup.sh
+	touch $@
+
+setup: .venv/.installed
+
+## Main job: evaluate the shipped controller on the standard stairs and write a video.
+run: setup
+	.venv/bin/flipper-rl eval --policy scripted --episodes 20 --seed 0
+	.venv/bin/flipper-rl video --policy scripted --out climb.mp4
+
+## Full test suite (slow learning tests included) and lint, as CI runs it.
+test: setup
+	.venv/bin/ruff check src tests
+	.venv/bin/python -m pytest -q; rc=$$?; [ $$rc -eq 5 ] && rc=0; exit $$rc
+
+## Fast tests only.
+test-fast: setup
+	.venv/bin/python -m pytest -q -m "not slow"
+
+bench: setup
+	.venv/bin/flipper-rl bench env --json
