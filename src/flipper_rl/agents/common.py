@@ -1,0 +1,65 @@
+"""Small pieces every off-policy agent here shares (DDPG, TD3, recurrent, discrete)."""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+from collections.abc import Iterator
+
+import torch
+from torch import nn
+
+
+def soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:
+    """Polyak update in place: theta' <- tau * theta + (1 - tau) * theta'.
+
+    One foreach lerp over all parameters (theta' + tau * (theta - theta')),
+    instead of a Python loop of two kernels per tensor.
+    """
+    with torch.no_grad():
+        targets = list(target.parameters())
+        sources = list(source.parameters())
+        if len(targets) != len(sources):
+            raise ValueError("target and source have different parameter lists")
+        torch._foreach_lerp_(targets, sources, tau)
+
+
+def make_target(net: nn.Module) -> nn.Module:
+    """A frozen deep copy used as target network (theta' = theta at start)."""
+    target = copy.deepcopy(net)
+    target.requires_grad_(False)
+    return target
+
+
+@contextlib.contextmanager
+def frozen(net: nn.Module) -> Iterator[nn.Module]:
+    """Temporarily stop gradients into ``net``'s parameters.
+
+    Used for the actor loss -Q(s, mu(s)): gradients must flow *through* the
+    critic to the action, but computing the critic's own weight gradients is
+    wasted work (measured +13-28 % update speed).
+    """
+    params = [p for p in net.parameters() if p.requires_grad]
+    for p in params:
+        p.requires_grad_(False)
+    try:
+        yield net
+    finally:
+        for p in params:
+            p.requires_grad_(True)
+
+
+def make_adam(params, lr: float) -> torch.optim.Adam:
+    """Adam, fused into one kernel where this torch supports it (+10-20 % on CPU)."""
+    params = list(params)
+    try:
+        return torch.optim.Adam(params, lr=lr, fused=True)
+    except (RuntimeError, TypeError):  # older torch or unsupported device
+        return torch.optim.Adam(params, lr=lr, foreach=True)
+
+
+def set_torch_threads(threads: int) -> int:
+    """Set intra-op threads (0 keeps torch's default); returns the count in use."""
+    if threads > 0:
+        torch.set_num_threads(threads)
+    return torch.get_num_threads()

@@ -1,0 +1,225 @@
+"""Actor and critic networks of Paolo, Tai & Liu (2017), sized for 34x34 depth on CPU.
+
+Layout (both networks): one convolutional branch per depth camera with
+*linear* activations (the paper's choice: no nonlinearity inside the conv
+branches), one dense branch (LeakyReLU) per vector input (IMU, optional
+proprioception) and, in the critic only, a dense branch for the action; the
+branch outputs are concatenated and go through three dense LeakyReLU layers
+and an output layer (tanh for the actor, linear for the critic).
+
+Default sizes (chosen to train fast on a 2-core CPU; the paper gives none):
+
+* conv branch ``net="2d"``: the 4 frames are input channels.
+  Conv2d(4->16, k4, s2): 34x34 -> 16x16; Conv2d(16->32, k3, s2): -> 7x7;
+  1568 features per camera.
+* conv branch ``net="3d"``: the time axis stays intact until the dense layers
+  (temporal kernel 1). Conv3d(1->16, k(1,4,4), s(1,2,2)): 4x16x16;
+  Conv3d(16->32, k(1,3,3), s(1,2,2)): 4x7x7; 6272 features per camera.
+* vector / action branches: Linear(d->64) + LeakyReLU.
+* trunk: 256 -> 256 -> 128 (LeakyReLU, slope 0.01), then the output layer,
+  initialised uniform(+-3e-3) as in Lillicrap et al. so initial Q and actions are ~0.
+
+The observation :class:`ObsEncoder` is separate from the heads (as SB3's
+features extractors), so TD3 / recurrent / discrete agents reuse it, and it
+works for plain Box observations (dense branch only, e.g. Pendulum-v1).
+Conv inputs and weights are channels_last: oneDNN's conv backward is 2-3x
+slower in NCHW on this CPU (measured in the project's simulation findings).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from torch import nn
+
+from flipper_rl.agents.obs import ObsSpec
+
+NETS = ("2d", "3d")
+"""Conv-branch variants."""
+
+
+def input_memory_format(net: str) -> torch.memory_format:
+    """Layout in which replay should hand depth batches ``(B, T, H, W)`` to ``net``.
+
+    2-D nets treat T as channels, so channels_last is what their convs want;
+    3-D nets add a size-1 channel axis, for which the plain layout already is
+    channels_last_3d.
+    """
+    return torch.channels_last if net == "2d" else torch.contiguous_format
+
+
+def _conv_out(size: int, kernel: int, stride: int) -> int:
+    return (size - kernel) // stride + 1
+
+
+class ConvBranch(nn.Module):
+    """Linear-activation conv branch for one ``(T, H, W)`` depth stack.
+
+    Args:
+        shape: ``(T, H, W)`` of one stack.
+        net: ``"2d"`` (frames as channels) or ``"3d"`` (time kept, kernel 1 in time).
+        filters: Output channels of each conv layer.
+        kernels: Spatial kernel of each conv layer (stride 2 everywhere).
+        channels_last: Use channels_last inputs/weights (False only for baselines).
+    """
+
+    def __init__(
+        self,
+        shape: Sequence[int],
+        net: str = "2d",
+        filters: Sequence[int] = (16, 32),
+        kernels: Sequence[int] = (4, 3),
+        channels_last: bool = True,
+    ) -> None:
+        super().__init__()
+        if net not in NETS:
+            raise ValueError(f"net must be one of {NETS}, got {net!r}")
+        if len(filters) != len(kernels):
+            raise ValueError("conv filters and kernels must have the same length")
+        t, h, w = shape
+        self.net = net
+        layers: list[nn.Module] = []
+        in_ch = t if net == "2d" else 1
+        for f, k in zip(filters, kernels, strict=True):
+            if net == "2d":
+                layers.append(nn.Conv2d(in_ch, f, k, stride=2))
+            else:
+                layers.append(nn.Conv3d(in_ch, f, (1, k, k), stride=(1, 2, 2)))
+            in_ch, h, w = f, _conv_out(h, k, 2), _conv_out(w, k, 2)
+        self.convs = nn.Sequential(*layers)  # no activations: the paper's linear branches
+        self.out_dim = in_ch * h * w * (1 if net == "2d" else t)
+        self.memory_format = None
+        if channels_last:
+            self.memory_format = torch.channels_last if net == "2d" else torch.channels_last_3d
+            for p in self.convs.parameters():
+                if p.dim() >= 4:
+                    p.data = p.data.contiguous(memory_format=self.memory_format)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """``(B, T, H, W)`` metres -> ``(B, out_dim)`` features."""
+        if self.net == "3d":
+            x = x.unsqueeze(1)
+        if self.memory_format is not None:
+            x = x.contiguous(memory_format=self.memory_format)  # no-op for replay batches
+        return self.convs(x).flatten(1)
+
+
+def dense_branch(in_dim: int, out_dim: int, slope: float) -> nn.Sequential:
+    """Linear + LeakyReLU branch for a vector input (IMU, proprio, action)."""
+    return nn.Sequential(nn.Linear(in_dim, out_dim), nn.LeakyReLU(slope))
+
+
+def mlp(in_dim: int, hidden: Sequence[int], slope: float) -> nn.Sequential:
+    """Dense LeakyReLU trunk; its output width is ``hidden[-1]``."""
+    layers: list[nn.Module] = []
+    for width in hidden:
+        layers += [nn.Linear(in_dim, width), nn.LeakyReLU(slope)]
+        in_dim = width
+    return nn.Sequential(*layers)
+
+
+def _small_init(layer: nn.Linear, bound: float = 3e-3) -> nn.Linear:
+    nn.init.uniform_(layer.weight, -bound, bound)
+    nn.init.uniform_(layer.bias, -bound, bound)
+    return layer
+
+
+class ObsEncoder(nn.Module):
+    """Observation dict -> concatenated branch features (the SB3 "features extractor").
+
+    Args:
+        spec: Observation layout.
+        net: Conv variant for stack keys (``"2d"`` or ``"3d"``).
+        conv_filters: Filters per conv layer.
+        vector_dim: Width of each vector key's dense branch.
+        leaky_slope: Negative slope of the LeakyReLUs.
+        channels_last: Conv layout (keep True; False reproduces a plain baseline).
+    """
+
+    def __init__(
+        self,
+        spec: ObsSpec,
+        net: str = "2d",
+        conv_filters: Sequence[int] = (16, 32),
+        vector_dim: int = 64,
+        leaky_slope: float = 0.01,
+        channels_last: bool = True,
+    ) -> None:
+        super().__init__()
+        kernels = (4, 3, 3, 3, 3)[: len(conv_filters)]
+        self.branches = nn.ModuleDict()
+        for k in spec.keys:
+            if k.kind == "stack":
+                self.branches[k.name] = ConvBranch(k.shape, net, conv_filters, kernels,
+                                                   channels_last)
+            else:
+                self.branches[k.name] = dense_branch(k.shape[0], vector_dim, leaky_slope)
+        self.features_dim = sum(
+            b.out_dim if isinstance(b, ConvBranch) else vector_dim for b in self.branches.values()
+        )
+
+    def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
+        """Dict of ``(B, ...)`` tensors -> ``(B, features_dim)``."""
+        return torch.cat([branch(obs[name]) for name, branch in self.branches.items()], dim=1)
+
+
+class Actor(nn.Module):
+    """Deterministic policy mu(s) in [-1, 1]^action_dim.
+
+    Args:
+        encoder: Observation encoder (owned by this actor; not shared with the critic).
+        action_dim: Number of action components.
+        hidden: Trunk widths.
+        leaky_slope: Negative slope of the LeakyReLUs.
+    """
+
+    def __init__(self, encoder: ObsEncoder, action_dim: int,
+                 hidden: Sequence[int] = (256, 256, 128), leaky_slope: float = 0.01) -> None:
+        super().__init__()
+        self.encoder = encoder
+        self.trunk = mlp(encoder.features_dim, hidden, leaky_slope)
+        self.out = _small_init(nn.Linear(hidden[-1], action_dim))
+
+    def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
+        """``(B, action_dim)`` actions in [-1, 1]."""
+        return torch.tanh(self.out(self.trunk(self.encoder(obs))))
+
+
+class Critic(nn.Module):
+    """Action value Q(s, a) with a dense branch for the action.
+
+    Args:
+        encoder: Observation encoder (owned by this critic).
+        action_dim: Number of action components.
+        hidden: Trunk widths.
+        vector_dim: Width of the action branch.
+        leaky_slope: Negative slope of the LeakyReLUs.
+    """
+
+    def __init__(self, encoder: ObsEncoder, action_dim: int,
+                 hidden: Sequence[int] = (256, 256, 128), vector_dim: int = 64,
+                 leaky_slope: float = 0.01) -> None:
+        super().__init__()
+        self.encoder = encoder
+        self.action_branch = dense_branch(action_dim, vector_dim, leaky_slope)
+        self.trunk = mlp(encoder.features_dim + vector_dim, hidden, leaky_slope)
+        self.out = _small_init(nn.Linear(hidden[-1], 1))
+
+    def forward(self, obs: dict[str, torch.Tensor], action: torch.Tensor) -> torch.Tensor:
+        """``(B, 1)`` Q values."""
+        x = torch.cat([self.encoder(obs), self.action_branch(action)], dim=1)
+        return self.out(self.trunk(x))
+
+
+def build_actor_critic(spec: ObsSpec, action_dim: int, net: str = "2d",
+                       conv_filters: Sequence[int] = (16, 32), vector_dim: int = 64,
+                       hidden: Sequence[int] = (256, 256, 128),
+                       leaky_slope: float = 0.01) -> tuple[Actor, Critic]:
+    """A fresh actor and critic, each with its own encoder (draws from torch's global RNG)."""
+    def enc() -> ObsEncoder:
+        return ObsEncoder(spec, net, conv_filters, vector_dim, leaky_slope)
+
+    actor = Actor(enc(), action_dim, hidden, leaky_slope)
+    critic = Critic(enc(), action_dim, hidden, vector_dim, leaky_slope)
+    return actor, critic

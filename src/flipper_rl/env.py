@@ -1,0 +1,294 @@
+"""FlipperStairs-v0: a tracked wheelchair that must climb a flight of stairs with its flippers."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from flipper_rl.depth_codec import DEPTH_MAX_M
+from flipper_rl.rendering import SceneRenderer
+from flipper_rl.rewards import TERMS, RewardWeights
+from flipper_rl.robot import FLIPPER_LIMIT_RAD, RobotHandles
+from flipper_rl.scene import build_model
+from flipper_rl.sensors import DepthCamera, DepthCameraSpec, Imu, ImuSpec
+from flipper_rl.terrain import PRESETS, StairDistribution, StairSpec
+
+FRAMES = 4
+"""Frames per camera in an observation, and IMU samples averaged (the paper's 4 x 0.25 s)."""
+
+
+class FlipperStairsEnv(gym.Env):
+    """Climb a flight of stairs by setting the angles of two flipper pairs.
+
+    The robot drives forward on its belts at a constant speed; the agent only
+    sets the front and rear flipper angles, as in Paolo, Tai & Liu (2017).
+
+    ## Action space
+    ``Box(-1, 1, (2,), float32)``: target angle of the front pair and of the rear
+    pair, scaled to -90..+90 deg (positive = flipper tip raised). Values outside
+    [-1, 1] are clipped; NaN, infinity or a wrong shape raise ValueError. The
+    servos move at most about 57 deg/s, so a target is reached over several steps.
+
+    ## Observation space
+    ``Dict``:
+
+    | key | shape | units |
+    |---|---|---|
+    | ``front_depth`` | (4, 34, 34) float32 | z-depth in m, 0 = no reading, range 0.5-4.5 m; oldest frame first |
+    | ``back_depth`` | (4, 34, 34) float32 | as above, rear camera |
+    | ``imu`` | (6,) float32 | gyro x, y, z (rad/s), specific force x, y, z (m/s^2), body frame, mean of the last 4 control instants |
+    | ``proprio`` (only with ``proprioception=True``) | (4,) float32 | measured flipper angles / 90 deg, previous action |
+
+    Frames are 0.25 s apart; after a reset all four slots hold the first frame.
+
+    ## Rewards
+    The paper's reward, term by term in :mod:`flipper_rl.rewards`; each term is in
+    ``info["reward_<term>"]`` and they sum to the step's reward.
+
+    ## Episode end
+    - terminated: the chassis tilts past ``flip_tilt_deg`` (flipped over, -1000), or its
+      centre crosses the goal line on the top landing (+100).
+    - truncated: after ``max_episode_steps`` (150 = 37.5 s) steps, added by the
+      registered TimeLimit wrapper.
+
+    ## Arguments
+    ``terrain``: a preset name (``"standard"``), ``"random"`` for the randomized training
+    distribution, or a :class:`StairSpec`. ``reset(options={"stairs": StairSpec})`` overrides
+    it for one episode. Reward weights: see :class:`RewardWeights`. ``render_mode``:
+    ``"rgb_array"`` (chase camera) or ``"depth_array"`` (the two latest depth images side by side).
+    """
+
+    metadata = {"render_modes": ["rgb_array", "depth_array"], "render_fps": 4}
+
+    def __init__(
+        self,
+        terrain: str | StairSpec = "standard",
+        distribution: StairDistribution | None = None,
+        belt_speed_mps: float = 0.2,
+        control_dt_s: float = 0.25,
+        physics_dt_s: float = 0.005,
+        imu_samples_per_step: int = 5,
+        flip_tilt_deg: float = 90.0,
+        start_x_jitter_m: float = 0.1,
+        start_y_jitter_m: float = 0.05,
+        start_yaw_jitter_deg: float = 3.0,
+        gyro_weight: tuple[float, float, float] = RewardWeights.gyro_weight,
+        accel_weight: tuple[float, float] = RewardWeights.accel_weight,
+        progress_weight: float = RewardWeights.progress_weight,
+        stuck_penalty: float = RewardWeights.stuck_penalty,
+        stuck_threshold_m: float = RewardWeights.stuck_threshold_m,
+        flip_penalty: float = RewardWeights.flip_penalty,
+        goal_reward: float = RewardWeights.goal_reward,
+        imu: ImuSpec | None = None,
+        camera: DepthCameraSpec | None = None,
+        proprioception: bool = False,
+        render_mode: str | None = None,
+        render_width: int = 640,
+        render_height: int = 480,
+    ):
+        if isinstance(terrain, str) and terrain not in (*PRESETS, "random"):
+            raise ValueError(f"terrain={terrain!r}; allowed: {sorted(PRESETS)}, 'random' or a StairSpec")
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode={render_mode!r}; allowed: {self.metadata['render_modes']}")
+        _check_positive("belt_speed_mps", belt_speed_mps, 0.0, 1.0)
+        _check_positive("control_dt_s", control_dt_s, 0.01, 2.0)
+        _check_positive("physics_dt_s", physics_dt_s, 1e-4, 0.01)
+        _check_positive("flip_tilt_deg", flip_tilt_deg, 30.0, 180.0)
+        substeps = control_dt_s / physics_dt_s
+        if abs(substeps - round(substeps)) > 1e-6:
+            raise ValueError(
+                f"control_dt_s={control_dt_s} must be a whole multiple of physics_dt_s={physics_dt_s}"
+            )
+        self.n_substeps = int(round(substeps))
+        if not 1 <= imu_samples_per_step <= self.n_substeps or self.n_substeps % imu_samples_per_step:
+            raise ValueError(
+                f"imu_samples_per_step={imu_samples_per_step} must divide the "
+                f"{self.n_substeps} physics steps of a control step"
+            )
+        self.terrain = terrain
+        self.distribution = distribution or StairDistribution()
+        self.belt_speed_mps = float(belt_speed_mps)
+        self.control_dt_s = float(control_dt_s)
+        self.physics_dt_s = float(physics_dt_s)
+        self.imu_samples_per_step = int(imu_samples_per_step)
+        self.flip_tilt_rad = float(np.radians(flip_tilt_deg))
+        self.start_jitter = (float(start_x_jitter_m), float(start_y_jitter_m),
+                             float(np.radians(start_yaw_jitter_deg)))
+        self.weights = RewardWeights(
+            tuple(gyro_weight), tuple(accel_weight), progress_weight, stuck_penalty,
+            stuck_threshold_m, flip_penalty, goal_reward,
+        )
+        self.imu = Imu(imu)
+        self.camera_spec = camera or DepthCameraSpec()
+        self.proprioception = bool(proprioception)
+        self.render_mode = render_mode
+        self._renderer = SceneRenderer(render_width, render_height)
+
+        h, w = self.camera_spec.height_px, self.camera_spec.width_px
+        depth_box = spaces.Box(0.0, DEPTH_MAX_M, (FRAMES, h, w), np.float32)
+        imu_bound = self.imu.spec.bounds
+        obs = {
+            "front_depth": depth_box,
+            "back_depth": depth_box,
+            "imu": spaces.Box(-imu_bound, imu_bound, (6,), np.float32),
+        }
+        if self.proprioception:
+            obs["proprio"] = spaces.Box(-1.0, 1.0, (4,), np.float32)
+        self.observation_space = spaces.Dict(obs)
+        self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+
+        self.stairs: StairSpec | None = None
+        self.model: mujoco.MjModel | None = None
+
+    # --- episode ---------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        options = options or {}
+        stairs = options.get("stairs")
+        if stairs is None:
+            if isinstance(self.terrain, StairSpec):
+                stairs = self.terrain
+            elif self.terrain == "random":
+                stairs = self.distribution.sample(self.np_random)
+            else:
+                stairs = PRESETS[self.terrain]
+        if not isinstance(stairs, StairSpec):
+            raise ValueError(f"options['stairs']={stairs!r} must be a StairSpec")
+        self._load(stairs)
+        jx, jy, jyaw = self.start_jitter
+        rng = self.np_random
+        self.robot.place(rng.uniform(-jx, jx), rng.uniform(-jy, jy), rng.uniform(-jyaw, jyaw))
+        self.robot.set_belt_speed(0.0)
+        # Let the suspension-free robot settle onto the floor before the belts start.
+        mujoco.mj_step(self.model, self.data, nstep=self.n_substeps)
+        self.robot.set_belt_speed(self.belt_speed_mps)
+        self.data.time = 0.0
+
+        self._steps = 0
+        self._prev_action = np.zeros(2, dtype=np.float32)
+        self._x_prev = float(self.robot.position[0])
+        self._z0 = float(self.robot.position[2])
+        self._sum_sq_gyro = 0.0
+        front, back = self.front_cam.capture(self.data), self.back_cam.capture(self.data)
+        self._front = np.repeat(front[None], FRAMES, axis=0)
+        self._back = np.repeat(back[None], FRAMES, axis=0)
+        self._imu_hist = np.repeat(self._read_imu()[None], FRAMES, axis=0)
+        return self._observation(), self._info(np.zeros(3), {t: 0.0 for t in TERMS}, 0.0)
+
+    def step(self, action):
+        if self.model is None:
+            raise RuntimeError("call reset() before step()")
+        act = np.asarray(action, dtype=np.float64)
+        if act.shape != (2,):
+            raise ValueError(f"action has shape {act.shape}; expected (2,) = (front, rear) in [-1, 1]")
+        if not np.all(np.isfinite(act)):
+            raise ValueError(f"action {action!r} contains NaN or infinity; expected finite values in [-1, 1]")
+        act = np.clip(act, -1.0, 1.0)
+        self.robot.set_flipper_targets(act * FLIPPER_LIMIT_RAD)
+
+        chunk = self.n_substeps // self.imu_samples_per_step
+        sq_gyro = np.zeros(3)
+        for _ in range(self.imu_samples_per_step):
+            mujoco.mj_step(self.model, self.data, nstep=chunk)
+            sq_gyro += self.robot.gyro ** 2
+        sq_gyro /= self.imu_samples_per_step
+
+        self._steps += 1
+        self._front = np.roll(self._front, -1, axis=0)
+        self._front[-1] = self.front_cam.capture(self.data)
+        self._back = np.roll(self._back, -1, axis=0)
+        self._back[-1] = self.back_cam.capture(self.data)
+        imu_now = self._read_imu()
+        self._imu_hist = np.roll(self._imu_hist, -1, axis=0)
+        self._imu_hist[-1] = imu_now
+
+        x = float(self.robot.position[0])
+        delta = x - self._x_prev
+        self._x_prev = x
+        flipped = self.robot.tilt_rad > self.flip_tilt_rad
+        goal = (not flipped) and x >= self.stairs.goal_x and self.robot.position[2] > self.stairs.height_m
+        terms = self.weights.terms(sq_gyro, imu_now[3:], delta, flipped, goal)
+        reward = float(sum(terms.values()))
+        self._prev_action = act.astype(np.float32)
+        self._sum_sq_gyro += float(sq_gyro.sum())
+        info = self._info(sq_gyro, terms, delta)
+        return self._observation(), reward, bool(flipped or goal), False, info
+
+    # --- helpers ---------------------------------------------------------------------
+    def _load(self, stairs: StairSpec) -> None:
+        if stairs != self.stairs or self.model is None:
+            self.model = build_model(stairs, self.physics_dt_s)
+            self.front_cam = DepthCamera(self.model, "front_depth", self.camera_spec)
+            self.back_cam = DepthCamera(self.model, "back_depth", self.camera_spec)
+            self._renderer.close()
+        self.stairs = stairs
+        self.data = mujoco.MjData(self.model)
+        self.robot = RobotHandles(self.model, self.data)
+
+    def _read_imu(self) -> np.ndarray:
+        return self.imu.read(self.robot.gyro, self.robot.accel, self.np_random)
+
+    def _observation(self) -> dict[str, np.ndarray]:
+        obs = {
+            "front_depth": self._front.copy(),
+            "back_depth": self._back.copy(),
+            "imu": self._imu_hist.mean(axis=0).astype(np.float32),
+        }
+        if self.proprioception:
+            angles = self.robot.flipper_angles_rad / FLIPPER_LIMIT_RAD
+            obs["proprio"] = np.clip(
+                np.concatenate([angles, self._prev_action]), -1.0, 1.0
+            ).astype(np.float32)
+        return obs
+
+    def _info(self, sq_gyro: np.ndarray, terms: dict[str, float], delta: float) -> dict[str, Any]:
+        pos = self.robot.position
+        climbed = (pos[2] - self._z0) / self.stairs.height_m
+        info = {f"reward_{k}": v for k, v in terms.items()}
+        info.update(
+            x_m=float(pos[0]), z_m=float(pos[2]), progress_m=float(delta),
+            pitch_rad=self.robot.pitch_rad, tilt_rad=self.robot.tilt_rad,
+            flipper_angles_rad=self.robot.flipper_angles_rad,
+            climbed_fraction=float(np.clip(climbed, 0.0, 1.0)),
+            sq_gyro=float(sq_gyro.sum()), time_s=self._steps * self.control_dt_s,
+            flipped=terms["flip"] != 0.0, goal_reached=terms["goal"] != 0.0,
+            stairs=self.stairs,
+        )
+        return info
+
+    # --- ground truth for reference controllers (never part of the observation) ------
+    def true_state(self) -> dict[str, Any]:
+        """Pose, flipper angles and stair geometry: for scripted controllers and tests only."""
+        return {
+            "position_m": self.robot.position.copy(), "pitch_rad": self.robot.pitch_rad,
+            "flipper_angles_rad": self.robot.flipper_angles_rad, "stairs": self.stairs,
+        }
+
+    def depth_images(self) -> tuple[np.ndarray, np.ndarray]:
+        """Latest front and back depth frames (34 x 34, metres)."""
+        return self._front[-1].copy(), self._back[-1].copy()
+
+    def render(self):
+        if self.render_mode == "rgb_array":
+            return self._renderer.chase(self.model, self.data)
+        if self.render_mode == "depth_array":
+            return self._renderer.depth_panel(*self.depth_images())
+        return None
+
+    def close(self) -> None:
+        self._renderer.close()
+
+
+def _check_positive(name: str, value: float, lo: float, hi: float) -> None:
+    if not isinstance(value, (int, float)) or not np.isfinite(value) or not lo <= value <= hi:
+        raise ValueError(f"{name}={value!r} is outside the allowed range [{lo}, {hi}]")
+
+
+def with_stairs(spec: StairSpec, **changes) -> StairSpec:
+    """A copy of ``spec`` with fields changed (validated)."""
+    return replace(spec, **changes)

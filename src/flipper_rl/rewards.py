@@ -1,0 +1,110 @@
+"""The paper's reward (Paolo, Tai & Liu 2017, eqs. 4-5), one method per term.
+
+Per control step t, with gyro g (rad/s) and specific force a (m/s^2) from the IMU
+and delta_t the forward progress of the chassis along the course (m):
+
+    r_t = - sum_i theta_g_i * g_i^2                (swing penalty, i = x, y, z)
+          - sum_j theta_a_j * |a_j|                (inclination penalty, j = x, y)
+          + c_mov * delta_t      if delta_t >  stuck_threshold_m
+          - c_stuck              if delta_t <= stuck_threshold_m
+    r_t = -1000   instead, on the step the robot flips over (episode ends)
+    r_t = +100    instead, on the step it reaches the goal (episode ends)
+
+Departures from the paper, each deliberate:
+- The paper writes the accelerometer term linearly, ``-theta_a * a``, which
+  rewards leaning one way. A level accelerometer reads (0, 0, g); tilting by
+  pitch or roll puts g*sin(angle) on x or y with the sign of the lean, so
+  ``|a_x|`` and ``|a_y|`` penalise inclination in both directions.
+- "Not moving" (the paper's delta_t = 0) is delta_t <= ``stuck_threshold_m``
+  per step: a real chassis never has exactly zero displacement. The default
+  0.01 m per 0.25 s (4 cm/s) is a fifth of the belt speed. Sliding back also
+  counts as stuck.
+- The gyro term uses the mean of g_i^2 over the samples the env takes inside
+  the step (see FlipperStairsEnv), not one instant: it measures the swing of
+  the whole step and cannot be dodged by aliasing.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+TERMS = ("gyro", "inclination", "progress", "stuck", "flip", "goal")
+"""Reward terms, in the order the env reports them as ``info["reward_<term>"]``."""
+
+
+@dataclass(frozen=True)
+class RewardWeights:
+    """Weights of the paper's reward; every one is an env constructor argument.
+
+    Attributes:
+        gyro_weight: theta_g for x, y, z, per (rad/s)^2.
+        accel_weight: theta_a for x, y, per m/s^2 of |specific force|.
+        progress_weight: c_mov, reward per metre of forward progress.
+        stuck_penalty: c_stuck, subtracted on a step without progress.
+        stuck_threshold_m: Progress per step at or below which the robot counts as stuck (m).
+        flip_penalty: Magnitude of the reward on flipping over (the paper's 1000).
+        goal_reward: Reward on reaching the goal (the paper's 100).
+    """
+
+    gyro_weight: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    accel_weight: tuple[float, float] = (0.05, 0.05)
+    progress_weight: float = 100.0
+    stuck_penalty: float = 5.0
+    stuck_threshold_m: float = 0.01
+    flip_penalty: float = 1000.0
+    goal_reward: float = 100.0
+
+    def __post_init__(self) -> None:
+        def check(name: str, value, length: int | None = None) -> None:
+            values = value if length else (value,)
+            if length and len(values) != length:
+                raise ValueError(f"{name}={value!r} must have {length} values")
+            for v in values:
+                if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+                    raise ValueError(f"{name}={value!r}: each value must be a finite number >= 0")
+
+        check("gyro_weight", self.gyro_weight, 3)
+        check("accel_weight", self.accel_weight, 2)
+        for name in ("progress_weight", "stuck_penalty", "stuck_threshold_m", "flip_penalty",
+                     "goal_reward"):
+            check(name, getattr(self, name))
+
+    # --- one method per term ---------------------------------------------------------
+    def gyro(self, mean_sq_gyro: np.ndarray) -> float:
+        """Swing penalty from the per-axis mean squared angular rate over the step."""
+        return -float(np.dot(self.gyro_weight, mean_sq_gyro))
+
+    def inclination(self, accel: np.ndarray) -> float:
+        """Inclination penalty from the specific force in the body frame."""
+        return -float(np.dot(self.accel_weight, np.abs(accel[:2])))
+
+    def progress(self, delta_m: float) -> float:
+        """Reward for forward progress ``delta_m`` this step (0 when stuck)."""
+        return self.progress_weight * delta_m if delta_m > self.stuck_threshold_m else 0.0
+
+    def stuck(self, delta_m: float) -> float:
+        """Penalty for a step without progress."""
+        return -self.stuck_penalty if delta_m <= self.stuck_threshold_m else 0.0
+
+    def terms(
+        self, mean_sq_gyro: np.ndarray, accel: np.ndarray, delta_m: float,
+        flipped: bool, goal: bool,
+    ) -> dict[str, float]:
+        """All terms of one step; they sum to the reward (the paper's eq. 5)."""
+        out = dict.fromkeys(TERMS, 0.0)
+        if flipped:
+            out["flip"] = -self.flip_penalty
+        elif goal:
+            out["goal"] = self.goal_reward
+        else:
+            out["gyro"] = self.gyro(mean_sq_gyro)
+            out["inclination"] = self.inclination(accel)
+            out["progress"] = self.progress(delta_m)
+            out["stuck"] = self.stuck(delta_m)
+        return out
+
+    def to_dict(self) -> dict:
+        return asdict(self)

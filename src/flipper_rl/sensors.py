@@ -1,0 +1,118 @@
+"""The robot's sensors as the paper has them: two depth cameras and a 6-axis IMU.
+
+Depth comes from ray casting (``mujoco.mj_multiRay``), so training needs no
+OpenGL. Each pixel reports z-depth (distance along the optical axis, as a
+Kinect does) in metres; a pixel whose surface is nearer than the minimum
+range, farther than the maximum range, or absent reads 0 ("no reading"), the
+Kinect convention. Images are row-major with row 0 at the top.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from flipper_rl.depth_codec import DEPTH_MAX_M, DEPTH_MIN_M
+
+# Rays see the terrain (group 0) and the robot's collision geoms (group 3, so
+# the flippers show up in view), not the purely visual shells (group 1).
+_RAY_GEOMGROUP = np.array([1, 0, 0, 1, 0, 0], dtype=np.uint8)
+
+
+@dataclass(frozen=True)
+class DepthCameraSpec:
+    """Intrinsics of a Kinect-like depth camera.
+
+    Attributes:
+        width_px: Image width in pixels.
+        height_px: Image height in pixels.
+        hfov_deg: Horizontal field of view (deg).
+        vfov_deg: Vertical field of view (deg).
+        min_range_m: Nearest readable depth (m).
+        max_range_m: Farthest readable depth (m).
+    """
+
+    width_px: int = 34
+    height_px: int = 34
+    hfov_deg: float = 57.0
+    vfov_deg: float = 43.0
+    min_range_m: float = DEPTH_MIN_M
+    max_range_m: float = DEPTH_MAX_M
+
+
+class DepthCamera:
+    """A depth image from a named MJCF camera by ray casting."""
+
+    def __init__(self, model: mujoco.MjModel, camera_name: str, spec: DepthCameraSpec | None = None):
+        self.model = model
+        self.spec = spec or DepthCameraSpec()
+        self.cam_id = model.camera(camera_name).id
+        s = self.spec
+        u = np.tan(np.radians(s.hfov_deg) / 2) * ((2 * (np.arange(s.width_px) + 0.5) / s.width_px) - 1)
+        v = np.tan(np.radians(s.vfov_deg) / 2) * (1 - (2 * (np.arange(s.height_px) + 0.5) / s.height_px))
+        uu, vv = np.meshgrid(u, v)
+        # Unnormalised directions with unit length along the optical axis (-z in
+        # MuJoCo's camera frame): mj_multiRay then returns z-depth directly.
+        self._dirs_cam = np.stack([uu, vv, -np.ones_like(uu)], axis=-1).reshape(-1, 3)
+        n = self._dirs_cam.shape[0]
+        self._geomid = np.zeros(n, dtype=np.int32)
+        self._dist = np.zeros(n, dtype=np.float64)
+        # Longest ray length (in units of the direction vectors) still worth tracing.
+        self._cutoff = float(s.max_range_m * np.linalg.norm(self._dirs_cam, axis=1).max())
+
+    def capture(self, data: mujoco.MjData) -> np.ndarray:
+        """Depth image (height_px, width_px) float32 in metres, 0 = no reading."""
+        rot = data.cam_xmat[self.cam_id].reshape(3, 3)
+        vec = self._dirs_cam @ rot.T
+        mujoco.mj_multiRay(
+            self.model, data, data.cam_xpos[self.cam_id], vec.reshape(-1), _RAY_GEOMGROUP, 1, -1,
+            self._geomid, self._dist, None, self._dist.size, self._cutoff,
+        )
+        depth = self._dist
+        valid = (self._geomid >= 0) & (depth >= self.spec.min_range_m) & (depth <= self.spec.max_range_m)
+        out = np.where(valid, depth, 0.0).astype(np.float32)
+        return out.reshape(self.spec.height_px, self.spec.width_px)
+
+
+@dataclass(frozen=True)
+class ImuSpec:
+    """Noise and range of the 6-axis IMU.
+
+    Attributes:
+        gyro_noise_std_rad_s: Standard deviation of white noise on each gyro axis (rad/s).
+        accel_noise_std_mps2: Standard deviation of white noise on each accelerometer axis (m/s^2).
+        gyro_range_rad_s: Saturation of the gyro (rad/s), as on a real MEMS part (+-2000 deg/s).
+        accel_range_mps2: Saturation of the accelerometer (m/s^2), +-16 g.
+    """
+
+    gyro_noise_std_rad_s: float = 0.01
+    accel_noise_std_mps2: float = 0.1
+    gyro_range_rad_s: float = 34.9
+    accel_range_mps2: float = 156.9
+
+    @property
+    def bounds(self) -> np.ndarray:
+        """Per-channel saturation: 3 gyro axes then 3 accelerometer axes."""
+        return np.array([self.gyro_range_rad_s] * 3 + [self.accel_range_mps2] * 3, dtype=np.float32)
+
+
+class Imu:
+    """Noisy, saturating reading of MuJoCo's gyro and accelerometer at the chassis centre.
+
+    The reading is in the body frame: gyro x/y/z (rad/s) then specific force
+    x/y/z (m/s^2), which reads +9.81 on z when the robot stands level.
+    """
+
+    def __init__(self, spec: ImuSpec | None = None):
+        self.spec = spec or ImuSpec()
+        self._noise = np.array(
+            [self.spec.gyro_noise_std_rad_s] * 3 + [self.spec.accel_noise_std_mps2] * 3
+        )
+        self._bounds = self.spec.bounds.astype(np.float64)
+
+    def read(self, gyro: np.ndarray, accel: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """One sample from true values ``gyro``/``accel``, noise drawn from ``rng``."""
+        raw = np.concatenate([gyro, accel]) + self._noise * rng.standard_normal(6)
+        return np.clip(raw, -self._bounds, self._bounds).astype(np.float32)

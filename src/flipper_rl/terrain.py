@@ -1,0 +1,199 @@
+"""Stair terrain: a parametric flight of stairs, its presets and its random distribution.
+
+A flight is described by :class:`StairSpec` and turned into MJCF geoms by
+:func:`stairs_mjcf`. Course coordinates: the robot starts at x = 0 facing +x;
+the first riser stands ``approach_m`` ahead of the front of its tracks; the
+flight is centred on y = 0; z = 0 is the floor.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, replace
+
+import numpy as np
+
+from flipper_rl.robot import ROBOT_WIDTH_M, TRACK_HALF_LENGTH_M
+
+NOSING_RADIUS_M = 0.01
+"""Radius of the rounded step edges."""
+MAX_SLOPE_DEG = 40.0
+"""Steepest flight accepted (building codes stop near 42 deg; no tracked chair climbs more)."""
+
+# Allowed ranges, inclusive: (low, high). Checked by StairSpec.validate().
+LIMITS: dict[str, tuple[float, float]] = {
+    "num_steps": (1, 20),
+    "rise_m": (0.02, 0.25),
+    "tread_m": (0.15, 0.60),
+    "width_m": (ROBOT_WIDTH_M + 0.1, 4.0),
+    "approach_m": (0.1, 5.0),
+    "landing_m": (0.8, 5.0),
+    "goal_distance_m": (0.3, 4.5),
+    "friction": (0.05, 2.0),
+}
+
+
+@dataclass(frozen=True)
+class StairSpec:
+    """Geometry and surface of one flight of stairs.
+
+    Attributes:
+        num_steps: Number of risers.
+        rise_m: Height of each step (m).
+        tread_m: Depth of each step (m).
+        width_m: Width of the flight (m).
+        approach_m: Flat floor between the front of the tracks at the start and the first riser (m).
+        landing_m: Depth of the flat top landing (m).
+        goal_distance_m: Goal line on the landing, measured from the top edge (m). The goal is
+            reached when the chassis centre crosses it.
+        friction: Sliding friction coefficient of every terrain surface.
+    """
+
+    num_steps: int = 6
+    rise_m: float = 0.17
+    tread_m: float = 0.29
+    width_m: float = 1.6
+    approach_m: float = 0.6
+    landing_m: float = 1.5
+    goal_distance_m: float = 0.6
+    friction: float = 0.65
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        """Raise ValueError naming the first bad field and its allowed range."""
+        for name, (lo, hi) in LIMITS.items():
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
+                raise ValueError(f"{name}={value!r} is not a number; allowed range [{lo}, {hi}]")
+            if not math.isfinite(value) or not lo <= value <= hi:
+                raise ValueError(f"{name}={value!r} is outside the allowed range [{lo}, {hi}]")
+        if int(self.num_steps) != self.num_steps:
+            raise ValueError(f"num_steps={self.num_steps!r} must be a whole number")
+        if self.slope_deg > MAX_SLOPE_DEG:
+            raise ValueError(
+                f"rise_m={self.rise_m} with tread_m={self.tread_m} gives a {self.slope_deg:.1f} deg "
+                f"flight; allowed slope is at most {MAX_SLOPE_DEG} deg (rise/tread <= "
+                f"{math.tan(math.radians(MAX_SLOPE_DEG)):.3f})"
+            )
+        if self.goal_distance_m > self.landing_m - 0.2:
+            raise ValueError(
+                f"goal_distance_m={self.goal_distance_m} must be at most landing_m - 0.2 = "
+                f"{self.landing_m - 0.2:.2f} so the goal lies on the landing"
+            )
+
+    # --- derived geometry (course coordinates, metres) ---------------------------------
+    @property
+    def slope_deg(self) -> float:
+        return math.degrees(math.atan2(self.rise_m, self.tread_m))
+
+    @property
+    def first_riser_x(self) -> float:
+        return TRACK_HALF_LENGTH_M + self.approach_m
+
+    @property
+    def top_edge_x(self) -> float:
+        return self.first_riser_x + self.num_steps * self.tread_m
+
+    @property
+    def height_m(self) -> float:
+        return self.num_steps * self.rise_m
+
+    @property
+    def goal_x(self) -> float:
+        return self.top_edge_x + self.goal_distance_m
+
+    def floor_height(self, x_m: float) -> float:
+        """Height of the terrain surface under course position ``x_m``."""
+        if x_m < self.first_riser_x:
+            return 0.0
+        step = min(int((x_m - self.first_riser_x) // self.tread_m) + 1, self.num_steps)
+        return step * self.rise_m
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+PRESETS: dict[str, StairSpec] = {
+    "standard": StairSpec(),
+}
+"""Named fixed flights. ``standard``: 6 x 0.17 m rise, 0.29 m tread (the paper's scene in spirit)."""
+
+
+@dataclass(frozen=True)
+class StairDistribution:
+    """Uniform ranges of the randomized training distribution (inclusive bounds).
+
+    Attributes:
+        rise_m: Range of step rise (m).
+        tread_m: Range of step tread (m).
+        num_steps: Range of the number of steps.
+        friction: Range of the friction coefficient; kept in the band where flipper control
+            decides success (see README, "Why flippers matter").
+    """
+
+    rise_m: tuple[float, float] = (0.12, 0.20)
+    tread_m: tuple[float, float] = (0.25, 0.35)
+    num_steps: tuple[int, int] = (3, 10)
+    friction: tuple[float, float] = (0.6, 0.8)
+
+    def sample(self, rng: np.random.Generator, base: StairSpec | None = None) -> StairSpec:
+        """Draw one flight; every draw comes from ``rng``. Other fields come from ``base``."""
+        base = base or StairSpec()
+        return replace(
+            base,
+            rise_m=float(rng.uniform(*self.rise_m)),
+            tread_m=float(rng.uniform(*self.tread_m)),
+            num_steps=int(rng.integers(self.num_steps[0], self.num_steps[1] + 1)),
+            friction=float(rng.uniform(*self.friction)),
+        )
+
+
+def stairs_mjcf(spec: StairSpec) -> str:
+    """Worldbody MJCF of the floor, the steps and the landing for ``spec``.
+
+    Each step is one solid box from the floor up, so the flight has no gaps
+    for a flipper to fall into and a ray hits a riser or a tread, never the inside.
+    """
+    fr = f"{spec.friction:.4f} 0.005 0.0001"
+    half_w = spec.width_m / 2
+    lines = [
+        f'<geom name="floor" type="plane" size="0 0 0.05" material="floor" friction="{fr}" '
+        'class="terrain"/>'
+    ]
+    # Each step is a solid column from the floor up, so no ray or flipper
+    # ever meets the inside of the flight. The edge is rounded (radius
+    # NOSING_RADIUS_M): against a sharp box edge the contact normal can tilt off
+    # the belt's face and turn part of the belt's surface velocity into a push
+    # along the normal, which made the robot hop down the flight.
+    r = NOSING_RADIUS_M
+    for i in range(1, spec.num_steps + 1):
+        x0 = spec.first_riser_x + (i - 1) * spec.tread_m
+        h = i * spec.rise_m
+        mat = "stair_a" if i % 2 else "stair_b"
+        common = f'friction="{fr}" material="{mat}" class="terrain"'
+        body_len = spec.tread_m - r
+        lines.append(
+            f'<geom name="step_{i}" type="box" pos="{x0 + r + body_len / 2:.5f} 0 {h / 2:.5f}" '
+            f'size="{body_len / 2:.5f} {half_w:.5f} {h / 2:.5f}" {common}/>'
+        )
+        lines.append(
+            f'<geom name="riser_{i}" type="box" pos="{x0 + r / 2:.5f} 0 {(h - r) / 2:.5f}" '
+            f'size="{r / 2:.5f} {half_w:.5f} {(h - r) / 2:.5f}" {common}/>'
+        )
+        lines.append(
+            f'<geom name="nosing_{i}" type="cylinder" size="{r}" fromto="{x0 + r:.5f} '
+            f'{-half_w:.5f} {h - r:.5f} {x0 + r:.5f} {half_w:.5f} {h - r:.5f}" {common}/>'
+        )
+    h = spec.height_m
+    lines.append(
+        f'<geom name="landing" type="box" pos="{spec.top_edge_x + spec.landing_m / 2:.5f} 0 '
+        f'{h / 2:.5f}" size="{spec.landing_m / 2:.5f} {half_w:.5f} {h / 2:.5f}" '
+        f'friction="{fr}" material="stair_a" class="terrain"/>'
+    )
+    lines.append(
+        f'<site name="goal" pos="{spec.goal_x:.5f} 0 {h + 0.005:.5f}" type="box" '
+        f'size="0.02 {half_w:.5f} 0.005" rgba="0.1 0.9 0.2 0.8"/>'
+    )
+    return "\n    ".join(lines)

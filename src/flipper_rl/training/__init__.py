@@ -1,0 +1,1 @@
+"""Training loop, checkpoints, logs, plots and benchmarks for :mod:`flipper_rl.agents`."""
