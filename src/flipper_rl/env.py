@@ -71,8 +71,8 @@ class FlipperStairsEnv(gym.Env):
         distribution: StairDistribution | None = None,
         belt_speed_mps: float = 0.2,
         control_dt_s: float = 0.25,
-        physics_dt_s: float = 0.005,
-        imu_samples_per_step: int = 5,
+        physics_dt_s: float = 0.0025,
+        imu_samples_per_step: int = 4,
         flip_tilt_deg: float = 90.0,
         start_x_jitter_m: float = 0.1,
         start_y_jitter_m: float = 0.05,
@@ -173,7 +173,6 @@ class FlipperStairsEnv(gym.Env):
         self._prev_action = np.zeros(2, dtype=np.float32)
         self._x_prev = float(self.robot.position[0])
         self._z0 = float(self.robot.position[2])
-        self._sum_sq_gyro = 0.0
         front, back = self.front_cam.capture(self.data), self.back_cam.capture(self.data)
         self._front = np.repeat(front[None], FRAMES, axis=0)
         self._back = np.repeat(back[None], FRAMES, axis=0)
@@ -199,24 +198,25 @@ class FlipperStairsEnv(gym.Env):
         sq_gyro /= self.imu_samples_per_step
 
         self._steps += 1
-        self._front = np.roll(self._front, -1, axis=0)
+        # Shift the frame stacks in place (oldest first) and append the new frame.
+        self._front[:-1] = self._front[1:]
         self._front[-1] = self.front_cam.capture(self.data)
-        self._back = np.roll(self._back, -1, axis=0)
+        self._back[:-1] = self._back[1:]
         self._back[-1] = self.back_cam.capture(self.data)
         imu_now = self._read_imu()
-        self._imu_hist = np.roll(self._imu_hist, -1, axis=0)
+        self._imu_hist[:-1] = self._imu_hist[1:]
         self._imu_hist[-1] = imu_now
 
-        x = float(self.robot.position[0])
-        delta = x - self._x_prev
-        self._x_prev = x
-        flipped = self.robot.tilt_rad > self.flip_tilt_rad
-        goal = (not flipped) and x >= self.stairs.goal_x and self.robot.position[2] > self.stairs.height_m
+        x, _, z = self.robot.position
+        delta = float(x - self._x_prev)
+        self._x_prev = float(x)
+        tilt = self.robot.tilt_rad
+        flipped = tilt > self.flip_tilt_rad
+        goal = (not flipped) and x >= self.stairs.goal_x and z > self.stairs.height_m
         terms = self.weights.terms(sq_gyro, imu_now[3:], delta, flipped, goal)
         reward = float(sum(terms.values()))
         self._prev_action = act.astype(np.float32)
-        self._sum_sq_gyro += float(sq_gyro.sum())
-        info = self._info(sq_gyro, terms, delta)
+        info = self._info(sq_gyro, terms, delta, tilt)
         return self._observation(), reward, bool(flipped or goal), False, info
 
     # --- helpers ---------------------------------------------------------------------
@@ -246,13 +246,14 @@ class FlipperStairsEnv(gym.Env):
             ).astype(np.float32)
         return obs
 
-    def _info(self, sq_gyro: np.ndarray, terms: dict[str, float], delta: float) -> dict[str, Any]:
+    def _info(self, sq_gyro: np.ndarray, terms: dict[str, float], delta: float, tilt: float | None = None
+              ) -> dict[str, Any]:
         pos = self.robot.position
         climbed = (pos[2] - self._z0) / self.stairs.height_m
         info = {f"reward_{k}": v for k, v in terms.items()}
         info.update(
             x_m=float(pos[0]), z_m=float(pos[2]), progress_m=float(delta),
-            pitch_rad=self.robot.pitch_rad, tilt_rad=self.robot.tilt_rad,
+            pitch_rad=self.robot.pitch_rad, tilt_rad=self.robot.tilt_rad if tilt is None else tilt,
             flipper_angles_rad=self.robot.flipper_angles_rad,
             climbed_fraction=float(np.clip(climbed, 0.0, 1.0)),
             sq_gyro=float(sq_gyro.sum()), time_s=self._steps * self.control_dt_s,

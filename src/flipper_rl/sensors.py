@@ -16,9 +16,11 @@ import numpy as np
 
 from flipper_rl.depth_codec import DEPTH_MAX_M, DEPTH_MIN_M
 
-# Rays see the terrain (group 0) and the robot's collision geoms (group 3, so
-# the flippers show up in view), not the purely visual shells (group 1).
-_RAY_GEOMGROUP = np.array([1, 0, 0, 1, 0, 0], dtype=np.uint8)
+# Rays see the terrain only (geom group 0). The robot's own geoms are left out
+# on purpose: with the cameras mounted ahead of the front and behind the rear
+# flipper pivots, looking outward, no flipper posture in -90..+90 deg puts a
+# flipper in view, and skipping ~30 robot geoms halves the ray-casting cost.
+_RAY_GEOMGROUP = np.array([1, 0, 0, 0, 0, 0], dtype=np.uint8)
 
 
 @dataclass(frozen=True)

@@ -129,25 +129,25 @@ class StairDistribution:
         rise_m: Range of step rise (m).
         tread_m: Range of step tread (m).
         num_steps: Range of the number of steps.
-        friction: Range of the friction coefficient; kept in the band where flipper control
-            decides success (see README, "Why flippers matter").
+        friction_ratio: Range of friction / tan(slope). A track slides back down a flight
+            whose friction is under tan(slope) whatever its flippers do, and climbs almost
+            anything far above it; drawing the ratio keeps every flight in the band where
+            flipper control decides success (``standard``: 0.65 / tan(30.4 deg) = 1.11).
     """
 
     rise_m: tuple[float, float] = (0.12, 0.20)
     tread_m: tuple[float, float] = (0.25, 0.35)
     num_steps: tuple[int, int] = (3, 10)
-    friction: tuple[float, float] = (0.6, 0.8)
+    friction_ratio: tuple[float, float] = (1.08, 1.30)
 
     def sample(self, rng: np.random.Generator, base: StairSpec | None = None) -> StairSpec:
         """Draw one flight; every draw comes from ``rng``. Other fields come from ``base``."""
         base = base or StairSpec()
-        return replace(
-            base,
-            rise_m=float(rng.uniform(*self.rise_m)),
-            tread_m=float(rng.uniform(*self.tread_m)),
-            num_steps=int(rng.integers(self.num_steps[0], self.num_steps[1] + 1)),
-            friction=float(rng.uniform(*self.friction)),
-        )
+        rise = float(rng.uniform(*self.rise_m))
+        tread = float(rng.uniform(*self.tread_m))
+        num_steps = int(rng.integers(self.num_steps[0], self.num_steps[1] + 1))
+        friction = float(rng.uniform(*self.friction_ratio)) * rise / tread
+        return replace(base, rise_m=rise, tread_m=tread, num_steps=num_steps, friction=friction)
 
 
 def stairs_mjcf(spec: StairSpec) -> str:
@@ -178,13 +178,16 @@ def stairs_mjcf(spec: StairSpec) -> str:
             f'<geom name="step_{i}" type="box" pos="{x0 + r + body_len / 2:.5f} 0 {h / 2:.5f}" '
             f'size="{body_len / 2:.5f} {half_w:.5f} {h / 2:.5f}" {common}/>'
         )
+        # The rounding is in geom group 2, which the depth cameras' rays skip:
+        # it changes a depth by at most 1 cm (under the 17.6 mm storage step) and
+        # halves the geoms each ray must test.
         lines.append(
             f'<geom name="riser_{i}" type="box" pos="{x0 + r / 2:.5f} 0 {(h - r) / 2:.5f}" '
-            f'size="{r / 2:.5f} {half_w:.5f} {(h - r) / 2:.5f}" {common}/>'
+            f'size="{r / 2:.5f} {half_w:.5f} {(h - r) / 2:.5f}" group="2" {common}/>'
         )
         lines.append(
             f'<geom name="nosing_{i}" type="cylinder" size="{r}" fromto="{x0 + r:.5f} '
-            f'{-half_w:.5f} {h - r:.5f} {x0 + r:.5f} {half_w:.5f} {h - r:.5f}" {common}/>'
+            f'{-half_w:.5f} {h - r:.5f} {x0 + r:.5f} {half_w:.5f} {h - r:.5f}" group="2" {common}/>'
         )
     h = spec.height_m
     lines.append(
