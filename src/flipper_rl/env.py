@@ -39,10 +39,11 @@ class FlipperStairsEnv(gym.Env):
 
     | key | shape | units |
     |---|---|---|
-    | ``front_depth`` | (4, 34, 34) float32 | z-depth in m, 0 = no reading, range 0.5-4.5 m; oldest frame first |
+    | ``front_depth`` | (4, 34, 34) float32 | z-depth (m), 0 = no reading, range 0.5-4.5 m, oldest first |
     | ``back_depth`` | (4, 34, 34) float32 | as above, rear camera |
-    | ``imu`` | (6,) float32 | gyro x, y, z (rad/s), specific force x, y, z (m/s^2), body frame, mean of the last 4 control instants |
-    | ``proprio`` (only with ``proprioception=True``) | (4,) float32 | measured flipper angles / 90 deg, previous action |
+    | ``imu`` | (6,) float32 | gyro x, y, z (rad/s), specific force x, y, z (m/s^2), body frame; |
+    |  |  | mean of the last 4 control instants |
+    | ``proprio`` (if ``proprioception``) | (4,) float32 | flipper angles / 90 deg, previous action |
 
     Frames are 0.25 s apart; after a reset all four slots hold the first frame.
 
@@ -60,7 +61,8 @@ class FlipperStairsEnv(gym.Env):
     ``terrain``: a preset name (``"standard"``), ``"random"`` for the randomized training
     distribution, or a :class:`StairSpec`. ``reset(options={"stairs": StairSpec})`` overrides
     it for one episode. Reward weights: see :class:`RewardWeights`. ``render_mode``:
-    ``"rgb_array"`` (chase camera) or ``"depth_array"`` (the two latest depth images side by side).
+    ``"rgb_array"`` (chase camera) or ``"depth_array"`` (the latest front and back depth images side by
+    side, 34 x 68, metres).
     """
 
     metadata = {"render_modes": ["rgb_array", "depth_array"], "render_fps": 4}
@@ -144,6 +146,8 @@ class FlipperStairsEnv(gym.Env):
 
         self.stairs: StairSpec | None = None
         self.model: mujoco.MjModel | None = None
+        self.substep_hook = None
+        """Optional callable(env) run after each IMU sample inside a step (videos use it)."""
 
     # --- episode ---------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -195,6 +199,8 @@ class FlipperStairsEnv(gym.Env):
         for _ in range(self.imu_samples_per_step):
             mujoco.mj_step(self.model, self.data, nstep=chunk)
             sq_gyro += self.robot.gyro ** 2
+            if self.substep_hook is not None:
+                self.substep_hook(self)
         sq_gyro /= self.imu_samples_per_step
 
         self._steps += 1
@@ -278,7 +284,7 @@ class FlipperStairsEnv(gym.Env):
         if self.render_mode == "rgb_array":
             return self._renderer.chase(self.model, self.data)
         if self.render_mode == "depth_array":
-            return self._renderer.depth_panel(*self.depth_images())
+            return np.concatenate(self.depth_images(), axis=1)
         return None
 
     def close(self) -> None:

@@ -35,6 +35,11 @@ class SceneRenderer:
         self.width, self.height = width, height
         self._renderer: mujoco.Renderer | None = None
         self._model: mujoco.MjModel | None = None
+        # The robot is built from its collision geoms (group 3); show them, and
+        # hide the 1 cm stair-edge rounding (group 2), which only flickers.
+        self._option = mujoco.MjvOption()
+        self._option.geomgroup[2] = 0
+        self._option.geomgroup[3] = 1
 
     def chase(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
         """RGB image (height, width, 3) uint8 from the robot's chase camera."""
@@ -42,7 +47,7 @@ class SceneRenderer:
             self.close()
             self._renderer = mujoco.Renderer(model, self.height, self.width)
             self._model = model
-        self._renderer.update_scene(data, camera="chase")
+        self._renderer.update_scene(data, camera="chase", scene_option=self._option)
         return self._renderer.render().copy()
 
     def depth_panel(self, front_m: np.ndarray, back_m: np.ndarray, height: int | None = None

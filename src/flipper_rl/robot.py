@@ -18,7 +18,7 @@ masses                  chassis 40, seat 8, payload 22, tracks 2 x 4,
 centre of mass          0.25 m above the axles, 0.35 m above the ground
 depth cameras           x = +-0.42 m, 0.6 m above the ground, 20 deg down
 IMU                     0.1 m above the axle line, at the chassis centre
-flipper servos          kp 3000 N m/rad, kv 300 N m s/rad, +-300 N m
+flipper servos          kp 3000 N m/rad, +-300 N m, joint damping 300 N m s/rad
                         per pair: no-load speed 1.0 rad/s (57 deg/s)
 ======================  =============================================
 

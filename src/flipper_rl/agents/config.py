@@ -83,7 +83,7 @@ class AgentConfig:
     log_every: int = 1000
     """Env steps between loss / speed log rows."""
     torch_threads: int = 0
-    """Torch intra-op threads (0: torch's default)."""
+    """Torch intra-op threads (0: auto, 1 for MLP-only nets, else torch's default)."""
     amp_bf16: bool = False
     """bfloat16 autocast of network forwards (CPU speed-up; off unless validated)."""
     device: str = "cpu"

@@ -100,9 +100,11 @@ class ConvBranch(nn.Module):
         """``(B, T, H, W)`` metres -> ``(B, out_dim)`` features."""
         if self.net == "3d":
             x = x.unsqueeze(1)
-        if self.memory_format is not None:
-            x = x.contiguous(memory_format=self.memory_format)  # no-op for replay batches
-        return self.convs(x).flatten(1)
+        if self.memory_format is None:
+            return self.convs(x).flatten(1)
+        y = self.convs(x.contiguous(memory_format=self.memory_format))  # no-op for replay batches
+        # channels-last order (C innermost) is a free view; NCHW order would copy
+        return y.movedim(1, -1).flatten(1)
 
 
 def dense_branch(in_dim: int, out_dim: int, slope: float) -> nn.Sequential:
@@ -123,6 +125,16 @@ def _small_init(layer: nn.Linear, bound: float = 3e-3) -> nn.Linear:
     nn.init.uniform_(layer.weight, -bound, bound)
     nn.init.uniform_(layer.bias, -bound, bound)
     return layer
+
+
+def _concat_init(*parts: nn.Linear) -> None:
+    """Initialise split layers as one nn.Linear over the concatenated input would be."""
+    fan_in = sum(p.in_features for p in parts)
+    bound = 1.0 / fan_in**0.5
+    for p in parts:
+        nn.init.uniform_(p.weight, -bound, bound)  # == kaiming_uniform(a=sqrt(5)) of nn.Linear
+        if p.bias is not None:
+            nn.init.uniform_(p.bias, -bound, bound)
 
 
 class ObsEncoder(nn.Module):
@@ -203,13 +215,20 @@ class Critic(nn.Module):
         super().__init__()
         self.encoder = encoder
         self.action_branch = dense_branch(action_dim, vector_dim, leaky_slope)
-        self.trunk = mlp(encoder.features_dim + vector_dim, hidden, leaky_slope)
+        # First trunk layer on concat(obs features, action features), written as two
+        # products: W [f; a] = W_f f + W_a a. The actor-loss backward then needs
+        # only W_a's side (the obs features carry no gradient there).
+        self.obs_in = nn.Linear(encoder.features_dim, hidden[0])
+        self.action_in = nn.Linear(vector_dim, hidden[0], bias=False)
+        _concat_init(self.obs_in, self.action_in)
+        self.act = nn.LeakyReLU(leaky_slope)
+        self.trunk = mlp(hidden[0], hidden[1:], leaky_slope)
         self.out = _small_init(nn.Linear(hidden[-1], 1))
 
     def forward(self, obs: dict[str, torch.Tensor], action: torch.Tensor) -> torch.Tensor:
         """``(B, 1)`` Q values."""
-        x = torch.cat([self.encoder(obs), self.action_branch(action)], dim=1)
-        return self.out(self.trunk(x))
+        x = self.obs_in(self.encoder(obs)) + self.action_in(self.action_branch(action))
+        return self.out(self.trunk(self.act(x)))
 
 
 def build_actor_critic(spec: ObsSpec, action_dim: int, net: str = "2d",

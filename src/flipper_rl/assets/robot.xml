@@ -37,10 +37,11 @@
         </default>
       </default>
       <default class="flipper_servo">
-        <!-- Position servo with damping: torque = clip(kp*e - kv*qdot, +-300 N m)
-             per pair. Saturated, its no-load speed is 300/kv = 1.0 rad/s
-             (57 deg/s), which is the speed limit of a geared flipper drive. -->
-        <position kp="3000" kv="300" forcerange="-300 300" ctrlrange="-1.5708 1.5708"/>
+        <!-- Position servo: torque = clip(kp * error, +-300 N m) per pair. With
+             the joint's damping of 300 N m s/rad (a geared drive's back-EMF and
+             friction), full torque holds the no-load speed at 300/300 = 1.0 rad/s
+             (57 deg/s): the speed limit of a flipper drive. -->
+        <position kp="3000" forcerange="-300 300" ctrlrange="-1.5708 1.5708"/>
       </default>
     </default>
   </default>
@@ -95,7 +96,7 @@
            are plates on the outer tangents (tangent angle 8.213 deg). -->
       <body name="front_flippers" pos="0.35 0 0">
         <joint name="front_flipper" type="hinge" axis="0 -1 0" range="-90 90"
-               damping="2" armature="0.05"/>
+               damping="300" armature="0.05"/>
         <geom name="front_left_pivot" class="belt" type="cylinder" size="0.1"
               fromto="0 0.335 0 0 0.405 0" mass="0.6" surfacevel="0 0 0 0 0 -2"/>
         <geom name="front_left_tip" class="belt" type="cylinder" size="0.05"
@@ -115,7 +116,7 @@
       </body>
       <body name="rear_flippers" pos="-0.35 0 0">
         <joint name="rear_flipper" type="hinge" axis="0 1 0" range="-90 90"
-               damping="2" armature="0.05"/>
+               damping="300" armature="0.05"/>
         <geom name="rear_left_pivot" class="belt" type="cylinder" size="0.1"
               fromto="0 0.335 0 0 0.405 0" mass="0.6" surfacevel="0 0 0 0 0 -2"/>
         <geom name="rear_left_tip" class="belt" type="cylinder" size="0.05"

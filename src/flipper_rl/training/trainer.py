@@ -130,12 +130,13 @@ def train(config: AgentConfig, out_dir: Path | str, resume: bool = False,
         raise FileExistsError(f"{out} already holds a run ({LAST}); resume it or pick a new dir")
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / CONFIG, config.to_json())
-    set_torch_threads(config.torch_threads)
 
     seeds = _seeds(config.seed)
     env, eval_env = make_env(config), None
     spec = ObsSpec.from_space(env.observation_space)
     low, high = action_bounds(env.action_space)
+    # auto threads: MLP-only nets are too small to gain from a second thread
+    set_torch_threads(config.torch_threads or (0 if spec.stack_keys else 1))
     torch.manual_seed(seeds["torch"])
     agent = DDPG(spec, len(low), config)
     buffer = ReplayBuffer(spec, len(low), config.buffer_size, seed=seeds["replay"],

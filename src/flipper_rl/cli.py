@@ -1,0 +1,153 @@
+"""The ``flipper-rl`` command line."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from dataclasses import replace
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+app = typer.Typer(add_completion=False, no_args_is_help=True,
+                  help="Learned flipper control for a tracked wheelchair on stairs (MuJoCo + Gymnasium).")
+bench_app = typer.Typer(no_args_is_help=True, help="Speed benchmarks (JSON with --json).")
+app.add_typer(bench_app, name="bench")
+
+
+def _fail(message: str) -> None:
+    typer.secho(f"error: {message}", fg=typer.colors.RED, err=True)
+    raise typer.Exit(2)
+
+
+def _stairs(terrain: str, rise_m, tread_m, num_steps, friction):
+    """Env kwargs for the terrain options (overrides apply to a preset flight)."""
+    from flipper_rl.terrain import PRESETS
+
+    overrides = {k: v for k, v in dict(rise_m=rise_m, tread_m=tread_m, num_steps=num_steps,
+                                       friction=friction).items() if v is not None}
+    if terrain == "random":
+        if overrides:
+            _fail("--rise-m/--tread-m/--num-steps/--friction set one flight; they cannot be used with "
+                  "--terrain random")
+        return {"terrain": "random"}
+    if terrain not in PRESETS:
+        _fail(f"--terrain {terrain!r} is not known; allowed: {', '.join([*PRESETS, 'random'])}")
+    try:
+        return {"terrain": replace(PRESETS[terrain], **overrides)}
+    except ValueError as exc:
+        _fail(str(exc))
+
+
+def _controller_factory(policy: str):
+    """Controller factory for a reference name, or a trained run / checkpoint path."""
+    from flipper_rl.controllers import REFERENCE_CONTROLLERS, make_controller
+
+    if policy in REFERENCE_CONTROLLERS:
+        return lambda seed: make_controller(policy, seed)
+    from flipper_rl.policies import load_controller
+
+    try:
+        controller = load_controller(policy)
+    except (FileNotFoundError, ValueError, RuntimeError) as exc:
+        _fail(f"--policy {policy!r}: {exc}. Allowed: {', '.join(REFERENCE_CONTROLLERS)}, 'pretrained', "
+              "a run directory or a checkpoint file")
+    return lambda seed: controller
+
+
+@app.command("eval")
+def eval_cmd(
+    policy: Annotated[str, typer.Option(help="scripted | flat | paper-posture | random | pretrained | a run "
+                                             "directory or checkpoint file")] = "scripted",
+    episodes: Annotated[int, typer.Option(min=1, help="Number of seeded episodes.")] = 20,
+    seed: Annotated[int, typer.Option(help="Seed of the first episode (episode i uses seed + i).")] = 0,
+    terrain: Annotated[str, typer.Option(help="standard | random (the training distribution).")] = "standard",
+    rise_m: Annotated[float | None, typer.Option(help="Override the rise of every step (m).")] = None,
+    tread_m: Annotated[float | None, typer.Option(help="Override the tread (m).")] = None,
+    num_steps: Annotated[int | None, typer.Option(help="Override the number of steps.")] = None,
+    friction: Annotated[float | None, typer.Option(help="Override the friction coefficient.")] = None,
+    env: Annotated[str | None, typer.Option(help="Another Gymnasium env id (e.g. Pendulum-v1), for trained "
+                                                 "policies.")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print a JSON summary as the last line.")] = False,
+) -> None:
+    """Evaluate a controller over seeded episodes and print a table (and JSON)."""
+    if env is not None:
+        from flipper_rl.policies import evaluate_other_env
+
+        try:
+            summary = evaluate_other_env(policy, env, episodes, seed)
+        except (FileNotFoundError, ValueError, RuntimeError) as exc:
+            _fail(str(exc))
+        typer.echo(f"{policy} on {env}: mean return {summary['mean_return']:.1f} over {episodes} episodes")
+    else:
+        from flipper_rl.evaluation import evaluate, format_table
+
+        env_kwargs = _stairs(terrain, rise_m, tread_m, num_steps, friction)
+        summary, _ = evaluate(_controller_factory(policy), episodes, seed, env_kwargs, progress=True)
+        summary = {"policy": policy, "terrain": terrain, **summary}
+        typer.echo(format_table(summary, f"{policy} on {terrain} stairs"))
+    if as_json:
+        typer.echo(json.dumps(summary))
+
+
+@bench_app.command("env")
+def bench_env_cmd(
+    steps: Annotated[int, typer.Option(min=50, help="Control steps per timed block.")] = 600,
+    repeats: Annotated[int, typer.Option(min=1, help="Interleaved env/physics blocks.")] = 5,
+    physics_dt_s: Annotated[float | None, typer.Option(help="Physics timestep (default: the env's).")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print a JSON line last.")] = False,
+) -> None:
+    """Env control steps/s on one core against physics alone; efficiency = env / physics."""
+    from flipper_rl.bench_env import bench_env
+
+    result = bench_env(steps=steps, repeats=repeats, physics_dt_s=physics_dt_s)
+    typer.echo(f"env {result['env_steps_per_s']:.0f} steps/s, physics only {result['physics_steps_per_s']:.0f} "
+               f"steps/s, efficiency {result['efficiency']:.2f} (dt {result['physics_dt_s']} s)")
+    if as_json:
+        typer.echo(json.dumps(result))
+
+
+@app.command()
+def video(
+    policy: Annotated[str, typer.Option(help="Controller, as for eval.")] = "scripted",
+    out: Annotated[Path, typer.Option(help="Output .mp4 or .gif.")] = Path("climb.mp4"),
+    seed: Annotated[int, typer.Option(help="Episode seed.")] = 0,
+    terrain: Annotated[str, typer.Option(help="standard | random.")] = "standard",
+    rise_m: Annotated[float | None, typer.Option()] = None,
+    tread_m: Annotated[float | None, typer.Option()] = None,
+    num_steps: Annotated[int | None, typer.Option()] = None,
+    friction: Annotated[float | None, typer.Option()] = None,
+) -> None:
+    """Write a video of one episode: chase camera with both depth images beside it."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from flipper_rl.video import record_episode
+
+    env_kwargs = _stairs(terrain, rise_m, tread_m, num_steps, friction)
+    controller = _controller_factory(policy)(seed)
+    try:
+        result = record_episode(controller, out, seed=seed, env_kwargs=env_kwargs)
+    except ValueError as exc:
+        _fail(str(exc))
+    outcome = "reached the goal" if result.success else "flipped over" if result.flipped else "did not finish"
+    typer.echo(f"wrote {out}: {policy} {outcome} in {result.steps * 0.25:.2f} s simulated "
+               f"(climbed {result.climbed_fraction:.0%})")
+
+
+def _register_training() -> None:
+    """Mount the learning commands (train, plot, bench update) from the training package."""
+    from flipper_rl.training.cli_train import register
+
+    register(app, bench_app)
+
+
+_register_training()
+
+
+def main() -> None:  # pragma: no cover - console entry
+    app(prog_name="flipper-rl")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,88 @@
+"""Paper networks: shapes, ranges, linear conv branches, Box observations."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import pytest
+import torch
+from torch import nn
+
+from flipper_rl.agents.networks import ConvBranch, ObsEncoder, build_actor_critic
+from flipper_rl.agents.obs import ObsSpec, obs_to_tensors
+
+
+def _batch(space, n=5):
+    samples = [space.sample() for _ in range(n)]
+    return {k: torch.stack([torch.as_tensor(s[k]) for s in samples]) for k in space.spaces}
+
+
+@pytest.mark.parametrize(("net", "per_camera"), [("2d", 32 * 7 * 7), ("3d", 32 * 4 * 7 * 7)])
+@pytest.mark.parametrize("proprio", [False, True])
+def test_shapes_and_ranges(stacking_env_cls, net, per_camera, proprio):
+    space = stacking_env_cls(proprio=proprio).observation_space
+    spec = ObsSpec.from_space(space)
+    actor, critic = build_actor_critic(spec, 2, net=net)
+    n_vec = 2 if proprio else 1
+    assert actor.encoder.features_dim == 2 * per_camera + 64 * n_vec
+    obs = _batch(space)
+    with torch.no_grad():
+        actor.out.weight.mul_(1e4)  # saturate the tanh to check the range
+        a = actor(obs)
+        q = critic(obs, a)
+    assert a.shape == (5, 2) and q.shape == (5, 1)
+    assert torch.all(a.abs() <= 1.0) and a.abs().max() > 0.5
+    assert torch.isfinite(q).all()
+
+
+@pytest.mark.parametrize("net", ["2d", "3d"])
+def test_conv_branch_is_linear_and_channels_last(net):
+    torch.manual_seed(0)
+    branch = ConvBranch((4, 34, 34), net)
+    assert not any(isinstance(m, nn.LeakyReLU | nn.ReLU | nn.Tanh) for m in branch.modules())
+    fmt = torch.channels_last if net == "2d" else torch.channels_last_3d
+    assert branch.convs[0].weight.is_contiguous(memory_format=fmt)
+    x, y = torch.rand(3, 4, 34, 34), torch.rand(3, 4, 34, 34)
+    zero = branch(torch.zeros_like(x))
+    with torch.no_grad():
+        torch.testing.assert_close(branch(2 * x + y) - zero,
+                                   2 * (branch(x) - zero) + (branch(y) - zero),
+                                   rtol=1e-4, atol=1e-4)
+
+
+def test_channels_last_matches_plain_layout():
+    torch.manual_seed(0)
+    fast = ConvBranch((4, 34, 34), "2d", channels_last=True)
+    plain = ConvBranch((4, 34, 34), "2d", channels_last=False)
+    plain.load_state_dict(fast.state_dict())
+    x = torch.rand(2, 4, 34, 34)
+    with torch.no_grad():  # same features, up to the order of flattening (HWC vs CHW)
+        a = fast(x).view(2, 7, 7, 32).permute(0, 3, 1, 2).flatten(1)
+        torch.testing.assert_close(a, plain(x), rtol=1e-5, atol=1e-5)
+
+
+def test_box_observation_uses_mlp_encoder():
+    env = gym.make("Pendulum-v1")
+    spec = ObsSpec.from_space(env.observation_space)
+    enc = ObsEncoder(spec)
+    assert enc.features_dim == 64 and not spec.stack_keys
+    actor, critic = build_actor_critic(spec, 1)
+    obs = obs_to_tensors(spec, env.reset(seed=0)[0])
+    assert actor(obs).shape == (1, 1) and critic(obs, actor(obs)).shape == (1, 1)
+
+
+def test_critic_passes_action_gradient():
+    env = gym.make("Pendulum-v1")
+    spec = ObsSpec.from_space(env.observation_space)
+    torch.manual_seed(0)
+    _, critic = build_actor_critic(spec, 1)
+    a = torch.zeros(4, 1, requires_grad=True)
+    critic({"obs": torch.randn(4, 3)}, a).sum().backward()
+    assert a.grad is not None and a.grad.abs().sum() > 0
+
+
+def test_unsupported_spaces_raise():
+    with pytest.raises(ValueError, match="Box"):
+        ObsSpec.from_space(gym.spaces.Discrete(3))
+    with pytest.raises(ValueError, match="float depth"):
+        ObsSpec.from_space(gym.spaces.Dict(
+            {"img": gym.spaces.Box(0, 255, (4, 8, 8), dtype="uint8")}))
