@@ -54,3 +54,19 @@ def test_distribution_is_seeded_and_in_range():
         assert 0.12 <= s.rise_m <= 0.20 and 0.25 <= s.tread_m <= 0.35 and 3 <= s.num_steps <= 10
         ratio = s.friction / math.tan(math.atan2(s.rise_m, s.tread_m))
         assert 1.08 <= ratio <= 1.30
+
+
+def test_train_and_heldout_splits_are_disjoint_and_standard_is_in_train():
+    train, held = StairDistribution(split="train"), StairDistribution(split="heldout")
+    rng = np.random.default_rng(0)
+    for _ in range(100):
+        s = held.sample(rng)
+        ratio = s.friction * s.tread_m / s.rise_m
+        assert train.cell_parity(s.rise_m, s.tread_m, ratio) == 0
+        s = train.sample(rng)
+        ratio = s.friction * s.tread_m / s.rise_m
+        assert train.cell_parity(s.rise_m, s.tread_m, ratio) == 1
+    std = PRESETS["standard"]
+    assert train.cell_parity(std.rise_m, std.tread_m, std.friction * std.tread_m / std.rise_m) == 1
+    with pytest.raises(ValueError, match="split"):
+        StairDistribution(split="test")

@@ -28,13 +28,15 @@ def _stairs(terrain: str, rise_m, tread_m, num_steps, friction):
 
     overrides = {k: v for k, v in dict(rise_m=rise_m, tread_m=tread_m, num_steps=num_steps,
                                        friction=friction).items() if v is not None}
-    if terrain == "random":
+    from flipper_rl.env import RANDOM_TERRAINS
+
+    if terrain in RANDOM_TERRAINS:
         if overrides:
             _fail("--rise-m/--tread-m/--num-steps/--friction set one flight; they cannot be used with "
-                  "--terrain random")
-        return {"terrain": "random"}
+                  f"--terrain {terrain}")
+        return {"terrain": terrain}
     if terrain not in PRESETS:
-        _fail(f"--terrain {terrain!r} is not known; allowed: {', '.join([*PRESETS, 'random'])}")
+        _fail(f"--terrain {terrain!r} is not known; allowed: {', '.join([*PRESETS, *RANDOM_TERRAINS])}")
     try:
         return {"terrain": replace(PRESETS[terrain], **overrides)}
     except ValueError as exc:
@@ -63,7 +65,8 @@ def eval_cmd(
                                              "directory or checkpoint file")] = "scripted",
     episodes: Annotated[int, typer.Option(min=1, help="Number of seeded episodes.")] = 20,
     seed: Annotated[int, typer.Option(help="Seed of the first episode (episode i uses seed + i).")] = 0,
-    terrain: Annotated[str, typer.Option(help="standard | random (the training distribution).")] = "standard",
+    terrain: Annotated[str, typer.Option(help="standard | random | train | heldout (random flights; train and "
+                                              "heldout are the two halves of random).")] = "standard",
     rise_m: Annotated[float | None, typer.Option(help="Override the rise of every step (m).")] = None,
     tread_m: Annotated[float | None, typer.Option(help="Override the tread (m).")] = None,
     num_steps: Annotated[int | None, typer.Option(help="Override the number of steps.")] = None,
@@ -114,7 +117,7 @@ def video(
     policy: Annotated[str, typer.Option(help="Controller, as for eval.")] = "scripted",
     out: Annotated[Path, typer.Option(help="Output .mp4 or .gif.")] = Path("climb.mp4"),
     seed: Annotated[int, typer.Option(help="Episode seed.")] = 0,
-    terrain: Annotated[str, typer.Option(help="standard | random.")] = "standard",
+    terrain: Annotated[str, typer.Option(help="standard | random | train | heldout.")] = "standard",
     rise_m: Annotated[float | None, typer.Option()] = None,
     tread_m: Annotated[float | None, typer.Option()] = None,
     num_steps: Annotated[int | None, typer.Option()] = None,

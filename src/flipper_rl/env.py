@@ -18,6 +18,8 @@ from flipper_rl.scene import build_model
 from flipper_rl.sensors import DepthCamera, DepthCameraSpec, Imu, ImuSpec
 from flipper_rl.terrain import PRESETS, StairDistribution, StairSpec
 
+RANDOM_TERRAINS = {"random": "all", "train": "train", "heldout": "heldout"}
+"""Terrain names that draw a flight per episode, and the distribution split each draws from."""
 FRAMES = 4
 """Frames per camera in an observation, and IMU samples averaged (the paper's 4 x 0.25 s)."""
 
@@ -58,8 +60,9 @@ class FlipperStairsEnv(gym.Env):
       registered TimeLimit wrapper.
 
     ## Arguments
-    ``terrain``: a preset name (``"standard"``), ``"random"`` for the randomized training
-    distribution, or a :class:`StairSpec`. ``reset(options={"stairs": StairSpec})`` overrides
+    ``terrain``: a preset name (``"standard"``), ``"random"`` for the randomized
+    distribution (``"train"`` / ``"heldout"`` for its two halves, see
+    :class:`StairDistribution`), or a :class:`StairSpec`. ``reset(options={"stairs": StairSpec})`` overrides
     it for one episode. Reward weights: see :class:`RewardWeights`. ``render_mode``:
     ``"rgb_array"`` (chase camera) or ``"depth_array"`` (the latest front and back depth images side by
     side, 34 x 68, metres).
@@ -93,8 +96,10 @@ class FlipperStairsEnv(gym.Env):
         render_width: int = 640,
         render_height: int = 480,
     ):
-        if isinstance(terrain, str) and terrain not in (*PRESETS, "random"):
-            raise ValueError(f"terrain={terrain!r}; allowed: {sorted(PRESETS)}, 'random' or a StairSpec")
+        if isinstance(terrain, str) and terrain not in (*PRESETS, *RANDOM_TERRAINS):
+            raise ValueError(
+                f"terrain={terrain!r}; allowed: {', '.join([*PRESETS, *RANDOM_TERRAINS])} or a StairSpec"
+            )
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode={render_mode!r}; allowed: {self.metadata['render_modes']}")
         _check_positive("belt_speed_mps", belt_speed_mps, 0.0, 1.0)
@@ -113,7 +118,10 @@ class FlipperStairsEnv(gym.Env):
                 f"{self.n_substeps} physics steps of a control step"
             )
         self.terrain = terrain
-        self.distribution = distribution or StairDistribution()
+        if distribution is None:
+            distribution = StairDistribution(split=RANDOM_TERRAINS.get(terrain, "all")
+                                             if isinstance(terrain, str) else "all")
+        self.distribution = distribution
         self.belt_speed_mps = float(belt_speed_mps)
         self.control_dt_s = float(control_dt_s)
         self.physics_dt_s = float(physics_dt_s)
@@ -157,7 +165,7 @@ class FlipperStairsEnv(gym.Env):
         if stairs is None:
             if isinstance(self.terrain, StairSpec):
                 stairs = self.terrain
-            elif self.terrain == "random":
+            elif self.terrain in RANDOM_TERRAINS:
                 stairs = self.distribution.sample(self.np_random)
             else:
                 stairs = PRESETS[self.terrain]

@@ -115,6 +115,8 @@ class StairSpec:
         return asdict(self)
 
 
+SPLITS = ("all", "train", "heldout")
+
 PRESETS: dict[str, StairSpec] = {
     "standard": StairSpec(),
 }
@@ -139,15 +141,38 @@ class StairDistribution:
     tread_m: tuple[float, float] = (0.25, 0.35)
     num_steps: tuple[int, int] = (3, 10)
     friction_ratio: tuple[float, float] = (1.08, 1.30)
+    split: str = "all"
+    """``"all"``, or ``"train"`` / ``"heldout"``: the two halves of a 4 x 4 x 4 checkerboard over
+    (rise, tread, friction ratio) (see :meth:`cell_parity`). Learned controllers train on
+    ``"train"`` and are scored on ``"heldout"``: every held-out flight has a geometry and
+    friction combination from a cell the training never drew from. ``standard`` lies in a
+    training cell."""
+
+    def __post_init__(self) -> None:
+        if self.split not in SPLITS:
+            raise ValueError(f"split={self.split!r}; allowed: {', '.join(SPLITS)}")
+
+    def cell_parity(self, rise_m: float, tread_m: float, friction_ratio: float) -> int:
+        """0 for held-out cells, 1 for training cells of the 4 x 4 x 4 checkerboard."""
+        def cell(value: float, lo_hi: tuple[float, float]) -> int:
+            lo, hi = lo_hi
+            return min(int((value - lo) / (hi - lo) * 4), 3)
+
+        return (cell(rise_m, self.rise_m) + cell(tread_m, self.tread_m)
+                + cell(friction_ratio, self.friction_ratio)) % 2
 
     def sample(self, rng: np.random.Generator, base: StairSpec | None = None) -> StairSpec:
         """Draw one flight; every draw comes from ``rng``. Other fields come from ``base``."""
         base = base or StairSpec()
-        rise = float(rng.uniform(*self.rise_m))
-        tread = float(rng.uniform(*self.tread_m))
-        num_steps = int(rng.integers(self.num_steps[0], self.num_steps[1] + 1))
-        friction = float(rng.uniform(*self.friction_ratio)) * rise / tread
-        return replace(base, rise_m=rise, tread_m=tread, num_steps=num_steps, friction=friction)
+        while True:  # rejection sampling for the split: half the draws are kept on average
+            rise = float(rng.uniform(*self.rise_m))
+            tread = float(rng.uniform(*self.tread_m))
+            ratio = float(rng.uniform(*self.friction_ratio))
+            num_steps = int(rng.integers(self.num_steps[0], self.num_steps[1] + 1))
+            parity = self.cell_parity(rise, tread, ratio)
+            if self.split == "all" or parity == (1 if self.split == "train" else 0):
+                break
+        return replace(base, rise_m=rise, tread_m=tread, num_steps=num_steps, friction=ratio * rise / tread)
 
 
 def stairs_mjcf(spec: StairSpec) -> str:
