@@ -112,7 +112,7 @@ def test_goal_detection(env):
 def test_truncation_not_termination():
     env = gym.make(flipper_rl.ENV_ID, belt_speed_mps=0.0)
     env.reset(seed=0)
-    for i in range(150):
+    for _ in range(150):
         _, _, term, trunc, _ = env.step(np.zeros(2, np.float32))
         assert not term
     assert trunc

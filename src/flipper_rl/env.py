@@ -50,8 +50,9 @@ class FlipperStairsEnv(gym.Env):
     Frames are 0.25 s apart; after a reset all four slots hold the first frame.
 
     ## Rewards
-    The paper's reward, term by term in :mod:`flipper_rl.rewards`; each term is in
-    ``info["reward_<term>"]`` and they sum to the step's reward.
+    The paper's reward (``reward="paper"``, default), term by term in :mod:`flipper_rl.rewards`;
+    ``reward="shaped"`` adds a height-gain term. Each term is in ``info["reward_<term>"]`` and
+    they sum to the step's reward.
 
     ## Episode end
     - terminated: the chassis tilts past ``flip_tilt_deg`` (flipped over, -1000), or its
@@ -89,6 +90,8 @@ class FlipperStairsEnv(gym.Env):
         stuck_threshold_m: float = RewardWeights.stuck_threshold_m,
         flip_penalty: float = RewardWeights.flip_penalty,
         goal_reward: float = RewardWeights.goal_reward,
+        height_weight: float = RewardWeights.height_weight,
+        reward: str = "paper",
         imu: ImuSpec | None = None,
         camera: DepthCameraSpec | None = None,
         proprioception: bool = False,
@@ -131,7 +134,7 @@ class FlipperStairsEnv(gym.Env):
                              float(np.radians(start_yaw_jitter_deg)))
         self.weights = RewardWeights(
             tuple(gyro_weight), tuple(accel_weight), progress_weight, stuck_penalty,
-            stuck_threshold_m, flip_penalty, goal_reward,
+            stuck_threshold_m, flip_penalty, goal_reward, height_weight, reward,
         )
         self.imu = Imu(imu)
         self.camera_spec = camera or DepthCameraSpec()
@@ -184,7 +187,7 @@ class FlipperStairsEnv(gym.Env):
         self._steps = 0
         self._prev_action = np.zeros(2, dtype=np.float32)
         self._x_prev = float(self.robot.position[0])
-        self._z0 = float(self.robot.position[2])
+        self._z0 = self._z_prev = float(self.robot.position[2])
         front, back = self.front_cam.capture(self.data), self.back_cam.capture(self.data)
         self._front = np.repeat(front[None], FRAMES, axis=0)
         self._back = np.repeat(back[None], FRAMES, axis=0)
@@ -223,11 +226,12 @@ class FlipperStairsEnv(gym.Env):
 
         x, _, z = self.robot.position
         delta = float(x - self._x_prev)
-        self._x_prev = float(x)
+        delta_z = float(z - self._z_prev)
+        self._x_prev, self._z_prev = float(x), float(z)
         tilt = self.robot.tilt_rad
         flipped = tilt > self.flip_tilt_rad
         goal = (not flipped) and x >= self.stairs.goal_x and z > self.stairs.height_m
-        terms = self.weights.terms(sq_gyro, imu_now[3:], delta, flipped, goal)
+        terms = self.weights.terms(sq_gyro, imu_now[3:], delta, flipped, goal, delta_z)
         reward = float(sum(terms.values()))
         self._prev_action = act.astype(np.float32)
         info = self._info(sq_gyro, terms, delta, tilt)

@@ -22,6 +22,12 @@ Departures from the paper, each deliberate:
 - The gyro term uses the mean of g_i^2 over the samples the env takes inside
   the step (see FlipperStairsEnv), not one instant: it measures the swing of
   the whole step and cannot be dodged by aliasing.
+
+Variants (env argument ``reward``): ``"paper"`` is the above. ``"shaped"`` adds
+the paper's own suggestion of rewarding what matters on stairs: a ``height``
+term ``height_weight * delta_z`` for the height the chassis gains this step,
+so that climbing pays even while forward progress is slow. In ``"paper"`` the
+height term is always 0.
 """
 
 from __future__ import annotations
@@ -31,7 +37,9 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-TERMS = ("gyro", "inclination", "progress", "stuck", "flip", "goal")
+VARIANTS = ("paper", "shaped")
+"""Reward variants: the paper's, and the paper's plus a height-gain term."""
+TERMS = ("gyro", "inclination", "progress", "stuck", "height", "flip", "goal")
 """Reward terms, in the order the env reports them as ``info["reward_<term>"]``."""
 
 
@@ -47,6 +55,8 @@ class RewardWeights:
         stuck_threshold_m: Progress per step at or below which the robot counts as stuck (m).
         flip_penalty: Magnitude of the reward on flipping over (the paper's 1000).
         goal_reward: Reward on reaching the goal (the paper's 100).
+        height_weight: Reward per metre of height gained; used by the ``"shaped"`` variant only.
+        variant: ``"paper"`` or ``"shaped"``.
     """
 
     gyro_weight: tuple[float, float, float] = (1.0, 1.0, 1.0)
@@ -56,8 +66,12 @@ class RewardWeights:
     stuck_threshold_m: float = 0.01
     flip_penalty: float = 1000.0
     goal_reward: float = 100.0
+    height_weight: float = 100.0
+    variant: str = "paper"
 
     def __post_init__(self) -> None:
+        if self.variant not in VARIANTS:
+            raise ValueError(f"reward={self.variant!r}; allowed: {', '.join(VARIANTS)}")
         def check(name: str, value, length: int | None = None) -> None:
             values = value if length else (value,)
             if length and len(values) != length:
@@ -69,7 +83,7 @@ class RewardWeights:
         check("gyro_weight", self.gyro_weight, 3)
         check("accel_weight", self.accel_weight, 2)
         for name in ("progress_weight", "stuck_penalty", "stuck_threshold_m", "flip_penalty",
-                     "goal_reward"):
+                     "goal_reward", "height_weight"):
             check(name, getattr(self, name))
 
     # --- one method per term ---------------------------------------------------------
@@ -89,9 +103,13 @@ class RewardWeights:
         """Penalty for a step without progress."""
         return -self.stuck_penalty if delta_m <= self.stuck_threshold_m else 0.0
 
+    def height(self, delta_z_m: float) -> float:
+        """Shaping reward for height gained this step (``"shaped"`` only)."""
+        return self.height_weight * delta_z_m if self.variant == "shaped" else 0.0
+
     def terms(
         self, mean_sq_gyro: np.ndarray, accel: np.ndarray, delta_m: float,
-        flipped: bool, goal: bool,
+        flipped: bool, goal: bool, delta_z_m: float = 0.0,
     ) -> dict[str, float]:
         """All terms of one step; they sum to the reward (the paper's eq. 5)."""
         out = dict.fromkeys(TERMS, 0.0)
@@ -104,6 +122,7 @@ class RewardWeights:
             out["inclination"] = self.inclination(accel)
             out["progress"] = self.progress(delta_m)
             out["stuck"] = self.stuck(delta_m)
+            out["height"] = self.height(delta_z_m)
         return out
 
     def to_dict(self) -> dict:

@@ -1,0 +1,94 @@
+"""Learning from demonstrations: an aggregated dataset of (observation, expert action) and the
+behaviour-cloning update of an actor on it (the data side of DAgger, Ross et al. 2011).
+
+The actor is the same :class:`~flipper_rl.agents.networks.Actor` DDPG trains (paper
+architecture: conv branches per camera, dense branches for IMU and proprioception), so an
+imitation-trained actor loads, evaluates and fine-tunes like any other checkpoint. Depth is
+stored as uint8 codes (:mod:`flipper_rl.depth_codec`) and decoded by the same function as
+replay and acting use, so the network sees identical inputs in training and at run time.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from flipper_rl.agents.obs import ObsSpec, decode_codes
+from flipper_rl.depth_codec import encode_depth
+
+
+class DemoDataset:
+    """Growable store of observations with the expert's action for each.
+
+    Args:
+        spec: Observation layout (frame stacks stored as uint8 codes, vectors as float32).
+        action_dim: Action size.
+        capacity: Most samples kept; beyond it the oldest are overwritten (ring buffer).
+    """
+
+    def __init__(self, spec: ObsSpec, action_dim: int, capacity: int = 200_000) -> None:
+        if capacity < 1:
+            raise ValueError(f"capacity={capacity} must be >= 1")
+        self.spec, self.capacity = spec, capacity
+        self.data: dict[str, np.ndarray] = {}
+        for k in spec.keys:
+            dtype = np.uint8 if k.kind == "stack" else np.float32
+            self.data[k.name] = np.zeros((capacity, *k.shape), dtype=dtype)
+        self.actions = np.zeros((capacity, action_dim), dtype=np.float32)
+        self.size = 0
+        self.cursor = 0
+
+    def add(self, obs: dict[str, np.ndarray], expert_action: np.ndarray) -> None:
+        """Store one observation and the action the expert would take there."""
+        raw = self.spec.as_dict(obs)
+        i = self.cursor
+        for k in self.spec.keys:
+            value = raw[k.name]
+            self.data[k.name][i] = encode_depth(value) if k.kind == "stack" else np.ravel(value)
+        self.actions[i] = expert_action
+        self.cursor = (i + 1) % self.capacity
+        self.size = min(self.size + 1, self.capacity)
+
+    def batch(self, idx: np.ndarray) -> tuple[dict[str, torch.Tensor], torch.Tensor]:
+        """Float tensors for the samples ``idx``: (observation dict, expert actions)."""
+        obs = {}
+        for k in self.spec.keys:
+            arr = torch.from_numpy(self.data[k.name][idx])
+            obs[k.name] = decode_codes(arr) if k.kind == "stack" else arr
+        return obs, torch.from_numpy(self.actions[idx])
+
+    def state_dict(self) -> dict[str, Any]:
+        """The filled part, compact (uint8 depth), for checkpoints."""
+        n = self.size
+        return {"data": {k: v[:n].copy() for k, v in self.data.items()},
+                "actions": self.actions[:n].copy(), "cursor": self.cursor, "size": n}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        n = int(state["size"])
+        if n > self.capacity:
+            raise ValueError(f"checkpoint holds {n} samples, more than capacity {self.capacity}")
+        for k, v in state["data"].items():
+            self.data[k][:n] = v
+        self.actions[:n] = state["actions"]
+        self.size, self.cursor = n, int(state["cursor"])
+
+
+def bc_epoch(actor: nn.Module, optimizer: torch.optim.Optimizer, dataset: DemoDataset,
+             batch_size: int, rng: np.random.Generator) -> float:
+    """One pass over the dataset in random minibatches, minimising the squared error between
+    the actor's and the expert's actions. Returns the mean loss."""
+    order = rng.permutation(dataset.size)
+    losses = []
+    actor.train()
+    for start in range(0, len(order), batch_size):
+        obs, target = dataset.batch(order[start : start + batch_size])
+        loss = nn.functional.mse_loss(actor(obs), target)
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+        losses.append(loss.item())
+    actor.eval()
+    return float(np.mean(losses)) if losses else float("nan")
