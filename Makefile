@@ -10,10 +10,10 @@ PY := .venv/bin/python
 
 setup: .venv/.installed
 
-## Main job: evaluate the shipped controller on the standard stairs and write a video.
+## Main job: evaluate the shipped learned controller on the standard stairs and write a video.
 run: setup
-	.venv/bin/flipper-rl eval --policy scripted --episodes 20 --seed 0
-	.venv/bin/flipper-rl video --policy scripted --out climb.mp4
+	.venv/bin/flipper-rl eval --policy pretrained --episodes 20 --seed 0
+	.venv/bin/flipper-rl video --policy pretrained --out climb.mp4
 
 ## Full test suite (slow learning tests included) and lint, as CI runs it.
 test: setup

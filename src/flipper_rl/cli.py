@@ -44,11 +44,11 @@ def _stairs(terrain: str, rise_m, tread_m, num_steps, friction):
 
 
 def _controller_factory(policy: str):
-    """Controller factory for a reference name, or a trained run / checkpoint path."""
+    """(controller factory, env kwargs it needs) for a reference name or a trained policy."""
     from flipper_rl.controllers import REFERENCE_CONTROLLERS, make_controller
 
     if policy in REFERENCE_CONTROLLERS:
-        return lambda seed: make_controller(policy, seed)
+        return (lambda seed: make_controller(policy, seed)), {}
     from flipper_rl.policies import load_controller
 
     try:
@@ -56,7 +56,7 @@ def _controller_factory(policy: str):
     except (FileNotFoundError, ValueError, RuntimeError) as exc:
         _fail(f"--policy {policy!r}: {exc}. Allowed: {', '.join(REFERENCE_CONTROLLERS)}, 'pretrained', "
               "a run directory or a checkpoint file")
-    return lambda seed: controller
+    return (lambda seed: controller), controller.env_kwargs
 
 
 @app.command("eval")
@@ -87,8 +87,9 @@ def eval_cmd(
     else:
         from flipper_rl.evaluation import evaluate, format_table
 
-        env_kwargs = _stairs(terrain, rise_m, tread_m, num_steps, friction)
-        summary, _ = evaluate(_controller_factory(policy), episodes, seed, env_kwargs, progress=True)
+        factory, needs = _controller_factory(policy)
+        env_kwargs = {**_stairs(terrain, rise_m, tread_m, num_steps, friction), **needs}
+        summary, _ = evaluate(factory, episodes, seed, env_kwargs, progress=True)
         summary = {"policy": policy, "terrain": terrain, **summary}
         typer.echo(format_table(summary, f"{policy} on {terrain} stairs"))
     if as_json:
@@ -122,15 +123,18 @@ def video(
     tread_m: Annotated[float | None, typer.Option()] = None,
     num_steps: Annotated[int | None, typer.Option()] = None,
     friction: Annotated[float | None, typer.Option()] = None,
+    width: Annotated[int, typer.Option(min=64, max=1920, help="Chase-camera width (px).")] = 640,
+    height: Annotated[int, typer.Option(min=48, max=1080, help="Chase-camera height (px).")] = 480,
 ) -> None:
     """Write a video of one episode: chase camera with both depth images beside it."""
     os.environ.setdefault("MUJOCO_GL", "egl")
     from flipper_rl.video import record_episode
 
-    env_kwargs = _stairs(terrain, rise_m, tread_m, num_steps, friction)
-    controller = _controller_factory(policy)(seed)
+    factory, needs = _controller_factory(policy)
+    env_kwargs = {**_stairs(terrain, rise_m, tread_m, num_steps, friction), **needs}
+    controller = factory(seed)
     try:
-        result = record_episode(controller, out, seed=seed, env_kwargs=env_kwargs)
+        result = record_episode(controller, out, seed=seed, env_kwargs=env_kwargs, width=width, height=height)
     except ValueError as exc:
         _fail(str(exc))
     outcome = "reached the goal" if result.success else "flipped over" if result.flipped else "did not finish"

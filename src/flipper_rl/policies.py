@@ -5,7 +5,16 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
-from flipper_rl.training.checkpoint import load_policy
+from flipper_rl.training.checkpoint import (
+    POLICY_KEYS,
+    find_checkpoint,
+    load_checkpoint,
+    load_policy,
+    save_checkpoint,
+)
+
+OBSERVATION_KWARGS = ("proprioception",)
+"""Env arguments that change the observation, so an evaluation must match the training run."""
 
 
 def pretrained_path() -> Path:
@@ -14,10 +23,16 @@ def pretrained_path() -> Path:
 
 
 class PolicyController:
-    """Adapts a trained policy (obs -> action) to the controller interface."""
+    """Adapts a trained policy (obs -> action) to the controller interface.
 
-    def __init__(self, policy):
+    Args:
+        policy: Callable obs -> action.
+        env_kwargs: Env arguments the policy's observations need (e.g. ``proprioception``).
+    """
+
+    def __init__(self, policy, env_kwargs: dict | None = None):
         self.policy = policy
+        self.env_kwargs = dict(env_kwargs or {})
 
     def reset(self, seed: int | None = None) -> None:
         reset = getattr(self.policy, "reset", None)
@@ -33,7 +48,10 @@ def load_controller(spec: str) -> PolicyController:
     path = pretrained_path() if spec == "pretrained" else Path(spec)
     if spec == "pretrained" and not path.exists():
         raise FileNotFoundError(f"no pretrained policy shipped at {path}")
-    return PolicyController(load_policy(path))
+    policy = load_policy(path)
+    config = load_checkpoint(find_checkpoint(path), require=("config",))["config"]
+    env_kwargs = {k: v for k, v in config.get("env_kwargs", {}).items() if k in OBSERVATION_KWARGS}
+    return PolicyController(policy, env_kwargs)
 
 
 def evaluate_other_env(spec: str, env_id: str, episodes: int, seed: int) -> dict:
@@ -41,3 +59,14 @@ def evaluate_other_env(spec: str, env_id: str, episodes: int, seed: int) -> dict
     from flipper_rl.agents.policy import evaluate_gym
 
     return evaluate_gym(load_policy(Path(spec)), env_id, episodes, seed)
+
+
+def export_policy(source: str | Path, destination: str | Path) -> Path:
+    """Write only what a policy needs (networks, spaces, config, evaluation) from a run's
+    checkpoint to ``destination``: this is how ``pretrained/climb.pt`` is made."""
+    payload = load_checkpoint(find_checkpoint(Path(source)))
+    keep = {k: payload[k] for k in (*POLICY_KEYS, "climb_config", "eval", "state") if k in payload}
+    destination = Path(destination)
+    destination.parent.mkdir(parents=True, exist_ok=True)
+    save_checkpoint(destination, keep)
+    return destination

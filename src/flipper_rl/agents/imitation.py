@@ -63,16 +63,17 @@ class DemoDataset:
     def state_dict(self) -> dict[str, Any]:
         """The filled part, compact (uint8 depth), for checkpoints."""
         n = self.size
-        return {"data": {k: v[:n].copy() for k, v in self.data.items()},
-                "actions": self.actions[:n].copy(), "cursor": self.cursor, "size": n}
+        # Tensors, not arrays: checkpoints load with torch.load(weights_only=True).
+        return {"data": {k: torch.from_numpy(v[:n].copy()) for k, v in self.data.items()},
+                "actions": torch.from_numpy(self.actions[:n].copy()), "cursor": self.cursor, "size": n}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         n = int(state["size"])
         if n > self.capacity:
             raise ValueError(f"checkpoint holds {n} samples, more than capacity {self.capacity}")
         for k, v in state["data"].items():
-            self.data[k][:n] = v
-        self.actions[:n] = state["actions"]
+            self.data[k][:n] = np.asarray(v)
+        self.actions[:n] = np.asarray(state["actions"])
         self.size, self.cursor = n, int(state["cursor"])
 
 
