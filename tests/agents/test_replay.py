@@ -134,3 +134,18 @@ def test_empty_buffer_refuses_to_sample(stacking_env_cls):
     env = stacking_env_cls()
     with pytest.raises(ValueError, match="empty"):
         ReplayBuffer(ObsSpec.from_space(env.observation_space), 2, 10).sample(4)
+
+
+def test_real_flipper_env_stacks_bit_exact():
+    """The simulator's own stacks (if the env is installed) are stored once per frame."""
+    import flipper_rl
+
+    if flipper_rl.__dict__.get("ENV_ID") not in gym.registry:
+        pytest.skip("flipper env not registered")
+    env = gym.make(flipper_rl.ENV_ID)
+    buffer = ReplayBuffer(ObsSpec.from_space(env.observation_space), 2, 500, seed=0)
+    records = _fill(env, buffer, 160)
+    episodes = 1 + sum(1 for rec in records[:-1] if rec[4]) + 160 // 150
+    assert buffer._fcount <= 160 + episodes + 1  # frames shared, not re-stored
+    for _ in range(4):
+        _check_batch(buffer.sample(64), records)

@@ -83,7 +83,8 @@ class AgentConfig:
     log_every: int = 1000
     """Env steps between loss / speed log rows."""
     torch_threads: int = 0
-    """Torch intra-op threads (0: auto, 1 for MLP-only nets, else torch's default)."""
+    """Torch intra-op threads; 0 = auto = 1. Set 2 only on an otherwise idle 2-core machine:
+    it speeds conv updates ~1.6x there, but slows them ~30x when another process holds a core."""
     amp_bf16: bool = False
     """bfloat16 autocast of network forwards (CPU speed-up; off unless validated)."""
     device: str = "cpu"

@@ -20,6 +20,7 @@ interleaved) lives in :mod:`flipper_rl.training.trainer`; exploration noise in
 from __future__ import annotations
 
 import contextlib
+import copy
 from typing import Any
 
 import numpy as np
@@ -126,6 +127,7 @@ class DDPG:
         """Restore :meth:`state_dict` output (same architecture)."""
         for name in ("actor", "critic", "actor_target", "critic_target"):
             getattr(self, name).load_state_dict(state[name])
-        self.actor_opt.load_state_dict(state["actor_opt"])
-        self.critic_opt.load_state_dict(state["critic_opt"])
+        # optimisers keep the given tensors (no copy): copy so ``state`` stays untouched
+        self.actor_opt.load_state_dict(copy.deepcopy(state["actor_opt"]))
+        self.critic_opt.load_state_dict(copy.deepcopy(state["critic_opt"]))
         self.n_updates = int(state["n_updates"])

@@ -18,6 +18,12 @@ Default sizes (chosen to train fast on a 2-core CPU; the paper gives none):
 * vector / action branches: Linear(d->64) + LeakyReLU.
 * trunk: 256 -> 256 -> 128 (LeakyReLU, slope 0.01), then the output layer,
   initialised uniform(+-3e-3) as in Lillicrap et al. so initial Q and actions are ~0.
+  Parameters (flipper observations): actor 0.93 M, critic 0.95 M.
+
+The critic's first trunk layer acts on concat(obs features, action features)
+but is stored as two matrices (same function, same init) so the actor-loss
+backward skips the observation side. Conv features are flattened in
+channels-last order (a free view; the dense layer absorbs the permutation).
 
 The observation :class:`ObsEncoder` is separate from the heads (as SB3's
 features extractors), so TD3 / recurrent / discrete agents reuse it, and it

@@ -12,7 +12,7 @@ from flipper_rl.agents.config import AgentConfig
 from flipper_rl.agents.networks import Actor, build_actor_critic
 from flipper_rl.agents.obs import ObsSpec, obs_to_tensors
 
-SUCCESS_KEYS = ("success", "is_success")
+SUCCESS_KEYS = ("success", "is_success", "goal_reached")
 """``info`` keys read (at the last step of an episode) as "reached the goal"."""
 FLIP_KEYS = ("flipped", "flip")
 """``info`` keys read (at the last step of an episode) as "the robot flipped"."""

@@ -148,7 +148,7 @@ class ReplayBuffer:
                 self._start += 1
             self._obs_ix[i] = np.asarray(obs_ids) % self.frame_capacity
             self._next_ix[i] = np.asarray(next_ids) % self.frame_capacity
-            self._first_uid[i] = min(obs_ids)
+            self._first_uid[i] = min(obs_ids + next_ids)
             self._open = None if (terminated or truncated) else next_ids
         elif self.size == self.capacity:
             self._start += 1

@@ -112,7 +112,7 @@ def _sb3_model(cfg: AgentConfig, buffer_size: int, batch_size: int, rng: np.rand
     return model
 
 
-def bench_update(repeats: int = 6, block_updates: int = 30, warmup_updates: int = 10,
+def bench_update(repeats: int = 12, block_updates: int = 15, warmup_updates: int = 10,
                  batch_size: int = 64, buffer_size: int = 45000, threads: int = 0,
                  amp_bf16: bool = False, include_sb3: bool = True, seed: int = 0) -> dict[str, Any]:
     """Measure gradient updates per second (ours and SB3's, interleaved).

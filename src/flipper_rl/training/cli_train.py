@@ -9,6 +9,7 @@ Mount them on the project's CLI with :func:`register`::
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Annotated
 
@@ -69,7 +70,9 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             summary = train(cfg, resume or out, resume=resume is not None, progress=progress)
         except (ValueError, CheckpointError, FileExistsError) as exc:
             _fail(str(exc))
-        typer.echo(json.dumps({k: v for k, v in summary.items() if k != "last_eval"}))
+        summary = {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+                   for k, v in summary.items() if k != "last_eval"}
+        typer.echo(json.dumps(summary))  # strict JSON: no -Infinity without evaluations
 
     @app.command("plot")
     def plot_cmd(
@@ -87,8 +90,8 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
     @bench_app.command("update")
     def bench_update_cmd(
         json_out: Annotated[bool, typer.Option("--json", help="Print JSON last.")] = False,
-        repeats: Annotated[int, typer.Option(help="Interleaved rounds.")] = 6,
-        block_updates: Annotated[int, typer.Option(help="Updates per timed block.")] = 30,
+        repeats: Annotated[int, typer.Option(help="Interleaved rounds.")] = 12,
+        block_updates: Annotated[int, typer.Option(help="Updates per timed block.")] = 15,
         threads: Annotated[int, typer.Option(help="Torch threads (0: default).")] = 0,
         bf16: Annotated[bool, typer.Option(help="Time our update under bf16 autocast.")] = False,
         sb3: Annotated[bool, typer.Option(help="Compare with Stable-Baselines3.")] = True,

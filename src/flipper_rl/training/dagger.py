@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import time
+import typing
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -29,7 +30,7 @@ from tqdm import tqdm
 
 from flipper_rl import ENV_ID
 from flipper_rl.agents.common import make_adam, set_torch_threads
-from flipper_rl.agents.config import AgentConfig
+from flipper_rl.agents.config import AgentConfig, parse_value
 from flipper_rl.agents.imitation import DemoDataset, bc_epoch
 from flipper_rl.agents.networks import Actor, ObsEncoder
 from flipper_rl.agents.obs import ObsSpec, obs_to_tensors
@@ -56,9 +57,9 @@ class ClimbConfig:
 
     seed: int = 0
     """Seed of every random draw (network init, flights, mixing, noise, minibatches)."""
-    iterations: int = 8
+    iterations: int = 12
     """DAgger rounds (collect, aggregate, retrain)."""
-    episodes_per_iteration: int = 16
+    episodes_per_iteration: int = 24
     """Episodes collected per round."""
     beta_decay: float = 0.5
     """Probability that the expert, not the student, acts at a step: beta_decay ** round."""
@@ -82,6 +83,8 @@ class ClimbConfig:
     """Width of the IMU / proprioception branches."""
     hidden: tuple[int, ...] = (256, 256, 128)
     """Dense layers after the branches."""
+    proprioception: bool = True
+    """The student also sees its flipper angles and previous action (False: cameras and IMU only)."""
     eval_episodes: int = 10
     """Evaluation episodes on ``standard`` after each round (student alone, no noise)."""
     eval_seed: int = 10_000_000
@@ -106,12 +109,29 @@ class ClimbConfig:
     def agent_config(self) -> AgentConfig:
         """The network description in the form every checkpoint loader reads."""
         return AgentConfig(net=self.net, conv_filters=self.conv_filters, vector_dim=self.vector_dim,
-                           hidden=self.hidden, env_kwargs={"proprioception": True}, reward="paper",
+                           hidden=self.hidden, env_kwargs={"proprioception": self.proprioception},
+                           reward="paper",
                            seed=self.seed)
 
 
-ENV_KWARGS = {"proprioception": True}
-"""The student observes its flipper angles and previous action besides cameras and IMU."""
+def climb_config(seed: int | None = None, net: str | None = None, sets: list[str] | None = None
+                 ) -> ClimbConfig:
+    """A :class:`ClimbConfig` from CLI values: ``--seed``, ``--net`` and ``field=value`` strings.
+
+    Raises:
+        ValueError: Unknown field (naming the allowed ones) or a value of the wrong type / range.
+    """
+    hints = typing.get_type_hints(ClimbConfig)
+    values: dict[str, Any] = {k: v for k, v in (("seed", seed), ("net", net)) if v is not None}
+    for item in sets or []:
+        name, sep, text = item.partition("=")
+        name = name.strip()
+        if not sep:
+            raise ValueError(f"--set expects field=value, got {item!r}")
+        if name not in hints:
+            raise ValueError(f"unknown climb field {name!r}; allowed: {', '.join(sorted(hints))}")
+        values[name] = parse_value(name, hints[name], text.strip())
+    return ClimbConfig(**values)
 
 
 def _make_actor(cfg: ClimbConfig, spec: ObsSpec, action_dim: int) -> Actor:
@@ -169,9 +189,6 @@ def train_climb(cfg: ClimbConfig, out_dir: Path | str, resume: bool = False) -> 
     """
     out = Path(out_dir)
     set_torch_threads(cfg.torch_threads)
-    env = gym.make(ENV_ID, terrain="train", **ENV_KWARGS)
-    eval_env = gym.make(ENV_ID, **ENV_KWARGS)
-    spec = ObsSpec.from_space(env.observation_space)
     state: dict[str, Any] = {"iteration": 0, "env_steps": 0, "wall_s": 0.0, "best": None}
     if resume:
         if not (out / LAST).is_file():
@@ -179,6 +196,10 @@ def train_climb(cfg: ClimbConfig, out_dir: Path | str, resume: bool = False) -> 
         ckpt = load_checkpoint(out / LAST, require=("actor", "climb_config", "dataset", "optimizer", "rng"))
         saved = {k: (tuple(v) if isinstance(v, list) else v) for k, v in ckpt["climb_config"].items()}
         cfg = ClimbConfig(**{**saved, "iterations": max(cfg.iterations, saved["iterations"])})
+    env_kwargs = {"proprioception": cfg.proprioception}
+    env = gym.make(ENV_ID, terrain="train", **env_kwargs)
+    eval_env = gym.make(ENV_ID, **env_kwargs)
+    spec = ObsSpec.from_space(env.observation_space)
     torch.manual_seed(cfg.seed)
     actor = _make_actor(cfg, spec, env.action_space.shape[0])
     optimizer = make_adam(actor.parameters(), cfg.lr)
@@ -191,7 +212,7 @@ def train_climb(cfg: ClimbConfig, out_dir: Path | str, resume: bool = False) -> 
         rng.bit_generator.state = ckpt["rng"]
         torch.set_rng_state(ckpt["torch_rng"])
         state = ckpt["state"]
-    out.mkdir(parents=True, exist_ok=True)
+    (out / "rounds").mkdir(parents=True, exist_ok=True)
     write_json(out / CONFIG, {"preset": "climb", **dataclasses.asdict(cfg)})
     logger = RunLogger(out, resume_step=state["env_steps"] if resume else None)
     summary: dict[str, Any] = {}
@@ -220,6 +241,9 @@ def train_climb(cfg: ClimbConfig, out_dir: Path | str, resume: bool = False) -> 
                 state["best"] = list(key)
                 save_checkpoint(out / BEST, {**_payload(cfg, spec, env, actor), "eval": summary,
                                              "state": dict(state)})
+            # Small (actor only): lets any round be evaluated afterwards (training curves).
+            save_checkpoint(out / "rounds" / f"round_{state['iteration']:03d}.pt",
+                            {**_payload(cfg, spec, env, actor), "eval": summary, "state": dict(state)})
             save_checkpoint(out / LAST, {
                 **_payload(cfg, spec, env, actor), "optimizer": optimizer.state_dict(),
                 "dataset": dataset.state_dict(), "rng": rng.bit_generator.state,

@@ -33,11 +33,12 @@ class RunLogger:
 
     def __init__(self, run_dir: Path, resume_step: int | None = None,
                  tensorboard: bool = True) -> None:
+        Path(run_dir).mkdir(parents=True, exist_ok=True)
         self.path = Path(run_dir) / CSV_NAME
         if resume_step is not None and self.path.exists():
             _truncate_csv(self.path, resume_step)
         new = not self.path.exists()
-        self._file = open(self.path, "a", newline="")  # noqa: SIM115 - closed in close()
+        self._file = open(self.path, "a", newline="")  # closed in close()
         self._csv = csv.writer(self._file)
         if new:
             self._csv.writerow(HEADER)

@@ -48,7 +48,7 @@ from flipper_rl.training.logger import RunLogger
 RESUME_MAY_CHANGE = ("total_steps", "eval_every", "eval_episodes", "checkpoint_every",
                      "log_every", "torch_threads")
 """Config fields a resumed run may change; any other difference is an error."""
-RESUME_KEYS = ("agent", "replay", "noise", "trainer", "rng", "torch_rng")
+RESUME_KEYS = ("config", "agent", "replay", "noise", "trainer", "rng", "torch_rng")
 
 
 @dataclass
@@ -135,8 +135,9 @@ def train(config: AgentConfig, out_dir: Path | str, resume: bool = False,
     env, eval_env = make_env(config), None
     spec = ObsSpec.from_space(env.observation_space)
     low, high = action_bounds(env.action_space)
-    # auto threads: MLP-only nets are too small to gain from a second thread
-    set_torch_threads(config.torch_threads or (0 if spec.stack_keys else 1))
+    # auto = 1 thread: a 2nd thread speeds conv updates 1.6x on an idle 2-core machine but
+    # slows them ~30x once another process (parallel run, evaluation) holds a core
+    set_torch_threads(config.torch_threads or 1)
     torch.manual_seed(seeds["torch"])
     agent = DDPG(spec, len(low), config)
     buffer = ReplayBuffer(spec, len(low), config.buffer_size, seed=seeds["replay"],
@@ -155,7 +156,11 @@ def train(config: AgentConfig, out_dir: Path | str, resume: bool = False,
     meta = {"config": config.to_json(), "obs_spec": spec.to_json(),
             "action_low": low.tolist(), "action_high": high.tolist()}
 
+    saved_at = -1
+
     def save_last() -> None:
+        nonlocal saved_at
+        saved_at = state.step
         save_checkpoint(out / LAST, {
             **meta, "kind": "last", "actor": agent.actor.state_dict(),
             "agent": agent.state_dict(), "replay": buffer.state_dict(),
@@ -231,12 +236,14 @@ def train(config: AgentConfig, out_dir: Path | str, resume: bool = False,
                     while state.next_eval <= state.step:
                         state.next_eval += config.eval_every
                 if state.step >= state.next_checkpoint:
-                    save_last()
                     while state.next_checkpoint <= state.step:
                         state.next_checkpoint += config.checkpoint_every
+                    save_last()
         if config.eval_episodes > 0 and last_eval_step != state.step:
             last_eval = evaluate()
-        save_last()
+            saved_at = -1  # the evaluation may have raised best_eval_return
+        if saved_at != state.step:
+            save_last()
     finally:
         bar.close()
         logger.close()

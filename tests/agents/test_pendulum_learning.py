@@ -1,0 +1,27 @@
+"""Learning check: our DDPG with MLP encoders solves Pendulum-v1 on a CPU budget."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from flipper_rl.agents.config import make_config
+from flipper_rl.agents.policy import evaluate_gym
+from flipper_rl.training.checkpoint import load_policy
+from flipper_rl.training.trainer import train
+
+
+@pytest.mark.slow
+def test_ddpg_learns_pendulum(tmp_path):
+    # fast preset as shipped; seeds 0-3 all reached about -150 by 5000 steps (-127..-131
+    # on fresh seeds from the best checkpoint), 8000 steps leave a margin (~35 s, 1 thread)
+    cfg = make_config("fast", overrides=dict(env_id="Pendulum-v1", total_steps=8000,
+                                             eval_every=1000, eval_episodes=5, seed=0,
+                                             torch_threads=1))
+    t0 = time.perf_counter()
+    train(cfg, tmp_path, progress=False)
+    result = evaluate_gym(load_policy(tmp_path), "Pendulum-v1", episodes=10, seed=12345)
+    elapsed = time.perf_counter() - t0
+    assert result["mean_return"] > -250, result
+    assert elapsed < 360

@@ -1,0 +1,40 @@
+"""Paper-style figures from run logs."""
+
+from __future__ import annotations
+
+import pytest
+
+from flipper_rl.training.logger import RunLogger, read_metrics
+from flipper_rl.training.plot import plot_runs
+
+
+def _fake_run(path, scale):
+    logger = RunLogger(path, tensorboard=False)
+    for step in range(100, 1100, 100):
+        logger.log(step, {"losses/critic": scale / step, "losses/q_mean": -step * scale,
+                          "charts/episode_return": step * scale, "charts/success": step > 500})
+    logger.log(1000, {"eval/return": 5.0, "eval/success": 1.0})
+    logger.close()
+
+
+def test_plot_two_runs(tmp_path):
+    a, b = tmp_path / "2d", tmp_path / "3d"
+    _fake_run(a, 1.0)
+    _fake_run(b, 2.0)
+    out = plot_runs([a, b], tmp_path / "fig" / "runs.png")
+    assert out.is_file() and out.stat().st_size > 10_000
+    steps, values = read_metrics(a)["losses/critic"]
+    assert list(steps) == list(range(100, 1100, 100)) and values[0] == pytest.approx(0.01)
+
+
+def test_logger_resume_truncates_later_rows(tmp_path):
+    _fake_run(tmp_path, 1.0)
+    RunLogger(tmp_path, resume_step=500, tensorboard=False).close()
+    assert max(read_metrics(tmp_path)["losses/critic"][0]) == 500
+
+
+def test_plot_errors(tmp_path):
+    with pytest.raises(FileNotFoundError, match="metrics.csv"):
+        plot_runs([tmp_path], tmp_path / "x.png")
+    with pytest.raises(ValueError):
+        plot_runs([], tmp_path / "x.png")
