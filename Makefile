@@ -26,3 +26,4 @@ test-fast: setup
 
 bench: setup
 	.venv/bin/flipper-rl bench env --json
+	.venv/bin/flipper-rl bench update --json

@@ -42,12 +42,29 @@ def build_train_config(preset: str, net: str | None, total_steps: int | None, se
     return apply_sets(cfg, [f"{k}={v}" for k, v in direct.items()] + list(sets))
 
 
+def _train_climb(net, total_steps, seed, env, sets, out, resume) -> None:
+    """``train --preset climb``: DAgger (see :mod:`flipper_rl.training.dagger`)."""
+    from flipper_rl.training.dagger import climb_config, train_climb
+
+    if env is not None or total_steps is not None:
+        _fail("--env and --total-steps do not apply to --preset climb (it trains on the stairs for "
+              "--set iterations=N rounds of --set episodes_per_iteration=M episodes)")
+    try:
+        cfg = climb_config(seed, net, sets)
+        summary = train_climb(cfg, resume or out, resume=resume is not None)
+    except (ValueError, CheckpointError) as exc:
+        _fail(str(exc))
+    typer.echo(json.dumps(summary))
+
+
 def register(app: typer.Typer, bench_app: typer.Typer) -> None:
     """Add ``train`` and ``plot`` to ``app`` and ``update`` to ``bench_app``."""
 
     @app.command("train")
     def train_cmd(
-        preset: Annotated[str, typer.Option(help=f"Config preset: {', '.join(PRESETS)}.")] = "fast",
+        preset: Annotated[str, typer.Option(
+            help=f"Config preset: {', '.join(PRESETS)} (DDPG), or climb (DAgger from the scripted expert; "
+                 "its --set fields are ClimbConfig's).")] = "fast",
         net: Annotated[str | None, typer.Option(help="Conv branches: 2d or 3d.")] = None,
         total_steps: Annotated[int | None, typer.Option(help="Env steps to train for.")] = None,
         seed: Annotated[int | None, typer.Option(help="Seed of every random draw.")] = None,
@@ -58,13 +75,16 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                         typer.Option("--set", help="Override field=value (repeatable).")] = None,
         progress: Annotated[bool, typer.Option(help="Show the progress bar.")] = True,
     ) -> None:
-        """Train DDPG (Paolo, Tai & Liu 2017) and write logs and checkpoints to the run dir."""
+        """Train DDPG (Paolo, Tai & Liu 2017), or the climb preset, and write logs and checkpoints."""
         from flipper_rl.training.trainer import train
 
         if out is None and resume is None:
             _fail("give --out DIR for a new run or --resume DIR to continue one")
         if out is not None and resume is not None and out.resolve() != resume.resolve():
             _fail("--out and --resume name different directories")
+        if preset == "climb":
+            _train_climb(net, total_steps, seed, env, set_ or [], out, resume)
+            return
         try:
             cfg = build_train_config(preset, net, total_steps, seed, env, set_ or [], resume)
             summary = train(cfg, resume or out, resume=resume is not None, progress=progress)

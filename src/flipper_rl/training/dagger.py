@@ -190,6 +190,8 @@ def train_climb(cfg: ClimbConfig, out_dir: Path | str, resume: bool = False) -> 
     out = Path(out_dir)
     set_torch_threads(cfg.torch_threads)
     state: dict[str, Any] = {"iteration": 0, "env_steps": 0, "wall_s": 0.0, "best": None}
+    if not resume and (out / LAST).exists():
+        raise ValueError(f"{out} already holds a run; continue it with --resume {out} or pick a new --out")
     if resume:
         if not (out / LAST).is_file():
             raise CheckpointError(f"cannot resume: {out / LAST} does not exist")
