@@ -69,3 +69,22 @@ def test_dagger_run_resume_continues_and_missing_checkpoint_errors(tmp_path):
     assert second["iterations"] == 2 and second["env_steps"] > first["env_steps"]
     with pytest.raises(CheckpointError, match="does not exist"):
         train_climb(cfg, tmp_path / "nothing", resume=True)
+
+
+def test_train_preset_climb_from_the_cli(tmp_path):
+    from typer.testing import CliRunner
+
+    from flipper_rl.cli import app
+
+    runner = CliRunner()
+    args = ["train", "--preset", "climb", "--out", str(tmp_path / "c"), "--set", "iterations=1",
+            "--set", "episodes_per_iteration=1", "--set", "eval_episodes=1", "--set", "epochs_per_iteration=1"]
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "c" / "best.pt").is_file() and (tmp_path / "c" / "rounds" / "round_001.pt").is_file()
+    again = runner.invoke(app, args)
+    assert again.exit_code != 0 and "--resume" in again.output
+    bad = runner.invoke(app, ["train", "--preset", "climb", "--out", str(tmp_path / "d"), "--set", "lr=-1"])
+    assert bad.exit_code != 0 and "lr" in bad.output
+    evaluated = runner.invoke(app, ["eval", "--policy", str(tmp_path / "c"), "--episodes", "1", "--json"])
+    assert evaluated.exit_code == 0, evaluated.output

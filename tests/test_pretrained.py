@@ -1,0 +1,15 @@
+"""The learned controller shipped in the package climbs, seeing only what a real robot sees."""
+
+from flipper_rl.evaluation import evaluate
+from flipper_rl.policies import load_controller, pretrained_path
+
+
+def test_pretrained_policy_is_small_and_climbs_standard():
+    assert pretrained_path().stat().st_size < 8_000_000
+    controller = load_controller("pretrained")
+    assert controller.env_kwargs == {"proprioception": True}
+    keys = {k.name for k in controller.policy.spec.keys}
+    assert keys == {"front_depth", "back_depth", "imu", "proprio"}, "no privileged state at run time"
+    summary, _ = evaluate(lambda s: controller, episodes=3, seed=0, env_kwargs=controller.env_kwargs,
+                          progress=False)
+    assert summary["success_rate"] == 1.0 and summary["flip_rate"] == 0.0
