@@ -131,6 +131,7 @@ def test_out_of_range_action_is_clipped(env):
     assert np.allclose(env.unwrapped.data.ctrl, [np.pi / 2, -np.pi / 2])
 
 
+@pytest.mark.filterwarnings("ignore:.*render_mode.*:UserWarning")
 @pytest.mark.parametrize("kwargs, name", [
     ({"terrain": "moon"}, "terrain"), ({"physics_dt_s": 0.003}, "physics_dt_s"),
     ({"belt_speed_mps": -1.0}, "belt_speed_mps"), ({"gyro_weight": (1.0, -1.0, 1.0)}, "gyro_weight"),

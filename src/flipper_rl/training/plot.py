@@ -12,12 +12,14 @@ from matplotlib.figure import Figure
 from flipper_rl.training.logger import read_metrics
 
 PANELS = (
-    ("losses/critic", "Critic loss (log scale)", True, 1),
+    ("losses/critic", "Critic loss (log scale; imitation runs: BC loss)", True, 1),
     ("losses/q_mean", "Q value", False, 1),
     ("charts/episode_return", "Episode return (training, 10-episode mean)", False, 10),
     ("charts/success", "Success rate (training, 20-episode mean)", False, 20),
 )
 """(key, title, log y, moving-average window) of each panel."""
+FALLBACK = {"losses/critic": "losses/bc"}
+"""Key plotted in a panel for runs that lack its own (imitation runs have no critic)."""
 
 
 def _smooth(values: np.ndarray, window: int) -> np.ndarray:
@@ -53,6 +55,7 @@ def plot_runs(run_dirs: Sequence[Path | str], out_png: Path | str,
         color = f"C{i % 10}"
         for ax, (key, title, logy, window) in zip(axes, PANELS, strict=True):
             ax.set_title(title)
+            key = key if key in metrics else FALLBACK.get(key, key)
             if key in metrics:
                 steps, values = metrics[key]
                 if logy:
