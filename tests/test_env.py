@@ -166,3 +166,12 @@ def test_render_modes():
     except Exception as exc:  # pragma: no cover - depends on the machine's OpenGL
         pytest.skip(f"no OpenGL context: {exc}")
     assert img.shape == (120, 160, 3) and img.std() > 5
+
+
+def test_other_physics_timesteps_work():
+    env = gym.make(flipper_rl.ENV_ID, physics_dt_s=0.002)  # 125 physics steps: not a multiple of 4
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.zeros(2, np.float32))
+    assert info["progress_m"] > 0.02
+    with pytest.raises(ValueError, match="imu_samples_per_step"):
+        gym.make(flipper_rl.ENV_ID, imu_samples_per_step=0)

@@ -115,11 +115,14 @@ class FlipperStairsEnv(gym.Env):
                 f"control_dt_s={control_dt_s} must be a whole multiple of physics_dt_s={physics_dt_s}"
             )
         self.n_substeps = int(round(substeps))
-        if not 1 <= imu_samples_per_step <= self.n_substeps or self.n_substeps % imu_samples_per_step:
+        if not isinstance(imu_samples_per_step, int) or not 1 <= imu_samples_per_step <= self.n_substeps:
             raise ValueError(
-                f"imu_samples_per_step={imu_samples_per_step} must divide the "
-                f"{self.n_substeps} physics steps of a control step"
+                f"imu_samples_per_step={imu_samples_per_step!r} must be a whole number in "
+                f"[1, {self.n_substeps}] (the physics steps of a control step)"
             )
+        # Physics steps between IMU samples; as even as the division allows.
+        base, extra = divmod(self.n_substeps, imu_samples_per_step)
+        self._chunks = [base + (i < extra) for i in range(imu_samples_per_step)]
         self.terrain = terrain
         if distribution is None:
             distribution = StairDistribution(split=RANDOM_TERRAINS.get(terrain, "all")
@@ -205,9 +208,8 @@ class FlipperStairsEnv(gym.Env):
         act = np.clip(act, -1.0, 1.0)
         self.robot.set_flipper_targets(act * FLIPPER_LIMIT_RAD)
 
-        chunk = self.n_substeps // self.imu_samples_per_step
         sq_gyro = np.zeros(3)
-        for _ in range(self.imu_samples_per_step):
+        for chunk in self._chunks:
             mujoco.mj_step(self.model, self.data, nstep=chunk)
             sq_gyro += self.robot.gyro ** 2
             if self.substep_hook is not None:
