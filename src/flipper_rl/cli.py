@@ -49,8 +49,13 @@ def _controller_factory(policy: str):
 
     if policy in REFERENCE_CONTROLLERS:
         return (lambda seed: make_controller(policy, seed)), {}
+    import torch
+
     from flipper_rl.policies import load_controller
 
+    # Acting is one observation at a time: a second intra-op thread only adds sync cost, and
+    # on a 2-core machine whose other core is busy it stalls each forward (0.07 -> 28 ms).
+    torch.set_num_threads(1)
     try:
         controller = load_controller(policy)
     except (FileNotFoundError, ValueError, RuntimeError) as exc:
