@@ -13,7 +13,7 @@ import gymnasium as gym
 import numpy as np
 
 from flipper_rl import ENV_ID
-from flipper_rl.cli import _controller_factory
+from flipper_rl.policies import controller_factory
 
 
 def main() -> None:
@@ -21,7 +21,7 @@ def main() -> None:
     parser.add_argument("policy")
     parser.add_argument("--episodes", type=int, default=10)
     args = parser.parse_args()
-    factory, needs = _controller_factory(args.policy)
+    factory, needs = controller_factory(args.policy)
     controller = factory(0)
     env = gym.make(ENV_ID, **needs)
     actions, climbed, x_final = [], [], []

@@ -11,8 +11,8 @@ import argparse
 import json
 from pathlib import Path
 
-from flipper_rl.cli import _controller_factory
 from flipper_rl.evaluation import evaluate
+from flipper_rl.policies import controller_factory
 
 TERRAINS = ("standard", "heldout")
 
@@ -36,7 +36,7 @@ def main() -> None:
     print("|---|" + "---|" * 4 * len(TERRAINS))
     for pair in args.policies:
         name, _, policy = pair.partition("=")
-        factory, needs = _controller_factory(policy or name)
+        factory, needs = controller_factory(policy or name)
         row = {}
         for terrain in TERRAINS:
             summary, _ = evaluate(factory, args.episodes, args.seed, {"terrain": terrain, **needs},

@@ -44,24 +44,15 @@ def _stairs(terrain: str, rise_m, tread_m, num_steps, friction):
 
 
 def _controller_factory(policy: str):
-    """(controller factory, env kwargs it needs) for a reference name or a trained policy."""
-    from flipper_rl.controllers import REFERENCE_CONTROLLERS, make_controller
+    """(controller factory, env kwargs it needs); a policy that cannot be loaded is a clear error."""
+    from flipper_rl.controllers import REFERENCE_CONTROLLERS
+    from flipper_rl.policies import controller_factory
 
-    if policy in REFERENCE_CONTROLLERS:
-        return (lambda seed: make_controller(policy, seed)), {}
-    import torch
-
-    from flipper_rl.policies import load_controller
-
-    # Acting is one observation at a time: a second intra-op thread only adds sync cost, and
-    # on a 2-core machine whose other core is busy it stalls each forward (0.07 -> 28 ms).
-    torch.set_num_threads(1)
     try:
-        controller = load_controller(policy)
+        return controller_factory(policy)
     except (FileNotFoundError, ValueError, RuntimeError) as exc:
         _fail(f"--policy {policy!r}: {exc}. Allowed: {', '.join(REFERENCE_CONTROLLERS)}, 'pretrained', "
               "a run directory or a checkpoint file")
-    return (lambda seed: controller), controller.env_kwargs
 
 
 @app.command("eval")

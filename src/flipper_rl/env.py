@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
 from typing import Any
 
 import gymnasium as gym
@@ -309,7 +308,3 @@ def _check_positive(name: str, value: float, lo: float, hi: float) -> None:
     if not isinstance(value, (int, float)) or not np.isfinite(value) or not lo <= value <= hi:
         raise ValueError(f"{name}={value!r} is outside the allowed range [{lo}, {hi}]")
 
-
-def with_stairs(spec: StairSpec, **changes) -> StairSpec:
-    """A copy of ``spec`` with fields changed (validated)."""
-    return replace(spec, **changes)

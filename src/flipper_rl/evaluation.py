@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import gymnasium as gym
 import numpy as np
@@ -138,7 +137,3 @@ def format_table(summary: dict, title: str) -> str:
     lines += [f"{k:<{width}}  {v:>9}" for k, v in rows]
     return "\n".join(lines)
 
-
-def result_dicts(results: list[EpisodeResult]) -> list[dict]:
-    return [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in asdict(r).items()}
-            for r in results]

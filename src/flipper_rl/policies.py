@@ -49,9 +49,28 @@ def load_controller(spec: str) -> PolicyController:
     if spec == "pretrained" and not path.exists():
         raise FileNotFoundError(f"no pretrained policy shipped at {path}")
     policy = load_policy(path)
-    config = load_checkpoint(find_checkpoint(path), require=("config",))["config"]
-    env_kwargs = {k: v for k, v in config.get("env_kwargs", {}).items() if k in OBSERVATION_KWARGS}
+    env_kwargs = {k: v for k, v in policy.env_kwargs.items() if k in OBSERVATION_KWARGS}
     return PolicyController(policy, env_kwargs)
+
+
+def controller_factory(spec: str):
+    """(controller factory from a seed, env kwargs it needs) for a reference controller name,
+    ``"pretrained"``, a run directory or a checkpoint file.
+
+    Raises:
+        FileNotFoundError, ValueError, RuntimeError: The trained policy cannot be loaded.
+    """
+    from flipper_rl.controllers import REFERENCE_CONTROLLERS, make_controller
+
+    if spec in REFERENCE_CONTROLLERS:
+        return (lambda seed: make_controller(spec, seed)), {}
+    import torch
+
+    # Acting is one observation at a time: a second intra-op thread only adds sync cost, and
+    # on a 2-core machine whose other core is busy it stalls each forward (0.07 -> 28 ms).
+    torch.set_num_threads(1)
+    controller = load_controller(spec)
+    return (lambda seed: controller), controller.env_kwargs
 
 
 def evaluate_other_env(spec: str, env_id: str, episodes: int, seed: int) -> dict:

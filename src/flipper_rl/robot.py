@@ -78,10 +78,6 @@ class RobotHandles:
         )
         self.gyro_adr = slice(m.sensor("imu_gyro").adr[0], m.sensor("imu_gyro").adr[0] + 3)
         self.accel_adr = slice(m.sensor("imu_accel").adr[0], m.sensor("imu_accel").adr[0] + 3)
-        robot_bodies = {self.chassis_id, m.body("front_flippers").id, m.body("rear_flippers").id}
-        self.robot_geom_ids = np.array(
-            [g for g in range(m.ngeom) if m.geom_bodyid[g] in robot_bodies]
-        )
         belts = np.flatnonzero(np.any(m.geom_surfacevel != 0, axis=1))
         self.belt_geom_ids = belts
         self._belt_nominal = m.geom_surfacevel[belts].copy()

@@ -42,11 +42,14 @@ class Policy:
         action_low: Env action lower bounds.
         action_high: Env action upper bounds.
         device: Torch device of ``actor``.
+        env_kwargs: The ``env_kwargs`` of the training config (what the env was made with).
     """
 
     def __init__(self, actor: Actor, spec: ObsSpec, action_low: np.ndarray,
-                 action_high: np.ndarray, device: str | torch.device = "cpu") -> None:
+                 action_high: np.ndarray, device: str | torch.device = "cpu",
+                 env_kwargs: dict[str, Any] | None = None) -> None:
         self.actor, self.spec, self.device = actor.eval(), spec, torch.device(device)
+        self.env_kwargs = dict(env_kwargs or {})
         self.low = np.asarray(action_low, np.float32)
         self.high = np.asarray(action_high, np.float32)
 
@@ -66,7 +69,7 @@ class Policy:
                                       vector_dim=cfg.vector_dim, hidden=cfg.hidden,
                                       leaky_slope=cfg.leaky_slope)
         actor.load_state_dict(payload["actor"])
-        return cls(actor, spec, low, high)
+        return cls(actor, spec, low, high, env_kwargs=cfg.env_kwargs)
 
 
 def evaluate_env(policy, env: gym.Env, episodes: int, seed: int) -> dict[str, Any]:
