@@ -13,6 +13,7 @@ import gymnasium as gym
 import numpy as np
 
 from flipper_rl import ENV_ID
+from flipper_rl.evaluation import run_episode
 from flipper_rl.policies import controller_factory
 
 
@@ -22,20 +23,12 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=10)
     args = parser.parse_args()
     factory, needs = controller_factory(args.policy)
-    controller = factory(0)
     env = gym.make(ENV_ID, **needs)
-    actions, climbed, x_final = [], [], []
-    for seed in range(args.episodes):
-        controller.reset(seed)
-        obs, _ = env.reset(seed=seed)
-        while True:
-            action = controller.act(obs, env.unwrapped)
-            actions.append(action)
-            obs, _, terminated, truncated, info = env.step(action)
-            if terminated or truncated:
-                break
-        climbed.append(info["climbed_fraction"])
-        x_final.append(info["x_m"])
+    actions: list[np.ndarray] = []
+    results = [run_episode(env, factory(seed), seed, on_step=lambda obs, action, info: actions.append(action))
+               for seed in range(args.episodes)]
+    climbed = [r.climbed_fraction for r in results]
+    env.close()
     deg = np.degrees(np.clip(np.array(actions), -1, 1) * np.pi / 2)
     print(json.dumps({
         "policy": args.policy, "episodes": args.episodes,
@@ -44,7 +37,6 @@ def main() -> None:
         "share_front_above_60": round(float((deg[:, 0] > 60).mean()), 3),
         "share_rear_below_-60": round(float((deg[:, 1] < -60).mean()), 3),
         "mean_climbed_fraction": round(float(np.mean(climbed)), 3),
-        "mean_final_x_m": round(float(np.mean(x_final)), 2),
     }))
 
 

@@ -1,9 +1,10 @@
-"""When did a `climb` run first reach the `standard` target? Evaluates its per-round checkpoints.
+"""When did a run first reach the `standard` target? Evaluates its per-evaluation policy snapshots.
 
 Run: .venv/bin/python benchmarks/time_to_target.py runs/NAME [--episodes 100] [--target 0.95]
-For each round (in order) prints success and flip rate over seeded episodes 0..N-1 on `standard`,
-with the env steps and wall-clock seconds the run had used by then; stops at the first round that
-meets the target (success >= target, no flips).
+For each snapshot in `runs/NAME/evals/` (in order) prints success and flip rate over seeded
+episodes 0..N-1 on `standard`, with the env steps and wall-clock seconds the run had used by
+then; stops at the first snapshot that meets the target (success >= target, no flips).
+Works for every algorithm (the run skeleton writes a snapshot at every evaluation).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from pathlib import Path
 
 from flipper_rl.evaluation import evaluate
 from flipper_rl.policies import load_controller
-from flipper_rl.training.checkpoint import load_checkpoint
+from flipper_rl.storage import EVALS, load_checkpoint
 
 
 def main() -> None:
@@ -22,12 +23,17 @@ def main() -> None:
     parser.add_argument("run", type=Path)
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--target", type=float, default=0.95)
+    parser.add_argument("--terrain", default="standard")
     args = parser.parse_args()
-    for path in sorted((args.run / "rounds").glob("round_*.pt")):
-        state = load_checkpoint(path, require=("state",))["state"]
+    snapshots = sorted((args.run / EVALS).glob("step_*.pt"))
+    if not snapshots:
+        raise SystemExit(f"error: {args.run / EVALS} holds no snapshots")
+    for path in snapshots:
+        meta = load_checkpoint(path, require=("step", "wall_s"))
         controller = load_controller(str(path))
-        summary, _ = evaluate(lambda s, c=controller: c, args.episodes, 0, controller.env_kwargs, progress=False)
-        row = {"round": path.stem, "env_steps": state["env_steps"], "wall_s": round(state["wall_s"], 1),
+        summary, _ = evaluate(lambda s, c=controller: c, args.episodes, 0,
+                              {"terrain": args.terrain, **controller.env_kwargs}, progress=False)
+        row = {"snapshot": path.stem, "env_steps": meta["step"], "wall_s": round(meta["wall_s"], 1),
                "success_rate": summary["success_rate"], "flip_rate": summary["flip_rate"],
                "mean_sq_gyro": round(summary["mean_sq_gyro"], 5)}
         print(json.dumps(row), flush=True)

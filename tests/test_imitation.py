@@ -1,4 +1,5 @@
-"""Learning from demonstrations: dataset storage, the BC update, DAgger runs and resume."""
+"""Learning from demonstrations: dataset storage, the BC update, DAgger's labels, mixing and flights,
+DAgger runs on the run skeleton and their resume."""
 
 import gymnasium as gym
 import numpy as np
@@ -6,11 +7,16 @@ import pytest
 import torch
 
 import flipper_rl
+from flipper_rl.agents.dagger import DAgger, DAggerConfig
 from flipper_rl.agents.imitation import DemoDataset, bc_epoch
+from flipper_rl.agents.networks import NetConfig, build_actor
 from flipper_rl.agents.obs import ObsSpec
+from flipper_rl.agents.protocol import Transition
 from flipper_rl.depth_codec import decode_depth, encode_depth
-from flipper_rl.training.checkpoint import CheckpointError
-from flipper_rl.training.dagger import ClimbConfig, _make_actor, train_climb
+from flipper_rl.storage import CheckpointError
+from flipper_rl.terrain import PRESETS, StairDistribution
+from flipper_rl.training.config import make_config
+from flipper_rl.training.run import train
 
 
 @pytest.fixture(scope="module")
@@ -46,7 +52,7 @@ def test_bc_epochs_fit_a_fixed_target(env):
     for _ in range(32):
         data.add(obs, np.array([0.5, -0.25], np.float32))
         obs, *_ = env.step(np.zeros(2, np.float32))
-    actor = _make_actor(ClimbConfig(), spec, 2)
+    actor = build_actor(spec, 2, NetConfig())
     opt = torch.optim.Adam(actor.parameters(), lr=1e-3)
     rng = np.random.default_rng(0)
     first = bc_epoch(actor, opt, data, 16, rng)
@@ -55,20 +61,94 @@ def test_bc_epochs_fit_a_fixed_target(env):
     assert last < first / 10
 
 
-def test_bad_climb_config():
+def test_bad_dagger_config():
     with pytest.raises(ValueError, match="beta_decay"):
-        ClimbConfig(beta_decay=1.5)
+        DAggerConfig(beta_decay=1.5)
+
+
+def _agent(env, **overrides) -> DAgger:
+    spec = ObsSpec.from_space(env.observation_space)
+    return DAgger(DAggerConfig(**overrides), spec, env.action_space, np.random.SeedSequence(0))
+
+
+def _drive(env, agent, steps):
+    """Run ``steps`` steps the way the run skeleton does; returns (executed actions, labels stored)."""
+    executed = []
+    obs, _ = env.reset(seed=0, options=agent.begin_episode())
+    for _ in range(steps):
+        action = agent.act(obs, env.unwrapped)
+        nxt, r, term, trunc, info = env.step(action)
+        agent.observe(Transition(obs, action, r, nxt, term, trunc, info))
+        executed.append(action)
+        obs = nxt
+    return np.array(executed), agent.dataset.actions[: agent.dataset.size].copy()
+
+
+def test_dagger_stores_the_experts_label_not_the_executed_action(env):
+    from flipper_rl.controllers import ScriptedController
+
+    agent = _agent(env, beta_decay=0.0, action_noise_std=0.3, standard_fraction=1.0)
+    agent.iteration = 1  # beta = 0: the student drives every step
+    executed, labels = _drive(env, agent, 8)
+    expert, replay = ScriptedController(), gym.make(flipper_rl.ENV_ID, proprioception=True)
+    obs, _ = replay.reset(seed=0, options={"stairs": PRESETS["standard"]})
+    for action, label in zip(executed, labels, strict=True):
+        np.testing.assert_allclose(label, expert.act(obs, replay.unwrapped), atol=1e-6)
+        obs, *_ = replay.step(action)
+    assert np.abs(executed - labels).max() > 0.05  # the two really differ here
+
+
+@pytest.mark.parametrize(("iteration", "expected"), [(0, 1.0), (1, 0.5), (3, 0.125)])
+def test_beta_mixing_follows_beta_decay_per_round(env, iteration, expected):
+    agent = _agent(env, beta_decay=0.5, action_noise_std=0.0, standard_fraction=1.0)
+    agent.iteration = iteration
+    assert agent.beta == pytest.approx(expected)
+    with torch.no_grad():  # a student that always says (-1, -1): far from any expert action
+        agent.actor.out.weight.zero_()
+        agent.actor.out.bias.fill_(-50.0)
+    executed, labels = _drive(env, agent, 60)
+    by_expert = np.all(np.isclose(executed, labels), axis=1)
+    by_student = np.all(np.isclose(executed, -1.0), axis=1) & ~by_expert
+    assert by_expert.sum() + by_student.sum() == 60
+    assert by_expert.mean() == pytest.approx(expected, abs=0.2 if 0 < expected < 1 else 0.0)
+
+
+def test_dagger_never_trains_on_held_out_flights(tmp_path):
+    cfg = make_config("climb", sets=["iterations=1", "episodes_per_iteration=6", "epochs_per_iteration=1",
+                                     "eval_episodes=1", "standard_fraction=0.5"])
+    seen = []
+    original = DAgger.observe
+
+    def spy(self, t):
+        if t.done:
+            seen.append(t.info["stairs"])
+        original(self, t)
+
+    DAgger.observe = spy
+    try:
+        train(cfg, tmp_path / "run", progress=False)
+    finally:
+        DAgger.observe = original
+    split = StairDistribution()
+    assert len(seen) == 6 and PRESETS["standard"] in seen
+    for stairs in seen:
+        if stairs != PRESETS["standard"]:
+            ratio = stairs.friction / (stairs.rise_m / stairs.tread_m)
+            assert split.cell_parity(stairs.rise_m, stairs.tread_m, ratio) == 1  # 1 = a training cell
 
 
 def test_dagger_run_resume_continues_and_missing_checkpoint_errors(tmp_path):
-    cfg = ClimbConfig(iterations=1, episodes_per_iteration=1, epochs_per_iteration=1, eval_episodes=1,
-                      batch_size=64)
-    first = train_climb(cfg, tmp_path / "run")
-    assert first["iterations"] == 1 and (tmp_path / "run" / "last.pt").is_file()
-    second = train_climb(ClimbConfig(iterations=2), tmp_path / "run", resume=True)
-    assert second["iterations"] == 2 and second["env_steps"] > first["env_steps"]
-    with pytest.raises(CheckpointError, match="does not exist"):
-        train_climb(cfg, tmp_path / "nothing", resume=True)
+    sets = ["iterations=1", "episodes_per_iteration=1", "epochs_per_iteration=1", "eval_episodes=1",
+            "batch_size=64"]
+    first = train(make_config("climb", sets=sets), tmp_path / "run", progress=False)
+    assert first["episodes"] == 1 and (tmp_path / "run" / "last.pt").is_file()
+    second = train(make_config("climb", sets=[*sets, "iterations=2"]), tmp_path / "run", resume=True,
+                   progress=False)
+    assert second["episodes"] == 2 and second["steps"] > first["steps"]
+    with pytest.raises(CheckpointError, match="neither"):
+        train(make_config("climb", sets=sets), tmp_path / "nothing", resume=True, progress=False)
+    with pytest.raises(ValueError, match="dagger needs"):
+        train(make_config("climb", sets=["env_id=Pendulum-v1", "env_kwargs={}"]), tmp_path / "pend", progress=False)
 
 
 def test_train_preset_climb_from_the_cli(tmp_path):
@@ -81,10 +161,12 @@ def test_train_preset_climb_from_the_cli(tmp_path):
             "--set", "episodes_per_iteration=1", "--set", "eval_episodes=1", "--set", "epochs_per_iteration=1"]
     result = runner.invoke(app, args)
     assert result.exit_code == 0, result.output
-    assert (tmp_path / "c" / "best.pt").is_file() and (tmp_path / "c" / "rounds" / "round_001.pt").is_file()
+    assert (tmp_path / "c" / "best.pt").is_file() and len(list((tmp_path / "c" / "evals").iterdir())) == 1
     again = runner.invoke(app, args)
     assert again.exit_code != 0 and "--resume" in again.output
     bad = runner.invoke(app, ["train", "--preset", "climb", "--out", str(tmp_path / "d"), "--set", "lr=-1"])
     assert bad.exit_code != 0 and "lr" in bad.output
     evaluated = runner.invoke(app, ["eval", "--policy", str(tmp_path / "c"), "--episodes", "1", "--json"])
     assert evaluated.exit_code == 0, evaluated.output
+    resumed = runner.invoke(app, ["train", "--resume", str(tmp_path / "c"), "--set", "iterations=2"])
+    assert resumed.exit_code == 0, resumed.output  # no --preset climb needed: config.json says it

@@ -43,16 +43,20 @@ def _stairs(terrain: str, rise_m, tread_m, num_steps, friction):
         _fail(str(exc))
 
 
-def _controller_factory(policy: str):
+def _controller_factory(policy: str, env_id: str | None = None):
     """(controller factory, env kwargs it needs); a policy that cannot be loaded is a clear error."""
+    from flipper_rl import ENV_ID
     from flipper_rl.controllers import REFERENCE_CONTROLLERS
     from flipper_rl.policies import controller_factory
+    from flipper_rl.storage import CheckpointError
 
     try:
-        return controller_factory(policy)
-    except (FileNotFoundError, ValueError, RuntimeError) as exc:
+        return controller_factory(policy, env_id or ENV_ID)
+    except (FileNotFoundError, CheckpointError) as exc:
         _fail(f"--policy {policy!r}: {exc}. Allowed: {', '.join(REFERENCE_CONTROLLERS)}, 'pretrained', "
               "a run directory or a checkpoint file")
+    except (ValueError, RuntimeError) as exc:
+        _fail(f"--policy {policy!r}: {exc}")
 
 
 @app.command("eval")
@@ -60,7 +64,7 @@ def eval_cmd(
     policy: Annotated[str, typer.Option(help="scripted | flat | paper-posture | random | pretrained | a run "
                                              "directory or checkpoint file")] = "scripted",
     episodes: Annotated[int, typer.Option(min=1, help="Number of seeded episodes.")] = 20,
-    seed: Annotated[int, typer.Option(help="Seed of the first episode (episode i uses seed + i).")] = 0,
+    seed: Annotated[int, typer.Option(min=0, help="Seed of the first episode (episode i uses seed + i).")] = 0,
     terrain: Annotated[str, typer.Option(help="standard | random | train | heldout (random flights; train and "
                                               "heldout are the two halves of random).")] = "standard",
     rise_m: Annotated[float | None, typer.Option(help="Override the rise of every step (m).")] = None,
@@ -72,22 +76,20 @@ def eval_cmd(
     as_json: Annotated[bool, typer.Option("--json", help="Print a JSON summary as the last line.")] = False,
 ) -> None:
     """Evaluate a controller over seeded episodes and print a table (and JSON)."""
-    if env is not None:
-        from flipper_rl.policies import evaluate_other_env
+    from flipper_rl import ENV_ID
+    from flipper_rl.evaluation import evaluate, format_table
 
-        try:
-            summary = evaluate_other_env(policy, env, episodes, seed)
-        except (FileNotFoundError, ValueError, RuntimeError) as exc:
-            _fail(str(exc))
-        typer.echo(f"{policy} on {env}: mean return {summary['mean_return']:.1f} over {episodes} episodes")
-    else:
-        from flipper_rl.evaluation import evaluate, format_table
-
-        factory, needs = _controller_factory(policy)
+    factory, needs = _controller_factory(policy, env)
+    if env is None or env == ENV_ID:
+        env_id, where = ENV_ID, f"{terrain} stairs"
         env_kwargs = {**_stairs(terrain, rise_m, tread_m, num_steps, friction), **needs}
-        summary, _ = evaluate(factory, episodes, seed, env_kwargs, progress=True)
-        summary = {"policy": policy, "terrain": terrain, **summary}
-        typer.echo(format_table(summary, f"{policy} on {terrain} stairs"))
+    else:
+        if terrain != "standard" or any(v is not None for v in (rise_m, tread_m, num_steps, friction)):
+            _fail(f"--terrain/--rise-m/--tread-m/--num-steps/--friction apply to the stairs env, not --env {env}")
+        env_id, where, env_kwargs = env, env, {}
+    summary, _ = evaluate(factory, episodes, seed, env_kwargs, progress=True, env_id=env_id)
+    summary = {"policy": policy, "env": env_id, "terrain": terrain if env_id == ENV_ID else None, **summary}
+    typer.echo(format_table(summary, f"{policy} on {where}"))
     if as_json:
         typer.echo(json.dumps(summary))
 
@@ -131,7 +133,7 @@ def video(
     controller = factory(seed)
     try:
         result = record_episode(controller, out, seed=seed, env_kwargs=env_kwargs, width=width, height=height)
-    except ValueError as exc:
+    except (ValueError, OSError) as exc:
         _fail(str(exc))
     outcome = "reached the goal" if result.success else "flipped over" if result.flipped else "did not finish"
     typer.echo(f"wrote {out}: {policy} {outcome} in {result.steps * 0.25:.2f} s simulated "

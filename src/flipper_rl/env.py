@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
@@ -12,13 +13,32 @@ from gymnasium import spaces
 from flipper_rl.depth_codec import DEPTH_MAX_M
 from flipper_rl.rendering import SceneRenderer
 from flipper_rl.rewards import TERMS, RewardWeights
-from flipper_rl.robot import FLIPPER_LIMIT_RAD, RobotHandles
+from flipper_rl.robot import FLIPPER_LIMIT_RAD, ROBOT_WIDTH_M, RobotHandles
 from flipper_rl.scene import build_model
 from flipper_rl.sensors import DepthCamera, DepthCameraSpec, Imu, ImuSpec
-from flipper_rl.terrain import PRESETS, StairDistribution, StairSpec
+from flipper_rl.terrain import LIMITS, PRESETS, StairDistribution, StairSpec
+from flipper_rl.validation import check_bool, check_choice, check_instance, check_number, check_typed, show
 
 RANDOM_TERRAINS = {"random": "all", "train": "train", "heldout": "heldout"}
 """Terrain names that draw a flight per episode, and the distribution split each draws from."""
+TERRAIN_NAMES = (*PRESETS, *RANDOM_TERRAINS)
+"""Every accepted ``terrain`` name: the presets, then the random ones."""
+RESET_OPTIONS = ("stairs",)
+"""Keys ``reset(options=...)`` accepts."""
+MAX_SUBSTEPS = 1000
+"""Most physics steps per control step (the default has 100): keeps a step under ~50 ms."""
+MAX_START_X_JITTER_M = LIMITS["approach_m"][0]
+"""Largest start-position jitter along x: the shortest approach allowed, so the front of the tracks
+never starts on or past the first riser."""
+MAX_START_Y_JITTER_M = round((LIMITS["width_m"][0] - ROBOT_WIDTH_M) / 2, 9)  # unrounded: 0.049999...
+"""Largest start-position jitter along y: on the narrowest flight allowed, the robot still starts
+wholly in front of it."""
+MAX_START_YAW_JITTER_DEG = 30.0
+"""Largest start-heading jitter. The belts cannot steer, so a heading error carries the robot
+sideways by tan(yaw) per metre forward: at 30 deg, driving from the centre line of the standard flight,
+it meets the first riser 0.35 m off-centre, still within that flight's 0.40 m of lateral room."""
+RENDER_PX_LIMITS = {"ge": 16, "le": 4096}
+"""Accepted ``render_width`` / ``render_height`` (px)."""
 FRAMES = 4
 """Frames per camera in an observation, and IMU samples averaged (the paper's 4 x 0.25 s)."""
 
@@ -60,12 +80,25 @@ class FlipperStairsEnv(gym.Env):
       registered TimeLimit wrapper.
 
     ## Arguments
-    ``terrain``: a preset name (``"standard"``), ``"random"`` for the randomized
-    distribution (``"train"`` / ``"heldout"`` for its two halves, see
-    :class:`StairDistribution`), or a :class:`StairSpec`. ``reset(options={"stairs": StairSpec})`` overrides
-    it for one episode. Reward weights: see :class:`RewardWeights`. ``render_mode``:
-    ``"rgb_array"`` (chase camera) or ``"depth_array"`` (the latest front and back depth images side by
-    side, 34 x 68, metres).
+    Every argument is checked in the constructor; a bad one raises ValueError naming it, the value
+    and what is allowed. Numbers must be finite; ranges are inclusive.
+
+    - ``terrain``: a preset name (``"standard"``), ``"random"`` for the randomized distribution
+      (``"train"`` / ``"heldout"`` for its two halves, see :class:`StairDistribution`), or a
+      :class:`StairSpec`. ``reset(options={"stairs": StairSpec})`` overrides it for one episode
+      (``"stairs"`` is the only option). ``distribution``: None or a :class:`StairDistribution`.
+    - ``belt_speed_mps`` 0-1; ``control_dt_s`` 0.01-2, a whole multiple of ``physics_dt_s``
+      1e-4-0.01, with at most 1000 physics steps per control step; ``imu_samples_per_step``
+      1 to that number of physics steps; ``flip_tilt_deg`` 30-180.
+    - ``start_x_jitter_m`` 0-0.1 (the shortest approach a flight may have), ``start_y_jitter_m``
+      0-0.05 (the side room on the narrowest flight), ``start_yaw_jitter_deg`` 0-30.
+    - Reward weights: see :class:`RewardWeights` (each 0-1e6, ``stuck_threshold_m`` 0-2);
+      ``reward``: ``"paper"`` or ``"shaped"``.
+    - ``imu``: None or an :class:`ImuSpec`; ``camera``: None or a :class:`DepthCameraSpec` (each checks
+      its own fields); ``proprioception``: a bool.
+    - ``render_mode``: None, ``"rgb_array"`` (chase camera) or ``"depth_array"`` (the latest front and
+      back depth images side by side, 34 x 68, metres); ``render_width`` / ``render_height``: whole
+      numbers 16-4096 (px).
     """
 
     metadata = {"render_modes": ["rgb_array", "depth_array"], "render_fps": 4}
@@ -98,27 +131,42 @@ class FlipperStairsEnv(gym.Env):
         render_width: int = 640,
         render_height: int = 480,
     ):
-        if isinstance(terrain, str) and terrain not in (*PRESETS, *RANDOM_TERRAINS):
-            raise ValueError(
-                f"terrain={terrain!r}; allowed: {', '.join([*PRESETS, *RANDOM_TERRAINS])} or a StairSpec"
-            )
-        if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(f"render_mode={render_mode!r}; allowed: {self.metadata['render_modes']}")
-        _check_positive("belt_speed_mps", belt_speed_mps, 0.0, 1.0)
-        _check_positive("control_dt_s", control_dt_s, 0.01, 2.0)
-        _check_positive("physics_dt_s", physics_dt_s, 1e-4, 0.01)
-        _check_positive("flip_tilt_deg", flip_tilt_deg, 30.0, 180.0)
+        # Every keyword is checked here, before any work: a bad value must fail now, naming
+        # itself, and not at reset or deep inside MuJoCo.
+        if not (isinstance(terrain, StairSpec) or (isinstance(terrain, str) and terrain in TERRAIN_NAMES)):
+            raise ValueError(f"terrain={show(terrain)}; allowed: {', '.join(TERRAIN_NAMES)} or a StairSpec")
+        check_instance("distribution", distribution, StairDistribution, optional=True)
+        check_choice("render_mode", render_mode, (None, *self.metadata["render_modes"]))
+        belt_speed_mps = check_number("belt_speed_mps", belt_speed_mps, ge=0.0, le=1.0)
+        control_dt_s = check_number("control_dt_s", control_dt_s, ge=0.01, le=2.0)
+        physics_dt_s = check_number("physics_dt_s", physics_dt_s, ge=1e-4, le=0.01)
+        flip_tilt_deg = check_number("flip_tilt_deg", flip_tilt_deg, ge=30.0, le=180.0)
         substeps = control_dt_s / physics_dt_s
         if abs(substeps - round(substeps)) > 1e-6:
             raise ValueError(
                 f"control_dt_s={control_dt_s} must be a whole multiple of physics_dt_s={physics_dt_s}"
             )
         self.n_substeps = int(round(substeps))
-        if not isinstance(imu_samples_per_step, int) or not 1 <= imu_samples_per_step <= self.n_substeps:
+        if self.n_substeps > MAX_SUBSTEPS:
             raise ValueError(
-                f"imu_samples_per_step={imu_samples_per_step!r} must be a whole number in "
-                f"[1, {self.n_substeps}] (the physics steps of a control step)"
+                f"control_dt_s={control_dt_s} / physics_dt_s={physics_dt_s} = {self.n_substeps} physics steps "
+                f"per control step; allowed: at most {MAX_SUBSTEPS} (lengthen physics_dt_s or shorten control_dt_s)"
             )
+        imu_samples_per_step = check_typed("imu_samples_per_step", int, imu_samples_per_step, {"ge": 1})
+        if imu_samples_per_step > self.n_substeps:
+            raise ValueError(
+                f"imu_samples_per_step={imu_samples_per_step!r}; allowed: 1 to {self.n_substeps}, the physics "
+                f"steps of a control step (control_dt_s={control_dt_s} / physics_dt_s={physics_dt_s})"
+            )
+        start_x_jitter_m = check_number("start_x_jitter_m", start_x_jitter_m, ge=0.0, le=MAX_START_X_JITTER_M)
+        start_y_jitter_m = check_number("start_y_jitter_m", start_y_jitter_m, ge=0.0, le=MAX_START_Y_JITTER_M)
+        start_yaw_jitter_deg = check_number("start_yaw_jitter_deg", start_yaw_jitter_deg, ge=0.0,
+                                            le=MAX_START_YAW_JITTER_DEG)
+        check_instance("imu", imu, ImuSpec, optional=True)
+        check_instance("camera", camera, DepthCameraSpec, optional=True)
+        proprioception = check_bool("proprioception", proprioception)
+        render_width = check_typed("render_width", int, render_width, RENDER_PX_LIMITS)
+        render_height = check_typed("render_height", int, render_height, RENDER_PX_LIMITS)
         # Physics steps between IMU samples; as even as the division allows.
         base, extra = divmod(self.n_substeps, imu_samples_per_step)
         self._chunks = [base + (i < extra) for i in range(imu_samples_per_step)]
@@ -130,17 +178,19 @@ class FlipperStairsEnv(gym.Env):
         self.belt_speed_mps = float(belt_speed_mps)
         self.control_dt_s = float(control_dt_s)
         self.physics_dt_s = float(physics_dt_s)
-        self.imu_samples_per_step = int(imu_samples_per_step)
+        self.imu_samples_per_step = imu_samples_per_step
         self.flip_tilt_rad = float(np.radians(flip_tilt_deg))
         self.start_jitter = (float(start_x_jitter_m), float(start_y_jitter_m),
                              float(np.radians(start_yaw_jitter_deg)))
+        # RewardWeights checks its fields (and the variant, as ``reward``) under the env's keyword names.
         self.weights = RewardWeights(
-            tuple(gyro_weight), tuple(accel_weight), progress_weight, stuck_penalty,
-            stuck_threshold_m, flip_penalty, goal_reward, height_weight, reward,
+            gyro_weight=gyro_weight, accel_weight=accel_weight, progress_weight=progress_weight,
+            stuck_penalty=stuck_penalty, stuck_threshold_m=stuck_threshold_m, flip_penalty=flip_penalty,
+            goal_reward=goal_reward, height_weight=height_weight, variant=reward,
         )
         self.imu = Imu(imu)
         self.camera_spec = camera or DepthCameraSpec()
-        self.proprioception = bool(proprioception)
+        self.proprioception = proprioception
         self.render_mode = render_mode
         self._renderer = SceneRenderer(render_width, render_height)
 
@@ -165,7 +215,15 @@ class FlipperStairsEnv(gym.Env):
     # --- episode ---------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        options = options or {}
+        if options is None:
+            options = {}
+        if not isinstance(options, Mapping):
+            raise ValueError(f"options={show(options)} is a {type(options).__name__}; allowed: None or a dict "
+                             f"with keys {', '.join(map(repr, RESET_OPTIONS))}")
+        unknown = [key for key in options if key not in RESET_OPTIONS]
+        if unknown:
+            raise ValueError(f"options has unknown keys {', '.join(map(show, unknown))}; allowed: "
+                             f"{', '.join(map(repr, RESET_OPTIONS))}")
         stairs = options.get("stairs")
         if stairs is None:
             if isinstance(self.terrain, StairSpec):
@@ -175,7 +233,7 @@ class FlipperStairsEnv(gym.Env):
             else:
                 stairs = PRESETS[self.terrain]
         if not isinstance(stairs, StairSpec):
-            raise ValueError(f"options['stairs']={stairs!r} must be a StairSpec")
+            raise ValueError(f"options['stairs']={show(stairs)} must be a StairSpec")
         self._load(stairs)
         jx, jy, jyaw = self.start_jitter
         rng = self.np_random
@@ -203,7 +261,7 @@ class FlipperStairsEnv(gym.Env):
         if act.shape != (2,):
             raise ValueError(f"action has shape {act.shape}; expected (2,) = (front, rear) in [-1, 1]")
         if not np.all(np.isfinite(act)):
-            raise ValueError(f"action {action!r} contains NaN or infinity; expected finite values in [-1, 1]")
+            raise ValueError(f"action {show(action)} contains NaN or infinity; expected finite values in [-1, 1]")
         act = np.clip(act, -1.0, 1.0)
         self.robot.set_flipper_targets(act * FLIPPER_LIMIT_RAD)
 
@@ -242,6 +300,10 @@ class FlipperStairsEnv(gym.Env):
     def _load(self, stairs: StairSpec) -> None:
         if stairs != self.stairs or self.model is None:
             self.model = build_model(stairs, self.physics_dt_s)
+            # The scene's offscreen framebuffer is 640 x 480; a larger chase image needs a larger one.
+            vis = self.model.vis.global_
+            vis.offwidth = max(int(vis.offwidth), self._renderer.width)
+            vis.offheight = max(int(vis.offheight), self._renderer.height)
             self.front_cam = DepthCamera(self.model, "front_depth", self.camera_spec)
             self.back_cam = DepthCamera(self.model, "back_depth", self.camera_spec)
             self._renderer.close()
@@ -302,9 +364,4 @@ class FlipperStairsEnv(gym.Env):
 
     def close(self) -> None:
         self._renderer.close()
-
-
-def _check_positive(name: str, value: float, lo: float, hi: float) -> None:
-    if not isinstance(value, (int, float)) or not np.isfinite(value) or not lo <= value <= hi:
-        raise ValueError(f"{name}={value!r} is outside the allowed range [{lo}, {hi}]")
 

@@ -1,15 +1,38 @@
-"""Seeded evaluation of a controller: episodes, per-episode results and a summary."""
+"""Seeded evaluation of a controller: the one episode loop and the one result format.
+
+Everything that runs episodes to score them goes through :func:`run_episode` and
+:func:`summarize`: ``flipper-rl eval``, the evaluations inside training runs, the
+benchmarks and the results tables. A controller has ``reset(seed)`` and
+``act(obs, env) -> action`` (``env`` is the unwrapped env; only controllers that read
+the true state use it). On the stairs env every field is filled; on another
+Gymnasium env (Pendulum-v1) the stairs-specific ones are None, and success / flips
+are read from the usual ``info`` keys when the env reports them.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from tqdm import tqdm
 
 from flipper_rl import ENV_ID
+
+SUCCESS_KEYS = ("goal_reached", "success", "is_success")
+"""``info`` keys read (at the last step of an episode) as "reached the goal"."""
+FLIP_KEYS = ("flipped", "flip")
+"""``info`` keys read (at the last step of an episode) as "the robot flipped"."""
+
+
+def info_flag(info: dict[str, Any], keys: tuple[str, ...]) -> bool | None:
+    """First of ``keys`` present in ``info`` as a bool, None if the env reports none."""
+    for key in keys:
+        if key in info:
+            return bool(info[key])
+    return None
 
 
 @dataclass
@@ -18,70 +41,117 @@ class EpisodeResult:
 
     Attributes:
         seed: Seed the episode was reset with.
-        success: Reached the goal.
-        flipped: Flipped over.
+        success: Reached the goal (None: the env does not say).
+        flipped: Flipped over (None: the env does not say).
         episode_return: Sum of rewards.
         steps: Control steps taken.
-        climbed_fraction: Share of the flight's height gained at the end, 0..1.
+        climbed_fraction: Share of the flight's height gained at the end, 0..1 (stairs env only).
         time_to_goal_s: Simulated time to the goal (None if not reached).
-        mean_sq_gyro: Mean over steps of |gyro|^2, (rad/s)^2: the smoothness measure.
-        rise_m: Rise of the flight.
-        tread_m: Tread of the flight.
-        num_steps: Steps of the flight.
-        friction: Friction of the flight.
+        mean_sq_gyro: Mean over steps of |gyro|^2, (rad/s)^2: the smoothness measure (stairs env only).
+        rise_m: Rise of the flight (stairs env only).
+        tread_m: Tread of the flight (stairs env only).
+        num_steps: Steps of the flight (stairs env only).
+        friction: Friction of the flight (stairs env only).
     """
 
     seed: int
-    success: bool
-    flipped: bool
+    success: bool | None
+    flipped: bool | None
     episode_return: float
     steps: int
-    climbed_fraction: float
-    time_to_goal_s: float | None
-    mean_sq_gyro: float
-    rise_m: float
-    tread_m: float
-    num_steps: int
-    friction: float
+    climbed_fraction: float | None = None
+    time_to_goal_s: float | None = None
+    mean_sq_gyro: float | None = None
+    rise_m: float | None = None
+    tread_m: float | None = None
+    num_steps: int | None = None
+    friction: float | None = None
 
 
-def run_episode(env: gym.Env, controller, seed: int, options: dict | None = None) -> EpisodeResult:
-    """Run one episode of ``controller`` (``reset(seed)``, ``act(obs, env)``) on a wrapped env."""
+def run_episode(env: gym.Env, controller, seed: int, options: dict | None = None,
+                on_step: Callable[[Any, np.ndarray, dict], None] | None = None) -> EpisodeResult:
+    """Run one episode of ``controller`` on a (wrapped) env.
+
+    Args:
+        env: The env (as ``gymnasium.make`` returns it).
+        controller: Has ``reset(seed)`` and ``act(obs, unwrapped_env)``.
+        seed: Seed of ``env.reset`` and of the controller's own draws.
+        options: ``env.reset`` options (e.g. ``{"stairs": StairSpec}``).
+        on_step: Called as ``on_step(obs, action, info)`` after every step (e.g. to record actions).
+    """
     controller.reset(seed)
     obs, info = env.reset(seed=seed, options=options)
     base = env.unwrapped
     ret, steps, sq_gyro = 0.0, 0, 0.0
     while True:
-        obs, reward, terminated, truncated, info = env.step(controller.act(obs, base))
-        ret += reward
+        action = controller.act(obs, base)
+        obs, reward, terminated, truncated, info = env.step(action)
+        ret += float(reward)
         steps += 1
-        sq_gyro += info["sq_gyro"]
+        sq_gyro += float(info.get("sq_gyro", 0.0))
+        if on_step is not None:
+            on_step(obs, action, info)
         if terminated or truncated:
             break
-    stairs = info["stairs"]
-    return EpisodeResult(
-        seed=seed, success=bool(info["goal_reached"]), flipped=bool(info["flipped"]),
-        episode_return=float(ret), steps=steps, climbed_fraction=float(info["climbed_fraction"]),
-        time_to_goal_s=float(info["time_s"]) if info["goal_reached"] else None,
-        mean_sq_gyro=sq_gyro / steps, rise_m=stairs.rise_m, tread_m=stairs.tread_m,
-        num_steps=stairs.num_steps, friction=stairs.friction,
-    )
+    success = info_flag(info, SUCCESS_KEYS)
+    stairs = info.get("stairs")
+    result = EpisodeResult(seed=seed, success=success, flipped=info_flag(info, FLIP_KEYS),
+                           episode_return=ret, steps=steps)
+    if "time_s" in info and success:
+        result.time_to_goal_s = float(info["time_s"])
+    if "sq_gyro" in info:
+        result.mean_sq_gyro = sq_gyro / steps
+    if "climbed_fraction" in info:
+        result.climbed_fraction = float(info["climbed_fraction"])
+    if stairs is not None:
+        result.rise_m, result.tread_m = stairs.rise_m, stairs.tread_m
+        result.num_steps, result.friction = stairs.num_steps, stairs.friction
+    return result
+
+
+def _mean(values: list) -> float | None:
+    values = [v for v in values if v is not None]
+    return float(np.mean(values)) if values else None
 
 
 def summarize(results: list[EpisodeResult]) -> dict:
-    """Aggregate metrics over episodes (the JSON that ``flipper-rl eval --json`` prints)."""
-    n = len(results)
-    times = [r.time_to_goal_s for r in results if r.time_to_goal_s is not None]
+    """Aggregate metrics over episodes (the JSON that ``flipper-rl eval --json`` prints).
+
+    Rates and means the env gives no data for are None.
+    """
+    if not results:
+        raise ValueError("summarize needs at least one episode result")
+    flags = {"success_rate": [r.success for r in results], "flip_rate": [r.flipped for r in results]}
     return {
-        "episodes": n,
-        "success_rate": sum(r.success for r in results) / n,
-        "flip_rate": sum(r.flipped for r in results) / n,
+        "episodes": len(results),
+        **{k: _mean([None if f is None else float(f) for f in v]) for k, v in flags.items()},
         "mean_return": float(np.mean([r.episode_return for r in results])),
-        "mean_climbed_fraction": float(np.mean([r.climbed_fraction for r in results])),
-        "mean_time_to_goal_s": float(np.mean(times)) if times else None,
-        "mean_sq_gyro": float(np.mean([r.mean_sq_gyro for r in results])),
+        "std_return": float(np.std([r.episode_return for r in results])),
+        "mean_climbed_fraction": _mean([r.climbed_fraction for r in results]),
+        "mean_time_to_goal_s": _mean([r.time_to_goal_s for r in results]),
+        "mean_sq_gyro": _mean([r.mean_sq_gyro for r in results]),
         "mean_episode_steps": float(np.mean([r.steps for r in results])),
     }
+
+
+def evaluate_env(env: gym.Env, controller, episodes: int, seed: int,
+                 episode_options: Callable[[int], dict | None] | None = None,
+                 progress: bool = False) -> tuple[dict, list[EpisodeResult]]:
+    """Run ``episodes`` episodes seeded ``seed, seed+1, ...`` on an existing env.
+
+    Returns:
+        The summary dict and the per-episode results.
+    """
+    if not isinstance(episodes, int) or isinstance(episodes, bool) or episodes < 1:
+        raise ValueError(f"episodes={episodes!r} must be a whole number >= 1")
+    results: list[EpisodeResult] = []
+    bar = tqdm(range(episodes), desc="eval", unit="ep", disable=not progress, leave=False)
+    for i in bar:
+        s = seed + i
+        results.append(run_episode(env, controller, s, episode_options(s) if episode_options else None))
+        if results[-1].success is not None:
+            bar.set_postfix(success=f"{np.mean([bool(r.success) for r in results]):.2f}")
+    return summarize(results), results
 
 
 def evaluate(
@@ -91,6 +161,7 @@ def evaluate(
     env_kwargs: dict | None = None,
     episode_options: Callable[[int], dict | None] | None = None,
     progress: bool = True,
+    env_id: str = ENV_ID,
 ) -> tuple[dict, list[EpisodeResult]]:
     """Evaluate a controller on ``episodes`` episodes seeded ``seed, seed+1, ...``.
 
@@ -98,42 +169,39 @@ def evaluate(
         make_controller: Builds the controller from a seed (for its own random draws).
         episodes: Number of episodes (>= 1).
         seed: Seed of the first episode.
-        env_kwargs: Arguments of ``gymnasium.make(ENV_ID, ...)``.
+        env_kwargs: Arguments of ``gymnasium.make(env_id, ...)``.
         episode_options: Per-episode ``reset`` options from the episode's seed (e.g. a held-out
             flight); None uses the env's terrain.
         progress: Show a progress bar.
+        env_id: Gymnasium id (default: the stairs env).
 
     Returns:
         The summary dict and the per-episode results.
     """
-    if not isinstance(episodes, int) or episodes < 1:
+    if not isinstance(episodes, int) or isinstance(episodes, bool) or episodes < 1:
         raise ValueError(f"episodes={episodes!r} must be a whole number >= 1")
-    env = gym.make(ENV_ID, **(env_kwargs or {}))
-    controller = make_controller(seed)
-    results = []
-    bar = tqdm(range(episodes), desc="eval", unit="ep", disable=not progress, leave=False)
-    for i in bar:
-        s = seed + i
-        results.append(run_episode(env, controller, s, episode_options(s) if episode_options else None))
-        bar.set_postfix(success=f"{np.mean([r.success for r in results]):.2f}")
-    env.close()
-    return summarize(results), results
+    env = gym.make(env_id, **(env_kwargs or {}))
+    try:
+        return evaluate_env(env, make_controller(seed), episodes, seed, episode_options, progress)
+    finally:
+        env.close()
 
 
 def format_table(summary: dict, title: str) -> str:
-    """A human-readable table of a summary."""
+    """A human-readable table of a summary (rows the env gives no data for are left out)."""
     rows = [
-        ("episodes", f"{summary['episodes']}"),
-        ("success rate", f"{summary['success_rate']:.2f}"),
-        ("flip rate", f"{summary['flip_rate']:.2f}"),
-        ("mean return", f"{summary['mean_return']:.1f}"),
-        ("mean climbed fraction", f"{summary['mean_climbed_fraction']:.2f}"),
-        ("mean time to goal (s)", "-" if summary["mean_time_to_goal_s"] is None
-         else f"{summary['mean_time_to_goal_s']:.2f}"),
-        ("mean squared gyro (rad/s)^2", f"{summary['mean_sq_gyro']:.4f}"),
+        ("episodes", summary["episodes"], "{}"),
+        ("success rate", summary.get("success_rate"), "{:.2f}"),
+        ("flip rate", summary.get("flip_rate"), "{:.2f}"),
+        ("mean return", summary["mean_return"], "{:.1f}"),
+        ("mean climbed fraction", summary.get("mean_climbed_fraction"), "{:.2f}"),
+        ("mean time to goal (s)", summary.get("mean_time_to_goal_s"), "{:.2f}"),
+        ("mean squared gyro (rad/s)^2", summary.get("mean_sq_gyro"), "{:.4f}"),
     ]
-    width = max(len(k) for k, _ in rows)
+    stairs = summary.get("mean_sq_gyro") is not None
+    shown = [(k, "-" if v is None else fmt.format(v)) for k, v, fmt in rows
+             if v is not None or (stairs and k.startswith("mean time"))]
+    width = max(len(k) for k, _ in shown)
     lines = [title, "-" * (width + 12)]
-    lines += [f"{k:<{width}}  {v:>9}" for k, v in rows]
+    lines += [f"{k:<{width}}  {v:>9}" for k, v in shown]
     return "\n".join(lines)
-

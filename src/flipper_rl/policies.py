@@ -1,20 +1,23 @@
-"""Trained policies as controllers: load a run, a checkpoint or the shipped pretrained actor."""
+"""Controllers by name: the reference controllers, the shipped pretrained policy, a run or a checkpoint.
+
+This is what ``flipper-rl eval --policy``, ``video --policy`` and the benchmarks take.
+"""
 
 from __future__ import annotations
 
 from importlib import resources
 from pathlib import Path
 
-from flipper_rl.training.checkpoint import (
-    POLICY_KEYS,
-    find_checkpoint,
-    load_checkpoint,
-    load_policy,
-    save_checkpoint,
-)
+import gymnasium as gym
+
+from flipper_rl import ENV_ID
+from flipper_rl.agents.policy import PolicyController, load_policy
+from flipper_rl.storage import find_checkpoint, load_checkpoint, save_checkpoint
 
 OBSERVATION_KWARGS = ("proprioception",)
 """Env arguments that change the observation, so an evaluation must match the training run."""
+PRETRAINED = "pretrained"
+"""Name of the shipped learned controller."""
 
 
 def pretrained_path() -> Path:
@@ -22,47 +25,33 @@ def pretrained_path() -> Path:
     return Path(str(resources.files("flipper_rl").joinpath("pretrained/climb.pt")))
 
 
-class PolicyController:
-    """Adapts a trained policy (obs -> action) to the controller interface.
-
-    Args:
-        policy: Callable obs -> action.
-        env_kwargs: Env arguments the policy's observations need (e.g. ``proprioception``).
-    """
-
-    def __init__(self, policy, env_kwargs: dict | None = None):
-        self.policy = policy
-        self.env_kwargs = dict(env_kwargs or {})
-
-    def reset(self, seed: int | None = None) -> None:
-        reset = getattr(self.policy, "reset", None)
-        if reset is not None:
-            reset()
-
-    def act(self, obs, env):
-        return self.policy(obs)
-
-
 def load_controller(spec: str) -> PolicyController:
-    """A controller from ``"pretrained"``, a run directory or a checkpoint file."""
-    path = pretrained_path() if spec == "pretrained" else Path(spec)
-    if spec == "pretrained" and not path.exists():
+    """A controller from ``"pretrained"``, a run directory or a checkpoint file.
+
+    Raises:
+        FileNotFoundError, CheckpointError: Nothing loadable there.
+    """
+    path = pretrained_path() if spec == PRETRAINED else Path(spec)
+    if spec == PRETRAINED and not path.exists():
         raise FileNotFoundError(f"no pretrained policy shipped at {path}")
     policy = load_policy(path)
     env_kwargs = {k: v for k, v in policy.env_kwargs.items() if k in OBSERVATION_KWARGS}
     return PolicyController(policy, env_kwargs)
 
 
-def controller_factory(spec: str):
+def controller_factory(spec: str, env_id: str = ENV_ID):
     """(controller factory from a seed, env kwargs it needs) for a reference controller name,
-    ``"pretrained"``, a run directory or a checkpoint file.
+    ``"pretrained"``, a run directory or a checkpoint file, checked against the env it will run in.
 
     Raises:
-        FileNotFoundError, ValueError, RuntimeError: The trained policy cannot be loaded.
+        FileNotFoundError, ValueError, RuntimeError: The policy cannot be loaded or cannot act in
+            ``env_id`` (another observation or action space; a reference controller off the stairs).
     """
     from flipper_rl.controllers import REFERENCE_CONTROLLERS, make_controller
 
     if spec in REFERENCE_CONTROLLERS:
+        if env_id != ENV_ID:
+            raise ValueError(f"the reference controller {spec!r} drives only {ENV_ID}, not {env_id}")
         return (lambda seed: make_controller(spec, seed)), {}
     import torch
 
@@ -70,22 +59,33 @@ def controller_factory(spec: str):
     # on a 2-core machine whose other core is busy it stalls each forward (0.07 -> 28 ms).
     torch.set_num_threads(1)
     controller = load_controller(spec)
+    check_env_for(controller.policy, env_id, controller.env_kwargs)
     return (lambda seed: controller), controller.env_kwargs
 
 
-def evaluate_other_env(spec: str, env_id: str, episodes: int, seed: int) -> dict:
-    """Mean return of a trained policy on another Gymnasium env (e.g. Pendulum-v1)."""
-    from flipper_rl.agents.policy import evaluate_gym
+def check_env_for(policy, env_id: str, env_kwargs: dict) -> None:
+    """Refuse an env id that is not registered, or whose spaces the policy was not trained on.
 
-    return evaluate_gym(load_policy(Path(spec)), env_id, episodes, seed)
+    Raises:
+        ValueError: Naming the env and what is wrong.
+    """
+    if env_id.startswith("flipper_rl/"):
+        import flipper_rl  # noqa: F401  (registers the package's envs)
+    if env_id not in gym.registry:
+        raise ValueError(f"--env {env_id!r} is not a registered Gymnasium env")
+    env = gym.make(env_id, **(env_kwargs if env_id == ENV_ID else {}))
+    try:
+        policy.check_spaces(env.observation_space, env.action_space, env_id)
+    finally:
+        env.close()
 
 
-def export_policy(source: str | Path, destination: str | Path) -> Path:
-    """Write only what a policy needs (networks, spaces, config, evaluation) from a run's
-    checkpoint to ``destination``: this is how ``pretrained/climb.pt`` is made."""
-    payload = load_checkpoint(find_checkpoint(Path(source)))
-    keep = {k: payload[k] for k in (*POLICY_KEYS, "climb_config", "eval", "state") if k in payload}
+def export_policy(source: str | Path, destination: str | Path, extra: dict | None = None) -> Path:
+    """Write only the policy (and its evaluation) of a run's checkpoint to ``destination``: this is
+    how ``pretrained/climb.pt`` is made. ``extra`` entries are added (e.g. a model card)."""
+    payload = load_checkpoint(find_checkpoint(Path(source)), require=("policy",))
+    keep = {k: payload[k] for k in ("policy", "eval", "step", "wall_s") if k in payload}
     destination = Path(destination)
     destination.parent.mkdir(parents=True, exist_ok=True)
-    save_checkpoint(destination, keep)
+    save_checkpoint(destination, {"kind": "policy", **keep, **(extra or {})})
     return destination

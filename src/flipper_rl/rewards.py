@@ -32,13 +32,20 @@ height term is always 0.
 
 from __future__ import annotations
 
-import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from flipper_rl.validation import bounds, check_choice, validate_fields
+
 VARIANTS = ("paper", "shaped")
 """Reward variants: the paper's, and the paper's plus a height-gain term."""
+MAX_WEIGHT = 1e6
+"""Largest accepted reward weight: 1000 x the paper's largest (the flip penalty). Finite is not
+enough: a weight near the float maximum turns the first step's reward into inf."""
+MAX_STUCK_THRESHOLD_M = 2.0
+"""Largest accepted ``stuck_threshold_m``: the most a control step can cover (the top belt speed,
+1 m/s, for the longest control step, 2 s). Any higher threshold would only say "always stuck"."""
 TERMS = ("gyro", "inclination", "progress", "stuck", "height", "flip", "goal")
 """Reward terms, in the order the env reports them as ``info["reward_<term>"]``."""
 
@@ -59,32 +66,22 @@ class RewardWeights:
         variant: ``"paper"`` or ``"shaped"``.
     """
 
-    gyro_weight: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    accel_weight: tuple[float, float] = (0.05, 0.05)
-    progress_weight: float = 100.0
-    stuck_penalty: float = 5.0
-    stuck_threshold_m: float = 0.01
-    flip_penalty: float = 1000.0
-    goal_reward: float = 100.0
-    height_weight: float = 100.0
+    gyro_weight: tuple[float, float, float] = field(
+        default=(1.0, 1.0, 1.0), metadata=bounds(ge=0, le=MAX_WEIGHT, min_len=3, max_len=3))
+    accel_weight: tuple[float, float] = field(
+        default=(0.05, 0.05), metadata=bounds(ge=0, le=MAX_WEIGHT, min_len=2, max_len=2))
+    progress_weight: float = field(default=100.0, metadata=bounds(ge=0, le=MAX_WEIGHT))
+    stuck_penalty: float = field(default=5.0, metadata=bounds(ge=0, le=MAX_WEIGHT))
+    stuck_threshold_m: float = field(default=0.01, metadata=bounds(ge=0, le=MAX_STUCK_THRESHOLD_M))
+    flip_penalty: float = field(default=1000.0, metadata=bounds(ge=0, le=MAX_WEIGHT))
+    goal_reward: float = field(default=100.0, metadata=bounds(ge=0, le=MAX_WEIGHT))
+    height_weight: float = field(default=100.0, metadata=bounds(ge=0, le=MAX_WEIGHT))
     variant: str = "paper"
 
     def __post_init__(self) -> None:
-        if self.variant not in VARIANTS:
-            raise ValueError(f"reward={self.variant!r}; allowed: {', '.join(VARIANTS)}")
-        def check(name: str, value, length: int | None = None) -> None:
-            values = value if length else (value,)
-            if length and len(values) != length:
-                raise ValueError(f"{name}={value!r} must have {length} values")
-            for v in values:
-                if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-                    raise ValueError(f"{name}={value!r}: each value must be a finite number >= 0")
-
-        check("gyro_weight", self.gyro_weight, 3)
-        check("accel_weight", self.accel_weight, 2)
-        for name in ("progress_weight", "stuck_penalty", "stuck_threshold_m", "flip_penalty",
-                     "goal_reward", "height_weight"):
-            check(name, getattr(self, name))
+        # Named after the env keyword ``reward``, which is how users choose the variant.
+        check_choice("reward", self.variant, VARIANTS)
+        validate_fields(self)  # weights become plain floats in tuples (a list or array is accepted)
 
     # --- one method per term ---------------------------------------------------------
     def gyro(self, mean_sq_gyro: np.ndarray) -> float:

@@ -9,12 +9,20 @@ Kinect convention. Images are row-major with row 0 at the top.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
 
 from flipper_rl.depth_codec import DEPTH_MAX_M, DEPTH_MIN_M
+from flipper_rl.validation import bounds, validate_fields
+
+MAX_DEPTH_PX = 256
+"""Largest accepted depth image side (px). Ray casting costs about 0.3 us a ray: 256 x 256 on both
+cameras makes a control step ~7 x slower than the default 34 x 34 (about 50 ms against 7)."""
+MAX_IMU_RANGE = 1e4
+"""Largest accepted IMU range or noise (rad/s or m/s^2), far above any MEMS part (+-2000 deg/s =
+34.9 rad/s, +-200 g = 1962 m/s^2) and exact in float32, the observation's type."""
 
 # Rays see the terrain only (geom group 0). The robot's own geoms are left out
 # on purpose: with the cameras mounted ahead of the front and behind the rear
@@ -28,20 +36,28 @@ class DepthCameraSpec:
     """Intrinsics of a Kinect-like depth camera.
 
     Attributes:
-        width_px: Image width in pixels.
-        height_px: Image height in pixels.
-        hfov_deg: Horizontal field of view (deg).
-        vfov_deg: Vertical field of view (deg).
-        min_range_m: Nearest readable depth (m).
-        max_range_m: Farthest readable depth (m).
+        width_px: Image width in pixels, 1 to ``MAX_DEPTH_PX``.
+        height_px: Image height in pixels, 1 to ``MAX_DEPTH_PX``.
+        hfov_deg: Horizontal field of view (deg), in (0, 180).
+        vfov_deg: Vertical field of view (deg), in (0, 180).
+        min_range_m: Nearest readable depth (m), > 0 and below ``max_range_m``.
+        max_range_m: Farthest readable depth (m), at most ``DEPTH_MAX_M`` (4.5).
     """
 
-    width_px: int = 34
-    height_px: int = 34
-    hfov_deg: float = 57.0
-    vfov_deg: float = 43.0
-    min_range_m: float = DEPTH_MIN_M
-    max_range_m: float = DEPTH_MAX_M
+    width_px: int = field(default=34, metadata=bounds(ge=1, le=MAX_DEPTH_PX))
+    height_px: int = field(default=34, metadata=bounds(ge=1, le=MAX_DEPTH_PX))
+    # Below 180 deg: the ray directions scale with tan(fov / 2), infinite at 180.
+    hfov_deg: float = field(default=57.0, metadata=bounds(gt=0, lt=180))
+    vfov_deg: float = field(default=43.0, metadata=bounds(gt=0, lt=180))
+    # The observation space and the uint8 storage codec cover 0..DEPTH_MAX_M only.
+    min_range_m: float = field(default=DEPTH_MIN_M, metadata=bounds(gt=0, lt=DEPTH_MAX_M))
+    max_range_m: float = field(default=DEPTH_MAX_M, metadata=bounds(gt=0, le=DEPTH_MAX_M))
+
+    def __post_init__(self) -> None:
+        validate_fields(self)
+        if self.min_range_m >= self.max_range_m:
+            raise ValueError(f"min_range_m={self.min_range_m!r} with max_range_m={self.max_range_m!r}; "
+                             "allowed: min_range_m < max_range_m")
 
 
 class DepthCamera:
@@ -82,6 +98,8 @@ class DepthCamera:
 class ImuSpec:
     """Noise and range of the 6-axis IMU.
 
+    Ranges are > 0 and noise is >= 0, all at most ``MAX_IMU_RANGE``; a noise may not exceed its range.
+
     Attributes:
         gyro_noise_std_rad_s: Standard deviation of white noise on each gyro axis (rad/s).
         accel_noise_std_mps2: Standard deviation of white noise on each accelerometer axis (m/s^2).
@@ -89,10 +107,19 @@ class ImuSpec:
         accel_range_mps2: Saturation of the accelerometer (m/s^2), +-16 g.
     """
 
-    gyro_noise_std_rad_s: float = 0.01
-    accel_noise_std_mps2: float = 0.1
-    gyro_range_rad_s: float = 34.9
-    accel_range_mps2: float = 156.9
+    gyro_noise_std_rad_s: float = field(default=0.01, metadata=bounds(ge=0, le=MAX_IMU_RANGE))
+    accel_noise_std_mps2: float = field(default=0.1, metadata=bounds(ge=0, le=MAX_IMU_RANGE))
+    gyro_range_rad_s: float = field(default=34.9, metadata=bounds(gt=0, le=MAX_IMU_RANGE))
+    accel_range_mps2: float = field(default=156.9, metadata=bounds(gt=0, le=MAX_IMU_RANGE))
+
+    def __post_init__(self) -> None:
+        validate_fields(self)
+        # Noise beyond full scale would only saturate every reading.
+        for noise, full_scale in (("gyro_noise_std_rad_s", "gyro_range_rad_s"),
+                                  ("accel_noise_std_mps2", "accel_range_mps2")):
+            if getattr(self, noise) > getattr(self, full_scale):
+                raise ValueError(f"{noise}={getattr(self, noise)!r} exceeds {full_scale}="
+                                 f"{getattr(self, full_scale)!r}; allowed: at most the range")
 
     @property
     def bounds(self) -> np.ndarray:

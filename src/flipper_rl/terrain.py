@@ -9,11 +9,12 @@ flight is centred on y = 0; z = 0 is the floor.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
 from flipper_rl.robot import ROBOT_WIDTH_M, TRACK_HALF_LENGTH_M
+from flipper_rl.validation import bounds, check_choice, check_number, validate_fields
 
 NOSING_RADIUS_M = 0.01
 """Radius of the rounded step edges."""
@@ -62,15 +63,14 @@ class StairSpec:
         self.validate()
 
     def validate(self) -> None:
-        """Raise ValueError naming the first bad field and its allowed range."""
+        """Raise ValueError naming the first bad field and its allowed range.
+
+        Valid fields are stored as plain ``int`` (``num_steps``) and ``float``: a ``6.0`` or a
+        numpy scalar would otherwise reach code that needs the plain type (``range(num_steps)``).
+        """
         for name, (lo, hi) in LIMITS.items():
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
-                raise ValueError(f"{name}={value!r} is not a number; allowed range [{lo}, {hi}]")
-            if not math.isfinite(value) or not lo <= value <= hi:
-                raise ValueError(f"{name}={value!r} is outside the allowed range [{lo}, {hi}]")
-        if int(self.num_steps) != self.num_steps:
-            raise ValueError(f"num_steps={self.num_steps!r} must be a whole number")
+            value = check_number(name, getattr(self, name), ge=lo, le=hi, integer=name == "num_steps")
+            object.__setattr__(self, name, value)  # frozen dataclass
         if self.slope_deg > MAX_SLOPE_DEG:
             raise ValueError(
                 f"rise_m={self.rise_m} with tread_m={self.tread_m} gives a {self.slope_deg:.1f} deg "
@@ -117,6 +117,13 @@ class StairSpec:
 
 SPLITS = ("all", "train", "heldout")
 
+
+def _range_bounds(name: str) -> dict:
+    """Field metadata of a StairDistribution range: a (low, high) pair within ``LIMITS[name]``."""
+    lo, hi = LIMITS[name]
+    return bounds(ge=lo, le=hi, min_len=2, max_len=2)
+
+
 PRESETS: dict[str, StairSpec] = {
     "standard": StairSpec(),
 }
@@ -137,10 +144,11 @@ class StairDistribution:
             flipper control decides success (``standard``: 0.65 / tan(30.4 deg) = 1.11).
     """
 
-    rise_m: tuple[float, float] = (0.12, 0.20)
-    tread_m: tuple[float, float] = (0.25, 0.35)
-    num_steps: tuple[int, int] = (3, 10)
-    friction_ratio: tuple[float, float] = (1.08, 1.30)
+    rise_m: tuple[float, float] = field(default=(0.12, 0.20), metadata=_range_bounds("rise_m"))
+    tread_m: tuple[float, float] = field(default=(0.25, 0.35), metadata=_range_bounds("tread_m"))
+    num_steps: tuple[int, int] = field(default=(3, 10), metadata=_range_bounds("num_steps"))
+    # Any positive ratio; the friction it gives is checked against LIMITS in __post_init__.
+    friction_ratio: tuple[float, float] = field(default=(1.08, 1.30), metadata=bounds(gt=0, min_len=2, max_len=2))
     split: str = "all"
     """``"all"``, or ``"train"`` / ``"heldout"``: the two halves of a 4 x 4 x 4 checkerboard over
     (rise, tread, friction ratio) (see :meth:`cell_parity`). Learned controllers train on
@@ -149,8 +157,38 @@ class StairDistribution:
     training cell."""
 
     def __post_init__(self) -> None:
-        if self.split not in SPLITS:
-            raise ValueError(f"split={self.split!r}; allowed: {', '.join(SPLITS)}")
+        """Check that every flight :meth:`sample` can draw is a valid :class:`StairSpec`.
+
+        Raises:
+            ValueError: Naming the bad field (or pair of fields), its value and what is allowed.
+        """
+        validate_fields(self)
+        check_choice("split", self.split, SPLITS)
+        # The checkerboard splits each of these ranges into 4 cells: it needs a non-empty range.
+        for name in ("rise_m", "tread_m", "friction_ratio"):
+            lo, hi = getattr(self, name)
+            if not lo < hi:
+                raise ValueError(f"{name}={getattr(self, name)!r}; allowed: (low, high) with low < high")
+        if self.num_steps[0] > self.num_steps[1]:
+            raise ValueError(f"num_steps={self.num_steps!r}; allowed: (low, high) with low <= high")
+        # The extremes of the drawn flights are at the corners of the ranges; each expression is
+        # the one sample() and StairSpec compute, so rounding cannot put a draw past a corner.
+        (rise_lo, rise_hi), (tread_lo, tread_hi) = self.rise_m, self.tread_m
+        steepest_deg = math.degrees(math.atan2(rise_hi, tread_lo))
+        if steepest_deg > MAX_SLOPE_DEG:
+            raise ValueError(
+                f"rise_m={self.rise_m!r} with tread_m={self.tread_m!r} can draw a {steepest_deg:.1f} deg flight; "
+                f"allowed: at most {MAX_SLOPE_DEG} deg (rise_m[1] / tread_m[0] <= "
+                f"{math.tan(math.radians(MAX_SLOPE_DEG)):.3f})"
+            )
+        lo, hi = LIMITS["friction"]
+        least = self.friction_ratio[0] * rise_lo / tread_hi
+        most = self.friction_ratio[1] * rise_hi / tread_lo
+        if least < lo or most > hi:
+            raise ValueError(
+                f"friction_ratio={self.friction_ratio!r} with rise_m={self.rise_m!r} and tread_m={self.tread_m!r} "
+                f"draws friction {least:.3g} to {most:.3g}; allowed: friction within [{lo}, {hi}]"
+            )
 
     def cell_parity(self, rise_m: float, tread_m: float, friction_ratio: float) -> int:
         """0 for held-out cells, 1 for training cells of the 4 x 4 x 4 checkerboard."""

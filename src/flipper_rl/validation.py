@@ -49,6 +49,15 @@ def describe_range(ge=None, gt=None, le=None, lt=None, **_) -> str:
     return " and ".join(parts) if parts else "any finite value"
 
 
+def show(value: Any, max_chars: int = 100) -> str:
+    """``repr(value)`` for an error message: on one line (a numpy array's repr spans several) and
+    cut to ``max_chars``, so that the message stays one readable line whatever was passed."""
+    text = repr(value)
+    if "\n" in text:
+        text = " ".join(text.split())
+    return text if len(text) <= max_chars else text[: max_chars - 3] + "..."
+
+
 def _is_number(value: Any) -> bool:
     return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
 
@@ -63,19 +72,23 @@ def check_number(name: str, value: Any, *, ge: float | None = None, gt: float | 
     kind = "a whole number" if integer else "a finite number"
     allowed = describe_range(ge, gt, le, lt)
     if not _is_number(value):
-        raise ValueError(f"{name}={value!r} is not {kind}; allowed: {allowed}")
-    if not math.isfinite(float(value)):
-        raise ValueError(f"{name}={value!r} is not finite; allowed: {allowed}")
+        raise ValueError(f"{name}={show(value)} is not {kind}; allowed: {allowed}")
+    try:
+        finite = math.isfinite(float(value))
+    except OverflowError:  # a Python int past float range (10**400): as good as infinite
+        finite = False
+    if not finite:
+        raise ValueError(f"{name}={show(value)} is not finite; allowed: {allowed}")
     given = value
     if integer:
         if float(value) != int(value):
-            raise ValueError(f"{name}={value!r} is not a whole number; allowed: {allowed}")
+            raise ValueError(f"{name}={show(value)} is not a whole number; allowed: {allowed}")
         value = int(value)
     else:
-        value = float(value)
+        value = float(value) + 0.0  # -0.0 becomes 0.0: numpy's uniform(-x, x) refuses x = -0.0
     if ((ge is not None and value < ge) or (gt is not None and value <= gt)
             or (le is not None and value > le) or (lt is not None and value >= lt)):
-        raise ValueError(f"{name}={given!r} is out of range; allowed: {allowed}")
+        raise ValueError(f"{name}={show(given)} is out of range; allowed: {allowed}")
     return value
 
 
@@ -85,11 +98,12 @@ def check_choice(name: str, value: Any, allowed: Sequence[Any]) -> Any:
     Raises:
         ValueError: Naming ``name``, the value and the allowed choices.
     """
-    # equal *and* of the same kind: True == 1, but True is not the choice 1
-    ok = any(value == a and (type(value) is type(a) or (isinstance(value, str) and isinstance(a, str)))
+    # of the same kind *and* equal: True == 1, but True is not the choice 1. The kind is tested
+    # first so that a value whose == is not a bool (a numpy array) is never compared.
+    ok = any((type(value) is type(a) or (isinstance(value, str) and isinstance(a, str))) and value == a
              for a in allowed)
     if not ok:
-        raise ValueError(f"{name}={value!r}; allowed: {', '.join(repr(a) for a in allowed)}")
+        raise ValueError(f"{name}={show(value)}; allowed: {', '.join(repr(a) for a in allowed)}")
     return value
 
 
@@ -100,8 +114,21 @@ def check_bool(name: str, value: Any) -> bool:
         ValueError: Naming ``name`` and the value.
     """
     if not isinstance(value, (bool, np.bool_)):
-        raise ValueError(f"{name}={value!r} is not a bool; allowed: True or False")
+        raise ValueError(f"{name}={show(value)} is not a bool; allowed: True or False")
     return bool(value)
+
+
+def check_instance(name: str, value: Any, cls: type | tuple[type, ...], *, optional: bool = False) -> Any:
+    """``value`` if it is an instance of ``cls`` (or None, when ``optional``).
+
+    Raises:
+        ValueError: Naming ``name``, the value, its type and the allowed types.
+    """
+    if (optional and value is None) or isinstance(value, cls):
+        return value
+    names = " or ".join(c.__name__ for c in (cls if isinstance(cls, tuple) else (cls,)))
+    raise ValueError(f"{name}={show(value)} is a {type(value).__name__}; allowed: {names}"
+                     + (" or None" if optional else ""))
 
 
 def check_vector(name: str, value: Any, length: int, **limits: float | None) -> tuple[float, ...]:
@@ -111,7 +138,7 @@ def check_vector(name: str, value: Any, length: int, **limits: float | None) -> 
         ValueError: Naming ``name``, the value and what is allowed.
     """
     if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != length:
-        raise ValueError(f"{name}={value!r} must be {length} numbers, each {describe_range(**limits)}")
+        raise ValueError(f"{name}={show(value)} must be {length} numbers, each {describe_range(**limits)}")
     return tuple(check_number(f"{name}[{i}]", v, **limits) for i, v in enumerate(value))
 
 
@@ -144,7 +171,8 @@ def describe_type(tp: Any) -> str:
 def check_typed(name: str, tp: Any, value: Any, limits: dict[str, Any] | None = None) -> Any:
     """Check ``value`` against type hint ``tp`` and numeric ``limits``; returns it normalised.
 
-    Supports bool, int, float, str, Literal[...], tuple[int | float, ...], dict and ``X | None``.
+    Supports bool, int, float, str, Literal[...], tuple[int | float, ...] (given as a tuple, list or
+    1-D numpy array), dict and ``X | None``.
 
     Raises:
         ValueError: Naming ``name``, the value and what is allowed.
@@ -159,27 +187,34 @@ def check_typed(name: str, tp: Any, value: Any, limits: dict[str, Any] | None = 
     if tp is bool:
         return check_bool(name, value)
     if tp is int:
-        if isinstance(value, float) or not _is_number(value):
-            raise ValueError(f"{name}={value!r} is not a whole number; allowed: {describe_range(**num)}")
+        if isinstance(value, (float, np.floating)) or not _is_number(value):
+            raise ValueError(f"{name}={show(value)} is not a whole number; allowed: {describe_range(**num)}")
         return check_number(name, value, integer=True, **num)
     if tp is float:
         return check_number(name, value, **num)
     if typing.get_origin(tp) is tuple:
         elem = typing.get_args(tp)[0] if typing.get_args(tp) else int
-        if not isinstance(value, (tuple, list)):
-            raise ValueError(f"{name}={value!r} is not {describe_type(tp)}")
+        if isinstance(value, np.ndarray) and value.ndim == 1:
+            value = list(value)  # e.g. np.ones(3) for a weight vector; elements are checked below
         lo, hi = limits.get("min_len"), limits.get("max_len")
+        count = str(lo) if lo is not None and lo == hi else f"{lo or 0} to {hi if hi is not None else 'any'}"
+        if not isinstance(value, (tuple, list)):
+            raise ValueError(f"{name}={show(value)} is not {describe_type(tp)}; allowed: {count} "
+                             f"{'whole numbers' if elem is int else 'numbers'}, each {describe_range(**num)}")
         if (lo is not None and len(value) < lo) or (hi is not None and len(value) > hi):
-            raise ValueError(f"{name}={value!r} has {len(value)} entries; allowed: "
-                             f"{lo if lo is not None else 0} to {hi if hi is not None else 'any'}")
+            raise ValueError(f"{name}={show(value)} has {len(value)} entries; allowed: {count}")
         return tuple(check_typed(f"{name}[{i}]", elem, v, num) for i, v in enumerate(value))
     if tp is dict or typing.get_origin(tp) is dict:
         if not isinstance(value, dict):
-            raise ValueError(f"{name}={value!r} is not a JSON object")
+            raise ValueError(f"{name}={show(value)} is not a JSON object")
+        return value
+    if dataclasses.is_dataclass(tp):  # a nested config: validated by its own __post_init__
+        if not isinstance(value, tp):
+            raise ValueError(f"{name}={show(value)} is not a {tp.__name__}")
         return value
     if tp is str:
         if not isinstance(value, str) or not value:
-            raise ValueError(f"{name}={value!r} is not a non-empty text")
+            raise ValueError(f"{name}={show(value)} is not a non-empty text")
         return value
     raise TypeError(f"field {name!r}: unsupported type {tp!r}")  # a programming error, not input
 

@@ -88,8 +88,8 @@ def _few_threads():
 
 @pytest.fixture
 def pendulum_config():
-    """Factory of small, quick Pendulum-v1 configs (MLP encoders)."""
-    from flipper_rl.agents.config import make_config
+    """Factory of small, quick Pendulum-v1 DDPG run configs (MLP encoders); overrides by field name."""
+    from flipper_rl.training.config import make_config
 
     def make(**overrides):
         values = dict(env_id="Pendulum-v1", total_steps=400, learning_starts=100,
@@ -103,7 +103,7 @@ def pendulum_config():
 @pytest.fixture
 def synth_config():
     """Factory of small configs on the synthetic stacking Dict env (conv encoders)."""
-    from flipper_rl.agents.config import make_config
+    from flipper_rl.training.config import make_config
 
     def make(**overrides):
         values = dict(env_id=SYNTH_ID, env_kwargs={"episode_len": 30, "terminate_prob": 0.02},

@@ -29,17 +29,20 @@ def test_train_resume_plot(cli, tmp_path):
     assert res.exit_code == 0, res.output
     assert json.loads(res.output.strip().splitlines()[-1])["steps"] == 200
     config = json.loads((run / "config.json").read_text())
-    assert config["seed"] == 3 and config["hidden"] == [16]
+    assert config["loop"]["seed"] == 3 and config["agent"]["network"]["hidden"] == [16]
     res = cli("train", "--resume", run, "--total-steps", 400, "--no-progress")
     assert res.exit_code == 0, res.output
     assert json.loads(res.output.strip().splitlines()[-1])["steps"] == 400
+    assert "resuming" in res.output
+    res = cli("train", "--resume", run, "--total-steps", 400, "--no-progress")
+    assert res.exit_code == 0 and "already complete" in res.output
     res = cli("plot", run, "--out", tmp_path / "fig.png")
     assert res.exit_code == 0 and (tmp_path / "fig.png").is_file()
 
 
 def test_clear_errors(cli, tmp_path):
     res = cli("train", "--out", tmp_path / "x", "--set", "tau=abc")
-    assert res.exit_code == 2 and "'tau'" in res.output
+    assert res.exit_code == 2 and "tau" in res.output and "'abc'" in res.output
     res = cli("train", "--out", tmp_path / "x", "--set", "bogus=1")
     assert res.exit_code == 2 and "bogus" in res.output
     res = cli("train", "--preset", "slow", "--out", tmp_path / "x")
@@ -48,6 +51,14 @@ def test_clear_errors(cli, tmp_path):
     assert res.exit_code == 2 and "--out" in res.output
     res = cli("train", "--resume", tmp_path / "none")
     assert res.exit_code == 2 and "config.json" in res.output
+    res = cli("train", "--out", tmp_path / "x", "--set", "updates_per_step=inf")
+    assert res.exit_code == 2 and "updates_per_step" in res.output and "finite" in res.output
+    res = cli("train", "--out", tmp_path / "x", "--algo", "nope")
+    assert res.exit_code == 2 and "ddpg" in res.output
+    res = cli("train", "--out", tmp_path / "x", "--env", "NoSuchEnv-v0", "--total-steps", 10)
+    assert res.exit_code == 2 and "NoSuchEnv-v0" in res.output
+    res = cli("train", "--resume", tmp_path / "x", "--preset", "paper")
+    assert res.exit_code == 2 and "config.json says" in res.output
     res = cli("plot", tmp_path, "--out", tmp_path / "f.png")
     assert res.exit_code == 2 and "metrics.csv" in res.output
 

@@ -1,63 +1,92 @@
-"""Config presets, validation and ``--set`` overrides."""
+"""Run configs: presets, validation of every field, ``--set`` overrides, JSON round trip."""
 
 from __future__ import annotations
 
+import dataclasses
+import inspect
 import json
 
 import pytest
 
-from flipper_rl.agents.config import PRESETS, AgentConfig, apply_sets, make_config
+from flipper_rl.agents.registry import ALGORITHMS, PRESETS, algorithm
+from flipper_rl.training.config import RunConfig, apply_sets, make_config
 
 
 def test_presets():
     paper = make_config("paper")
-    assert (paper.actor_lr, paper.critic_lr, paper.tau) == (1e-6, 1e-6, 1e-5)
-    assert paper.buffer_size == 45000 and paper.noise == "ou" and paper.max_episode_steps == 150
-    assert paper.reward == "paper"
+    assert paper.algo == "ddpg" and paper.preset == "paper"
+    assert (paper.agent.actor_lr, paper.agent.critic_lr, paper.agent.tau) == (1e-6, 1e-6, 1e-5)
+    assert paper.agent.buffer_size == 45000 and paper.agent.noise == "ou" and paper.env.max_episode_steps == 150
+    assert paper.env.reward == "paper"
     fast = make_config("fast")
-    assert (fast.actor_lr, fast.critic_lr, fast.tau, fast.batch_size) == (1e-4, 1e-3, 5e-3, 64)
-    assert set(PRESETS) == {"paper", "fast"}
+    assert (fast.agent.actor_lr, fast.agent.critic_lr, fast.agent.tau, fast.agent.batch_size) == (1e-4, 1e-3, 5e-3, 64)
+    climb = make_config("climb")
+    assert climb.algo == "dagger" and climb.loop.total_steps is None
+    assert climb.env.env_kwargs == {"terrain": "train", "proprioception": True}
+    assert climb.env.eval_env_kwargs == {"terrain": "standard"}
+    assert set(PRESETS) == {"paper", "fast", "climb"}
+    assert make_config() == fast  # no preset and no algo: fast
+    assert make_config(algo="ddpg").agent.actor_lr == 1e-4
 
 
-def test_every_field_documented_and_settable():
-    import inspect
+def _text(value) -> str:
+    if isinstance(value, tuple | list):
+        return ",".join(map(str, value))
+    if isinstance(value, dict):
+        return json.dumps(value)
+    return "none" if value is None else str(value)
 
-    source = inspect.getsource(AgentConfig)
-    cfg = AgentConfig()
-    for name, value in cfg.to_json().items():
-        assert f'    {name}:' in source
-        after = source.split(f"    {name}:", 1)[1].split("\n", 2)[1]
-        assert after.strip().startswith('"""'), f"field {name} lacks a docstring"
-        if isinstance(value, tuple | list):
-            text = ",".join(map(str, value))
-        elif isinstance(value, dict):
-            text = json.dumps(value)
-        else:
-            text = "none" if value is None else str(value)
-        assert getattr(apply_sets(cfg, [f"{name}={text}"]), name) == value
+
+@pytest.mark.parametrize("algo", list(ALGORITHMS))
+def test_every_field_documented_and_settable_by_path_and_by_name(algo):
+    cfg = make_config(algo=algo)
+    for path, (owner, f) in cfg.leaves().items():
+        source = inspect.getsource(type(owner))
+        after = source.split(f"    {f.name}:", 1)[1].split("\n", 2)[1]
+        assert after.strip().startswith('"""'), f"field {path} lacks a docstring"
+        value = getattr(owner, f.name)
+        assert _leaf(apply_sets(cfg, [f"{path}={_text(value)}"]), path) == value
+    assert _leaf(apply_sets(cfg, ["seed=7"]), "loop.seed") == 7
+
+
+def _leaf(cfg: RunConfig, path: str):
+    owner, f = cfg.leaves()[path]
+    return getattr(owner, f.name)
 
 
 def test_set_parses_types():
     cfg = make_config("fast", sets=["tau=0.02", "total_steps=2e4", "net=3d", "hidden=64,32",
                                     "random_warmup=false", "max_episode_steps=none",
-                                    'env_kwargs={"proprioception": true}'])
-    assert cfg.tau == 0.02 and cfg.total_steps == 20000 and cfg.net == "3d"
-    assert cfg.hidden == (64, 32) and cfg.random_warmup is False
-    assert cfg.max_episode_steps is None and cfg.env_kwargs == {"proprioception": True}
+                                    'env_kwargs={"proprioception": true}', "checkpoint_every_s=30"])
+    assert cfg.agent.tau == 0.02 and cfg.loop.total_steps == 20000 and cfg.agent.network.net == "3d"
+    assert cfg.agent.network.hidden == (64, 32) and cfg.agent.random_warmup is False
+    assert cfg.env.max_episode_steps is None and cfg.env.env_kwargs == {"proprioception": True}
+    assert cfg.loop.checkpoint_every_s == 30.0
 
 
 @pytest.mark.parametrize(("item", "names"), [
     ("taux=1", ["taux", "allowed"]),
-    ("tau=fast", ["'tau'", "'fast'", "float"]),
-    ("tau=0", ["'tau'", "(0, 1]"]),
-    ("net=4d", ["'net'", "'2d'", "'3d'"]),
-    ("batch_size=3.5", ["'batch_size'", "int"]),
-    ("random_warmup=maybe", ["'random_warmup'", "bool"]),
-    ("hidden=a,b", ["'hidden'", "integers"]),
-    ("env_kwargs=[1]", ["'env_kwargs'", "JSON object"]),
-    ("gamma=1.5", ["'gamma'", "[0, 1]"]),
-    ("batch_size=100000", ["'batch_size'", "buffer_size"]),
-    ("noise", ["field=value"]),
+    ("tau=fast", ["tau", "'fast'", "number"]),
+    ("tau=0", ["tau", "> 0"]),
+    ("net=4d", ["net", "'2d'", "'3d'"]),
+    ("batch_size=3.5", ["batch_size", "whole number"]),
+    ("random_warmup=maybe", ["random_warmup", "true or false"]),
+    ("hidden=a,b", ["hidden", "integers"]),
+    ("env_kwargs=[1]", ["env_kwargs", "JSON object"]),
+    ("gamma=1.5", ["gamma", "<= 1"]),
+    ("batch_size=50000", ["batch_size", "buffer_size"]),
+    ("noise", ["name=value"]),
+    # the issue's reproductions: accepted before, then hung or died far from the cause
+    ("updates_per_step=inf", ["updates_per_step", "finite"]),
+    ("updates_per_step=1e9", ["updates_per_step", "<= 64"]),
+    ("actor_lr=inf", ["actor_lr", "finite"]),
+    ("critic_lr=inf", ["critic_lr", "finite"]),
+    ("noise_sigma=inf", ["noise_sigma", "finite"]),
+    ("noise_sigma=nan", ["noise_sigma", "finite"]),
+    ("seed=-1", ["seed", ">= 0"]),
+    ("device=tpu", ["device", "'cpu'"]),
+    ("checkpoint_every_s=0", ["checkpoint_every_s", "> 0"]),
+    ("noise_theta=2", ["noise_theta", "noise_dt"]),
 ])
 def test_bad_values_name_field_and_allowed(item, names):
     with pytest.raises(ValueError) as info:
@@ -66,18 +95,34 @@ def test_bad_values_name_field_and_allowed(item, names):
         assert name in str(info.value)
 
 
-def test_bad_preset_and_direct_values():
+def test_bad_preset_algo_and_direct_values():
     with pytest.raises(ValueError, match="preset"):
         make_config("slow")
-    with pytest.raises(ValueError, match="'actor_lr'"):
-        AgentConfig(actor_lr=-1.0)
-    with pytest.raises(ValueError, match="'seed'"):
-        AgentConfig(seed="0")
+    with pytest.raises(ValueError, match="algo"):
+        make_config(algo="ppo9")
+    with pytest.raises(ValueError, match="climb.*dagger"):
+        make_config("climb", algo="ddpg")
+    config_cls, _ = algorithm("ddpg")
+    with pytest.raises(ValueError, match="actor_lr"):
+        config_cls(actor_lr=-1.0)
+    with pytest.raises(ValueError, match="seed"):
+        make_config("fast", overrides={"seed": "0"})
+    with pytest.raises(ValueError, match="iterations"):  # a dagger field is not a ddpg field
+        make_config("fast", sets=["iterations=3"])
 
 
-def test_json_round_trip():
-    cfg = make_config("paper", sets=["hidden=8,8", "net=3d"])
-    back = AgentConfig.from_json(json.loads(json.dumps(cfg.to_json())))
+@pytest.mark.parametrize("preset", list(PRESETS))
+def test_json_round_trip(preset):
+    cfg = make_config(preset, sets=["hidden=8,8", "net=3d"])
+    back = RunConfig.from_json(json.loads(json.dumps(cfg.to_json())))
     assert back == cfg
-    with pytest.raises(ValueError, match="unknown"):
-        AgentConfig.from_json({**cfg.to_json(), "bogus": 1})
+    with pytest.raises(ValueError, match="bogus"):
+        RunConfig.from_json({**cfg.to_json(), "agent": {**cfg.to_json()["agent"], "bogus": 1}})
+    with pytest.raises(ValueError, match="older"):
+        RunConfig.from_json({"actor_lr": 1e-4})  # a pre-seam flat config
+
+
+def test_configs_are_plain_dataclasses_per_part():
+    cfg = make_config("fast")
+    assert [f.name for f in dataclasses.fields(cfg)] == ["algo", "env", "loop", "agent", "preset"]
+    assert not set(cfg.to_json()["loop"]) & set(cfg.to_json()["agent"])  # names unique across parts

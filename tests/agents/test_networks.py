@@ -7,7 +7,7 @@ import pytest
 import torch
 from torch import nn
 
-from flipper_rl.agents.networks import ConvBranch, ObsEncoder, build_actor_critic
+from flipper_rl.agents.networks import ConvBranch, NetConfig, ObsEncoder, build_actor, build_critic
 from flipper_rl.agents.obs import ObsSpec, obs_to_tensors
 
 
@@ -21,7 +21,7 @@ def _batch(space, n=5):
 def test_shapes_and_ranges(stacking_env_cls, net, per_camera, proprio):
     space = stacking_env_cls(proprio=proprio).observation_space
     spec = ObsSpec.from_space(space)
-    actor, critic = build_actor_critic(spec, 2, net=net)
+    actor, critic = build_actor(spec, 2, NetConfig(net=net)), build_critic(spec, 2, NetConfig(net=net))
     n_vec = 2 if proprio else 1
     assert actor.encoder.features_dim == 2 * per_camera + 64 * n_vec
     obs = _batch(space)
@@ -65,7 +65,7 @@ def test_box_observation_uses_mlp_encoder():
     spec = ObsSpec.from_space(env.observation_space)
     enc = ObsEncoder(spec)
     assert enc.features_dim == 64 and not spec.stack_keys
-    actor, critic = build_actor_critic(spec, 1)
+    actor, critic = build_actor(spec, 1, NetConfig()), build_critic(spec, 1, NetConfig())
     obs = obs_to_tensors(spec, env.reset(seed=0)[0])
     assert actor(obs).shape == (1, 1) and critic(obs, actor(obs)).shape == (1, 1)
 
@@ -74,7 +74,7 @@ def test_critic_passes_action_gradient():
     env = gym.make("Pendulum-v1")
     spec = ObsSpec.from_space(env.observation_space)
     torch.manual_seed(0)
-    _, critic = build_actor_critic(spec, 1)
+    critic = build_critic(spec, 1, NetConfig())
     a = torch.zeros(4, 1, requires_grad=True)
     critic({"obs": torch.randn(4, 3)}, a).sum().backward()
     assert a.grad is not None and a.grad.abs().sum() > 0
@@ -86,3 +86,18 @@ def test_unsupported_spaces_raise():
     with pytest.raises(ValueError, match="float depth"):
         ObsSpec.from_space(gym.spaces.Dict(
             {"img": gym.spaces.Box(0, 255, (4, 8, 8), dtype="uint8")}))
+
+
+def test_too_many_conv_layers_for_the_input_is_a_clear_error():
+    spec = ObsSpec.from_space(gym.spaces.Dict({"front_depth": gym.spaces.Box(0, 4.5, (4, 34, 34))}))
+    build_actor(spec, 2, NetConfig(conv_filters=(4, 4, 4, 4)))  # 34 -> 16 -> 7 -> 3 -> 1 fits
+    small = ObsSpec.from_space(gym.spaces.Dict({"front_depth": gym.spaces.Box(0, 4.5, (4, 12, 12))}))
+    with pytest.raises(ValueError, match="conv_filters"):
+        build_actor(small, 2, NetConfig(conv_filters=(4, 4, 4)))
+
+
+@pytest.mark.parametrize(("field", "value"), [("net", "4d"), ("conv_filters", ()), ("conv_filters", (0,)),
+                                              ("hidden", (8, -1)), ("vector_dim", 0), ("leaky_slope", float("nan"))])
+def test_the_architecture_is_validated_once_in_netconfig(field, value):
+    with pytest.raises(ValueError, match=field):
+        NetConfig(**{field: value})

@@ -6,10 +6,10 @@ import time
 
 import pytest
 
-from flipper_rl.agents.config import make_config
-from flipper_rl.agents.policy import evaluate_gym
-from flipper_rl.training.checkpoint import load_policy
-from flipper_rl.training.trainer import train
+from flipper_rl.agents.policy import PolicyController, load_policy
+from flipper_rl.evaluation import evaluate
+from flipper_rl.training.config import make_config
+from flipper_rl.training.run import train
 
 
 @pytest.mark.slow
@@ -21,7 +21,8 @@ def test_ddpg_learns_pendulum(tmp_path):
                                              torch_threads=1))
     t0 = time.perf_counter()
     train(cfg, tmp_path, progress=False)
-    result = evaluate_gym(load_policy(tmp_path), "Pendulum-v1", episodes=10, seed=12345)
+    controller = PolicyController(load_policy(tmp_path))
+    result, _ = evaluate(lambda s: controller, 10, 12345, progress=False, env_id="Pendulum-v1")
     elapsed = time.perf_counter() - t0
     assert result["mean_return"] > -250, result
     assert elapsed < 360

@@ -23,14 +23,14 @@ def test_plot_two_runs(tmp_path):
     _fake_run(b, 2.0)
     out = plot_runs([a, b], tmp_path / "fig" / "runs.png")
     assert out.is_file() and out.stat().st_size > 10_000
-    steps, values = read_metrics(a)["losses/critic"]
+    steps, values = read_metrics(a)["train/critic_loss"]  # old key names map to today's
     assert list(steps) == list(range(100, 1100, 100)) and values[0] == pytest.approx(0.01)
 
 
 def test_logger_resume_truncates_later_rows(tmp_path):
     _fake_run(tmp_path, 1.0)
     RunLogger(tmp_path, resume_step=500, tensorboard=False).close()
-    assert max(read_metrics(tmp_path)["losses/critic"][0]) == 500
+    assert max(read_metrics(tmp_path)["train/critic_loss"][0]) == 500
 
 
 def test_plot_errors(tmp_path):

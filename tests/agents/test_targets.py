@@ -6,8 +6,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from flipper_rl.agents.config import AgentConfig
-from flipper_rl.agents.ddpg import DDPG, td_target
+from flipper_rl.agents.ddpg import DDPG, DDPGConfig, td_target
 from flipper_rl.agents.obs import ObsSpec
 from flipper_rl.agents.replay import ReplayBuffer
 
@@ -28,7 +27,7 @@ def test_replay_marks_terminated_not_truncated_and_agent_bootstraps_accordingly(
     buffer.add(obs, np.array([0.1], np.float32), 3.0, nxt, terminated=True, truncated=False)
     buffer.add(obs, np.array([0.2], np.float32), 5.0, nxt, terminated=False, truncated=True)
     torch.manual_seed(0)
-    agent = DDPG(spec, 1, AgentConfig(env_id="Pendulum-v1", gamma=0.9))
+    agent = DDPG(DDPGConfig(gamma=0.9), spec, env.action_space, np.random.SeedSequence(0))
     batch = buffer.sample(32)
     term = batch.terminated[:, 0]
     is_trunc = batch.actions[:, 0] > 0.15

@@ -34,15 +34,52 @@ slower in NCHW on this CPU (measured in the project's simulation findings).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
 
 import torch
 from torch import nn
 
 from flipper_rl.agents.obs import ObsSpec
+from flipper_rl.validation import bounds, validate_fields
 
 NETS = ("2d", "3d")
 """Conv-branch variants."""
+
+
+@dataclass
+class NetConfig:
+    """Architecture of every network an agent builds (the one place it is chosen and validated).
+
+    The defaults are the paper's layout sized for 34x34 depth on a 2-core CPU (module docstring).
+    """
+
+    net: Literal["2d", "3d"] = "2d"
+    """Conv branches: ``2d`` (frames as channels) or ``3d`` (time kept to the dense layers)."""
+    conv_filters: tuple[int, ...] = field(default=(16, 32), metadata=bounds(ge=1, le=256, min_len=1, max_len=4))
+    """Filters of each conv layer (stride 2; kernels 4, then 3). A 34x34 input takes at most 4
+    layers (34 -> 16 -> 7 -> 3 -> 1)."""
+    vector_dim: int = field(default=64, metadata=bounds(ge=1, le=4096))
+    """Width of the dense branches for IMU / proprio / Box observations and the action."""
+    hidden: tuple[int, ...] = field(default=(256, 256, 128), metadata=bounds(ge=1, le=4096, min_len=1, max_len=6))
+    """Widths of the dense LeakyReLU layers after the branches are concatenated."""
+    leaky_slope: float = field(default=0.01, metadata=bounds(ge=0, le=1))
+    """Negative slope of every LeakyReLU."""
+
+    def __post_init__(self) -> None:
+        validate_fields(self)
+
+    def to_json(self) -> dict[str, Any]:
+        """JSON-able dict (tuples become lists)."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> NetConfig:
+        """Inverse of :meth:`to_json` (reads only the architecture fields of ``data``)."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items() if k in names})
 
 
 def input_memory_format(net: str) -> torch.memory_format:
@@ -79,8 +116,6 @@ class ConvBranch(nn.Module):
         channels_last: bool = True,
     ) -> None:
         super().__init__()
-        if net not in NETS:
-            raise ValueError(f"net must be one of {NETS}, got {net!r}")
         if len(filters) != len(kernels):
             raise ValueError("conv filters and kernels must have the same length")
         t, h, w = shape
@@ -93,6 +128,9 @@ class ConvBranch(nn.Module):
             else:
                 layers.append(nn.Conv3d(in_ch, f, (1, k, k), stride=(1, 2, 2)))
             in_ch, h, w = f, _conv_out(h, k, 2), _conv_out(w, k, 2)
+            if h < 1 or w < 1:
+                raise ValueError(f"conv_filters={tuple(filters)!r}: {len(filters)} stride-2 layers do not fit "
+                                 f"a {shape[1]}x{shape[2]} input; use fewer layers")
         self.convs = nn.Sequential(*layers)  # no activations: the paper's linear branches
         self.out_dim = in_ch * h * w * (1 if net == "2d" else t)
         self.memory_format = None
@@ -237,14 +275,16 @@ class Critic(nn.Module):
         return self.out(self.trunk(self.act(x)))
 
 
-def build_actor_critic(spec: ObsSpec, action_dim: int, net: str = "2d",
-                       conv_filters: Sequence[int] = (16, 32), vector_dim: int = 64,
-                       hidden: Sequence[int] = (256, 256, 128),
-                       leaky_slope: float = 0.01) -> tuple[Actor, Critic]:
-    """A fresh actor and critic, each with its own encoder (draws from torch's global RNG)."""
-    def enc() -> ObsEncoder:
-        return ObsEncoder(spec, net, conv_filters, vector_dim, leaky_slope)
+def build_encoder(spec: ObsSpec, cfg: NetConfig, channels_last: bool = True) -> ObsEncoder:
+    """An observation encoder with the architecture of ``cfg`` (draws from torch's global RNG)."""
+    return ObsEncoder(spec, cfg.net, cfg.conv_filters, cfg.vector_dim, cfg.leaky_slope, channels_last)
 
-    actor = Actor(enc(), action_dim, hidden, leaky_slope)
-    critic = Critic(enc(), action_dim, hidden, vector_dim, leaky_slope)
-    return actor, critic
+
+def build_actor(spec: ObsSpec, action_dim: int, cfg: NetConfig) -> Actor:
+    """A fresh actor with its own encoder: what every deployable continuous policy is."""
+    return Actor(build_encoder(spec, cfg), action_dim, cfg.hidden, cfg.leaky_slope)
+
+
+def build_critic(spec: ObsSpec, action_dim: int, cfg: NetConfig) -> Critic:
+    """A fresh Q(s, a) critic with its own encoder."""
+    return Critic(build_encoder(spec, cfg), action_dim, cfg.hidden, cfg.vector_dim, cfg.leaky_slope)

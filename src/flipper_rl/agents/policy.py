@@ -1,21 +1,31 @@
-"""Trained deterministic policies as plain callables, and their evaluation on gym envs."""
+"""The deployable policy of every algorithm: an actor network plus what it needs to act.
+
+A trained policy is stored in a checkpoint as one ``policy`` entry::
+
+    {"kind": "actor", "algo": "ddpg", "network": NetConfig, "obs_spec": ObsSpec,
+     "action_low": [...], "action_high": [...], "env_id": "...", "env_kwargs": {...},
+     "state_dict": actor weights}
+
+so that it loads without the training code, the agent or an env. Checkpoints of
+format version 1 (the first DDPG / DAgger code, e.g. the shipped ``climb.pt``
+before it was re-exported, or old run directories) are read too.
+"""
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 import torch
+from gymnasium import spaces
 
-from flipper_rl.agents.config import AgentConfig
-from flipper_rl.agents.networks import Actor, build_actor_critic
+from flipper_rl.agents.networks import Actor, NetConfig, build_actor
 from flipper_rl.agents.obs import ObsSpec, obs_to_tensors
+from flipper_rl.storage import CheckpointError, find_checkpoint, load_checkpoint
 
-SUCCESS_KEYS = ("success", "is_success", "goal_reached")
-"""``info`` keys read (at the last step of an episode) as "reached the goal"."""
-FLIP_KEYS = ("flipped", "flip")
-"""``info`` keys read (at the last step of an episode) as "the robot flipped"."""
+POLICY_KINDS = ("actor",)
+"""Kinds of deployable policy this loader builds (an algorithm with another kind adds it here)."""
 
 
 def scale_action(action: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
@@ -23,16 +33,21 @@ def scale_action(action: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.nd
     return (low + (np.asarray(action, np.float32) + 1.0) * 0.5 * (high - low)).astype(np.float32)
 
 
-def info_flag(info: dict[str, Any], keys: tuple[str, ...]) -> bool | None:
-    """First of ``keys`` present in ``info`` as a bool, None if the env reports none."""
-    for key in keys:
-        if key in info:
-            return bool(info[key])
-    return None
+def action_bounds(space: spaces.Space) -> tuple[np.ndarray, np.ndarray]:
+    """Low / high of a finite 1-D Box action space.
+
+    Raises:
+        ValueError: For other action spaces (the continuous agents need bounded Box actions).
+    """
+    if not isinstance(space, spaces.Box) or len(space.shape) != 1:
+        raise ValueError(f"action space {space!r}: a 1-D Box is needed")
+    if not (np.all(np.isfinite(space.low)) and np.all(np.isfinite(space.high))):
+        raise ValueError(f"action space {space!r}: finite bounds are needed")
+    return space.low.astype(np.float32), space.high.astype(np.float32)
 
 
 class Policy:
-    """obs (as the env returns it) -> env-scale action, with the deterministic actor.
+    """obs (as the env returns it) -> env-scale action, with a deterministic actor.
 
     Depth is quantized exactly as in training (encode -> decode).
 
@@ -41,78 +56,117 @@ class Policy:
         spec: Observation layout the actor was trained with.
         action_low: Env action lower bounds.
         action_high: Env action upper bounds.
+        network: Architecture of ``actor``.
+        algo: Algorithm that trained it.
+        env_id: Gymnasium id of the training env.
+        env_kwargs: Keyword arguments the training env was made with.
         device: Torch device of ``actor``.
-        env_kwargs: The ``env_kwargs`` of the training config (what the env was made with).
     """
 
-    def __init__(self, actor: Actor, spec: ObsSpec, action_low: np.ndarray,
-                 action_high: np.ndarray, device: str | torch.device = "cpu",
-                 env_kwargs: dict[str, Any] | None = None) -> None:
-        self.actor, self.spec, self.device = actor.eval(), spec, torch.device(device)
-        self.env_kwargs = dict(env_kwargs or {})
+    def __init__(self, actor: Actor, spec: ObsSpec, action_low: np.ndarray, action_high: np.ndarray,
+                 network: NetConfig, algo: str = "", env_id: str = "", env_kwargs: dict[str, Any] | None = None,
+                 device: str | torch.device = "cpu") -> None:
+        self.actor, self.spec, self.network, self.device = actor, spec, network, torch.device(device)
+        self.algo, self.env_id, self.env_kwargs = algo, env_id, dict(env_kwargs or {})
         self.low = np.asarray(action_low, np.float32)
         self.high = np.asarray(action_high, np.float32)
 
     def __call__(self, obs: Any) -> np.ndarray:
         """Action for one observation, in the env's units."""
+        was_training = self.actor.training
+        self.actor.eval()
         with torch.inference_mode():
             action = self.actor(obs_to_tensors(self.spec, obs, self.device))
+        self.actor.train(was_training)
         return scale_action(action.float().cpu().numpy()[0], self.low, self.high)
+
+    def check_spaces(self, observation_space: spaces.Space, action_space: spaces.Space, env_name: str) -> None:
+        """Refuse an env whose spaces differ from the training env's.
+
+        Raises:
+            ValueError: Naming the env and what differs.
+        """
+        try:
+            got = ObsSpec.from_space(observation_space)
+        except ValueError as exc:
+            raise ValueError(f"env {env_name}: {exc}") from None
+        if got != self.spec:
+            raise ValueError(f"env {env_name} gives observations {_keys(got)}; this policy was trained on "
+                             f"{_keys(self.spec)} ({self.env_id or 'unknown env'})")
+        low, high = action_bounds(action_space)
+        if low.shape != self.low.shape or not (np.allclose(low, self.low) and np.allclose(high, self.high)):
+            raise ValueError(f"env {env_name} takes actions in [{low.tolist()}, {high.tolist()}]; this policy "
+                             f"acts in [{self.low.tolist()}, {self.high.tolist()}]")
+
+    def to_payload(self) -> dict[str, Any]:
+        """The checkpoint ``policy`` entry (weights copied to the CPU)."""
+        return {"kind": "actor", "algo": self.algo, "network": self.network.to_json(),
+                "obs_spec": self.spec.to_json(), "action_low": self.low.tolist(),
+                "action_high": self.high.tolist(), "env_id": self.env_id, "env_kwargs": self.env_kwargs,
+                "state_dict": {k: v.detach().cpu().clone() for k, v in self.actor.state_dict().items()}}
 
     @classmethod
     def from_payload(cls, payload: dict[str, Any]) -> Policy:
-        """Rebuild from a checkpoint payload (``config``, ``obs_spec``, ``action_*``, ``actor``)."""
-        cfg = AgentConfig.from_json(payload["config"])
-        spec = ObsSpec.from_json(payload["obs_spec"])
-        low, high = np.asarray(payload["action_low"]), np.asarray(payload["action_high"])
-        actor, _ = build_actor_critic(spec, len(low), net=cfg.net, conv_filters=cfg.conv_filters,
-                                      vector_dim=cfg.vector_dim, hidden=cfg.hidden,
-                                      leaky_slope=cfg.leaky_slope)
-        actor.load_state_dict(payload["actor"])
-        return cls(actor, spec, low, high, env_kwargs=cfg.env_kwargs)
+        """Rebuild from a checkpoint (its ``policy`` entry, or a version-1 checkpoint's entries).
+
+        Raises:
+            ValueError: An unknown policy kind.
+        """
+        if "policy" not in payload:  # version 1: the network fields sit in the run's flat config
+            cfg = payload["config"]
+            entry = {"kind": "actor", "algo": "dagger" if "climb_config" in payload else "ddpg",
+                     "network": cfg, "obs_spec": payload["obs_spec"], "action_low": payload["action_low"],
+                     "action_high": payload["action_high"], "env_id": cfg.get("env_id", ""),
+                     "env_kwargs": cfg.get("env_kwargs", {}), "state_dict": payload["actor"]}
+        else:
+            entry = payload["policy"]
+        if entry["kind"] not in POLICY_KINDS:
+            raise ValueError(f"policy kind {entry['kind']!r} is not known; known: {POLICY_KINDS}")
+        network = NetConfig.from_json(entry["network"])
+        spec = ObsSpec.from_json(entry["obs_spec"])
+        low, high = np.asarray(entry["action_low"]), np.asarray(entry["action_high"])
+        actor = build_actor(spec, len(low), network)
+        actor.load_state_dict(entry["state_dict"])
+        return cls(actor.eval(), spec, low, high, network, entry.get("algo", ""), entry.get("env_id", ""),
+                   entry.get("env_kwargs", {}))
 
 
-def evaluate_env(policy, env: gym.Env, episodes: int, seed: int) -> dict[str, Any]:
-    """Run ``episodes`` episodes with seeds ``seed, seed + 1, ...``.
+def _keys(spec: ObsSpec) -> str:
+    return "{" + ", ".join(f"{k.name}: {k.shape}" for k in spec.keys) + "}"
 
-    Returns:
-        ``mean_return``, ``std_return``, ``returns``, ``mean_length``, and
-        ``success_rate`` / ``flip_rate`` when the env reports them in ``info``.
+
+class PolicyController:
+    """A policy (obs -> action) as a controller (``reset(seed)``, ``act(obs, env)``) for evaluation.
+
+    Args:
+        policy: Callable obs -> action.
+        env_kwargs: Env arguments the policy's observations need (e.g. ``proprioception``).
     """
-    returns, lengths, successes, flips = [], [], [], []
-    for i in range(episodes):
-        obs, info = env.reset(seed=seed + i)
-        total, steps, done = 0.0, 0, False
-        while not done:
-            obs, reward, terminated, truncated, info = env.step(policy(obs))
-            total, steps, done = total + float(reward), steps + 1, terminated or truncated
-        returns.append(total)
-        lengths.append(steps)
-        for keys, out in ((SUCCESS_KEYS, successes), (FLIP_KEYS, flips)):
-            flag = info_flag(info, keys)
-            if flag is not None:
-                out.append(flag)
-    result: dict[str, Any] = {
-        "mean_return": float(np.mean(returns)) if returns else float("nan"),
-        "std_return": float(np.std(returns)) if returns else float("nan"),
-        "returns": returns, "mean_length": float(np.mean(lengths)) if lengths else float("nan"),
-    }
-    if successes:
-        result["success_rate"] = float(np.mean(successes))
-    if flips:
-        result["flip_rate"] = float(np.mean(flips))
-    return result
+
+    def __init__(self, policy, env_kwargs: dict | None = None):
+        self.policy = policy
+        self.env_kwargs = dict(env_kwargs or {})
+
+    def reset(self, seed: int | None = None) -> None:
+        reset = getattr(self.policy, "reset", None)
+        if reset is not None:
+            reset()
+
+    def act(self, obs, env):
+        return self.policy(obs)
 
 
-def evaluate_gym(policy, env_id: str, episodes: int = 10, seed: int = 0,
-                 **make_kwargs: Any) -> dict[str, Any]:
-    """Evaluate ``policy`` (obs -> action callable) on ``gymnasium.make(env_id)``.
+def load_policy(path: Path | str) -> Policy:
+    """Deterministic policy (``policy(obs) -> action``) from a run dir or checkpoint file.
 
-    Returns:
-        The dict of :func:`evaluate_env` (``mean_return`` etc.).
+    Raises:
+        CheckpointError: If the checkpoint is missing, corrupt or incomplete.
     """
-    env = gym.make(env_id, **make_kwargs)
+    ckpt = find_checkpoint(Path(path))
+    payload = load_checkpoint(ckpt, require=())
+    if "policy" not in payload and "actor" not in payload:
+        raise CheckpointError(f"checkpoint {ckpt} holds no policy (kind {payload.get('kind')!r})")
     try:
-        return evaluate_env(policy, env, episodes, seed)
-    finally:
-        env.close()
+        return Policy.from_payload(payload)
+    except (KeyError, RuntimeError, ValueError, TypeError) as exc:
+        raise CheckpointError(f"checkpoint {ckpt}: cannot rebuild the policy: {exc}") from exc

@@ -21,8 +21,8 @@ import torch
 from gymnasium import spaces
 
 from flipper_rl.agents.common import set_torch_threads
-from flipper_rl.agents.config import AgentConfig
-from flipper_rl.agents.ddpg import DDPG
+from flipper_rl.agents.ddpg import DDPG, DDPGConfig
+from flipper_rl.agents.networks import build_encoder
 from flipper_rl.agents.obs import ObsSpec
 from flipper_rl.agents.replay import ReplayBuffer
 from flipper_rl.depth_codec import DEPTH_MAX_M, decode_depth
@@ -73,26 +73,23 @@ class _SpaceEnv(gym.Env):
         return self.observation_space.sample(), 0.0, False, False, {}
 
 
-def _sb3_model(cfg: AgentConfig, buffer_size: int, batch_size: int, rng: np.random.Generator):
+def _sb3_model(cfg: DDPGConfig, buffer_size: int, batch_size: int, rng: np.random.Generator):
     from stable_baselines3 import DDPG as SB3DDPG  # dev dependency: imported only here
     from stable_baselines3.common.logger import Logger
     from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
-
-    from flipper_rl.agents.networks import ObsEncoder
 
     class PaperExtractor(BaseFeaturesExtractor):
         """Our encoder with SB3's default (NCHW) layout."""
 
         def __init__(self, observation_space: spaces.Dict) -> None:
-            encoder = ObsEncoder(ObsSpec.from_space(flipper_space()), cfg.net, cfg.conv_filters,
-                                 cfg.vector_dim, cfg.leaky_slope, channels_last=False)
+            encoder = build_encoder(ObsSpec.from_space(flipper_space()), cfg.network, channels_last=False)
             super().__init__(observation_space, encoder.features_dim)
             self.encoder = encoder
 
         def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
             return self.encoder(obs)
 
-    kwargs = dict(features_extractor_class=PaperExtractor, net_arch=list(cfg.hidden),
+    kwargs = dict(features_extractor_class=PaperExtractor, net_arch=list(cfg.network.hidden),
                   activation_fn=torch.nn.LeakyReLU, share_features_extractor=False)
     model = SB3DDPG("MultiInputPolicy", _SpaceEnv(flipper_space(np.uint8)),
                     buffer_size=buffer_size, batch_size=batch_size, learning_starts=0,
@@ -137,15 +134,15 @@ def bench_update(repeats: int = 12, block_updates: int = 15, warmup_updates: int
     threads = set_torch_threads(threads)
     rng = np.random.default_rng(seed)
     torch.manual_seed(seed)
-    cfg = AgentConfig(batch_size=batch_size, buffer_size=buffer_size, amp_bf16=amp_bf16)
+    cfg = DDPGConfig(batch_size=batch_size, buffer_size=buffer_size, amp_bf16=amp_bf16)
     spec = ObsSpec.from_space(flipper_space())
-    agent = DDPG(spec, 2, cfg)
-    buffer = ReplayBuffer(spec, 2, buffer_size, seed=seed, memory_format=agent.memory_format)
+    agent = DDPG(cfg, spec, spaces.Box(-1.0, 1.0, (2,), np.float32), np.random.SeedSequence(seed))
+    buffer = agent.buffer
     fill_replay(buffer, buffer_size, rng)
 
     def ours(n: int) -> None:
         for _ in range(n):
-            stats = agent.update(buffer.sample(batch_size))
+            stats = agent.gradient_step(buffer.sample(batch_size))
             for v in stats.values():  # the trainer reads the losses each update, as SB3 does
                 float(v)
 

@@ -9,14 +9,14 @@ Mount them on the project's CLI with :func:`register`::
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from flipper_rl.agents.config import PRESETS, AgentConfig, apply_sets, make_config
-from flipper_rl.training.checkpoint import CONFIG, CheckpointError
+from flipper_rl.agents.registry import ALGORITHMS, PRESETS
+from flipper_rl.storage import CONFIG, CheckpointError
+from flipper_rl.training.config import RunConfig, apply_sets, make_config, replace_fields
 
 
 def _fail(message: str) -> None:
@@ -24,37 +24,27 @@ def _fail(message: str) -> None:
     raise typer.Exit(code=2)
 
 
-def build_train_config(preset: str, net: str | None, total_steps: int | None, seed: int | None,
-                       env: str | None, sets: list[str], resume: Path | None) -> AgentConfig:
-    """The config a ``train`` invocation asks for (a resumed run starts from its config.json).
+def build_train_config(preset: str | None, algo: str | None, net: str | None, total_steps: int | None,
+                       seed: int | None, env: str | None, sets: list[str], resume: Path | None) -> RunConfig:
+    """The config a ``train`` invocation asks for (a resumed run starts from its own config.json).
 
     Raises:
-        ValueError: Bad preset, field or value; a resume dir without config.json.
+        ValueError: Bad preset, algorithm, field or value; a resume dir without config.json.
     """
     direct = {k: v for k, v in (("net", net), ("total_steps", total_steps), ("seed", seed),
                                 ("env_id", env)) if v is not None}
     if resume is None:
-        return make_config(preset, overrides=direct, sets=sets)
+        return make_config(preset, algo, overrides=direct, sets=sets)
+    if preset is not None or algo is not None:
+        raise ValueError("--preset / --algo do not apply to --resume: the run's config.json says what it is")
     path = resume / CONFIG
     if not path.is_file():
         raise ValueError(f"cannot resume {resume}: no {CONFIG} there")
-    cfg = AgentConfig.from_json(json.loads(path.read_text()))
-    return apply_sets(cfg, [f"{k}={v}" for k, v in direct.items()] + list(sets))
-
-
-def _train_climb(net, total_steps, seed, env, sets, out, resume) -> None:
-    """``train --preset climb``: DAgger (see :mod:`flipper_rl.training.dagger`)."""
-    from flipper_rl.training.dagger import climb_config, train_climb
-
-    if env is not None or total_steps is not None:
-        _fail("--env and --total-steps do not apply to --preset climb (it trains on the stairs for "
-              "--set iterations=N rounds of --set episodes_per_iteration=M episodes)")
     try:
-        cfg = climb_config(seed, net, sets)
-        summary = train_climb(cfg, resume or out, resume=resume is not None)
-    except (ValueError, CheckpointError) as exc:
-        _fail(str(exc))
-    typer.echo(json.dumps(summary))
+        saved = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"cannot resume {resume}: {CONFIG} is not valid JSON ({exc})") from None
+    return apply_sets(replace_fields(RunConfig.from_json(saved), direct), sets)
 
 
 def register(app: typer.Typer, bench_app: typer.Typer) -> None:
@@ -62,9 +52,11 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
 
     @app.command("train")
     def train_cmd(
-        preset: Annotated[str, typer.Option(
-            help=f"Config preset: {', '.join(PRESETS)} (DDPG), or climb (DAgger from the scripted expert; "
-                 "its --set fields are ClimbConfig's).")] = "fast",
+        preset: Annotated[str | None, typer.Option(
+            help=f"Config preset: {', '.join(f'{k} ({v[0]})' for k, v in PRESETS.items())}. "
+                 "Default: fast, unless --algo is given.")] = None,
+        algo: Annotated[str | None, typer.Option(
+            help=f"Algorithm, with its default config: {', '.join(ALGORITHMS)}.")] = None,
         net: Annotated[str | None, typer.Option(help="Conv branches: 2d or 3d.")] = None,
         total_steps: Annotated[int | None, typer.Option(help="Env steps to train for.")] = None,
         seed: Annotated[int | None, typer.Option(help="Seed of every random draw.")] = None,
@@ -72,27 +64,25 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         resume: Annotated[Path | None, typer.Option(help="Continue the run in this dir.")] = None,
         env: Annotated[str | None, typer.Option(help="Gymnasium id (default: stairs).")] = None,
         set_: Annotated[list[str] | None,
-                        typer.Option("--set", help="Override field=value (repeatable).")] = None,
+                        typer.Option("--set", help="Override name=value (repeatable; any config field).")] = None,
         progress: Annotated[bool, typer.Option(help="Show the progress bar.")] = True,
     ) -> None:
-        """Train DDPG (Paolo, Tai & Liu 2017), or the climb preset, and write logs and checkpoints."""
-        from flipper_rl.training.trainer import train
+        """Train an agent (DDPG as in Paolo, Tai & Liu 2017; DAgger with --preset climb; ...)."""
+        from flipper_rl.training.run import train
 
         if out is None and resume is None:
             _fail("give --out DIR for a new run or --resume DIR to continue one")
         if out is not None and resume is not None and out.resolve() != resume.resolve():
             _fail("--out and --resume name different directories")
-        if preset == "climb":
-            _train_climb(net, total_steps, seed, env, set_ or [], out, resume)
-            return
         try:
-            cfg = build_train_config(preset, net, total_steps, seed, env, set_ or [], resume)
+            cfg = build_train_config(preset, algo, net, total_steps, seed, env, set_ or [], resume)
             summary = train(cfg, resume or out, resume=resume is not None, progress=progress)
         except (ValueError, CheckpointError, FileExistsError) as exc:
             _fail(str(exc))
-        summary = {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
-                   for k, v in summary.items() if k != "last_eval"}
-        typer.echo(json.dumps(summary))  # strict JSON: no -Infinity without evaluations
+        typer.echo(summary.pop("note"), err=True)
+        summary["last_eval"] = None if summary["last_eval"] is None else {
+            k: v for k, v in summary["last_eval"].items() if k in ("success_rate", "flip_rate", "mean_return")}
+        typer.echo(json.dumps(summary))
 
     @app.command("plot")
     def plot_cmd(

@@ -16,10 +16,17 @@ from pathlib import Path
 
 import numpy as np
 
-from flipper_rl.training.checkpoint import atomic_write_bytes
+from flipper_rl.storage import atomic_write_bytes
 
 CSV_NAME = "metrics.csv"
 HEADER = ["step", "key", "value", "wall_time"]
+RENAMED = {"losses/critic": "train/critic_loss", "losses/actor": "train/actor_loss",
+           "losses/q_mean": "train/q_mean", "losses/bc": "train/bc_loss",
+           "charts/episode_return": "train/episode_return", "charts/episode_length": "train/episode_length",
+           "charts/success": "train/success", "charts/flips": "train/flip", "eval/success": "eval/success_rate",
+           "eval/flips": "eval/flip_rate", "eval/flip": "eval/flip_rate", "charts/replay_size": "train/replay_size",
+           "charts/dataset_size": "train/dataset_size", "charts/beta": "train/beta"}
+"""Key names of runs written before the run skeleton, and what they are called now."""
 
 
 class RunLogger:
@@ -39,7 +46,7 @@ class RunLogger:
             _truncate_csv(self.path, resume_step)
         new = not self.path.exists()
         self._file = open(self.path, "a", newline="")  # closed in close()
-        self._csv = csv.writer(self._file)
+        self._csv = csv.writer(self._file, lineterminator="\n")
         if new:
             self._csv.writerow(HEADER)
         self.tb = None
@@ -66,10 +73,20 @@ class RunLogger:
             self.tb.close()
 
 
+def _parse(row: list[str]) -> tuple[int, str, float] | None:
+    """(step, key, value) of a CSV row, None for a malformed one (a row torn by a kill)."""
+    if len(row) != len(HEADER):
+        return None
+    try:
+        return int(row[0]), row[1], float(row[2])
+    except ValueError:
+        return None
+
+
 def _truncate_csv(path: Path, last_step: int) -> None:
     with open(path, newline="") as f:
-        rows = [r for r in csv.reader(f)]
-    kept = [rows[0]] + [r for r in rows[1:] if r and int(r[0]) <= last_step]
+        rows = list(csv.reader(f))
+    kept = [HEADER] + [r for r in rows[1:] if (p := _parse(r)) is not None and p[0] <= last_step]
     text = "".join(",".join(r) + "\n" for r in kept)
     atomic_write_bytes(path, lambda f: f.write(text.encode()))
 
@@ -85,8 +102,14 @@ def read_metrics(run_dir: Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         raise FileNotFoundError(f"no {CSV_NAME} in run directory {run_dir}")
     series: dict[str, tuple[list[int], list[float]]] = {}
     with open(path, newline="") as f:
-        for row in csv.DictReader(f):
-            steps, values = series.setdefault(row["key"], ([], []))
-            steps.append(int(row["step"]))
-            values.append(float(row["value"]))
+        reader = csv.reader(f)
+        next(reader, None)  # header
+        for row in reader:
+            parsed = _parse(row)
+            if parsed is None:  # torn by a kill mid-write: the next resume drops it
+                continue
+            step, key, value = parsed
+            steps, values = series.setdefault(RENAMED.get(key, key), ([], []))
+            steps.append(step)
+            values.append(value)
     return {k: (np.asarray(s), np.asarray(v)) for k, (s, v) in series.items()}

@@ -12,13 +12,13 @@ from matplotlib.figure import Figure
 from flipper_rl.training.logger import read_metrics
 
 PANELS = (
-    ("losses/critic", "Critic loss (log scale; imitation runs: BC loss)", True, 1),
-    ("losses/q_mean", "Q value", False, 1),
-    ("charts/episode_return", "Episode return (training, 10-episode mean)", False, 10),
-    ("charts/success", "Success rate (training, 20-episode mean)", False, 20),
+    ("train/critic_loss", "Critic loss (log scale; imitation runs: BC loss)", True, 1),
+    ("train/q_mean", "Q value", False, 1),
+    ("train/episode_return", "Episode return (training, 10-episode mean)", False, 10),
+    ("train/success", "Success rate (training, 20-episode mean)", False, 20),
 )
 """(key, title, log y, moving-average window) of each panel."""
-FALLBACK = {"losses/critic": "losses/bc"}
+FALLBACK = {"train/critic_loss": "train/bc_loss"}
 """Key plotted in a panel for runs that lack its own (imitation runs have no critic)."""
 
 
@@ -62,8 +62,8 @@ def plot_runs(run_dirs: Sequence[Path | str], out_png: Path | str,
                     keep = values > 0
                     steps, values = steps[keep], values[keep]
                 ax.plot(steps, _smooth(values, window), color=color, label=label, lw=1.2)
-            eval_key = {"charts/episode_return": "eval/return",
-                        "charts/success": "eval/success"}.get(key)
+            eval_key = {"train/episode_return": "eval/return",
+                        "train/success": "eval/success_rate"}.get(key)
             if eval_key in metrics:
                 ax.plot(*metrics[eval_key], "o", color=color, ms=4,
                         label=f"{label} (eval)")

@@ -1,11 +1,15 @@
-"""Atomic checkpoint files, clear load errors, and loading a trained policy.
+"""Files of a run: atomic writes, checkpoints with clear load errors, the run-directory layout.
 
-A run directory holds ``config.json``, ``metrics.csv``, ``tb/`` and two
-checkpoints: ``last.pt`` (everything needed to resume: networks, targets,
-optimisers, replay contents as uint8, noise, RNG states, step counters) and
-``best.pt`` (networks of the best evaluation so far). Both are written to a
-temporary file, fsynced, then ``os.replace``d, so a run killed at any moment
-leaves the previous complete file in place.
+A run directory holds ``config.json``, ``metrics.csv``, ``tb/``, ``summary.json``
+and checkpoints: ``last.pt`` (everything needed to resume: networks, targets,
+optimisers, replay contents as uint8, noise, RNG states, counters), ``best.pt``
+(the policy of the best evaluation so far) and ``evals/step_*.pt`` (the policy
+at every evaluation, for learning curves and time-to-target). Every file is
+written to a temporary file, fsynced, then ``os.replace``d, so a run killed at
+any moment leaves the previous complete file in place.
+
+This module sits below everything that reads or writes runs (agents, the run
+skeleton, policy loading) and imports nothing of the package.
 """
 
 from __future__ import annotations
@@ -17,18 +21,23 @@ from typing import Any
 
 import torch
 
-from flipper_rl.agents.policy import Policy
-
 FORMAT = "flipper_rl.checkpoint"
-VERSION = 1
+VERSION = 2
+"""Version written. 2: one ``policy`` entry describes the deployable policy for every algorithm."""
+READABLE_VERSIONS = (1, 2)
+"""Versions read (1: policy checkpoints of the first DDPG / DAgger code, e.g. old run dirs)."""
 LAST = "last.pt"
 """Resumable checkpoint of a run directory."""
 BEST = "best.pt"
 """Best-evaluation checkpoint of a run directory."""
 CONFIG = "config.json"
 """Config file of a run directory."""
-POLICY_KEYS = ("config", "obs_spec", "action_low", "action_high", "actor")
-"""Entries every checkpoint has (enough to rebuild the policy)."""
+SUMMARY = "summary.json"
+"""Final summary of a finished run."""
+EVALS = "evals"
+"""Folder of per-evaluation policy snapshots of a run directory."""
+POLICY_KEYS = ("policy",)
+"""Entries every checkpoint has (enough to rebuild the deployable policy)."""
 
 
 class CheckpointError(RuntimeError):
@@ -80,9 +89,9 @@ def load_checkpoint(path: Path, require: tuple[str, ...] = POLICY_KEYS) -> dict[
             f"{type(exc).__name__}: {exc}") from exc
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise CheckpointError(f"checkpoint {path} is not a flipper_rl checkpoint")
-    if data.get("version") != VERSION:
+    if data.get("version") not in READABLE_VERSIONS:
         raise CheckpointError(f"checkpoint {path} has format version {data.get('version')}, "
-                              f"this code reads version {VERSION}")
+                              f"this code reads versions {READABLE_VERSIONS}")
     missing = [k for k in require if k not in data]
     if missing:
         raise CheckpointError(f"checkpoint {path} lacks entries {missing} "
@@ -105,17 +114,3 @@ def find_checkpoint(path: Path) -> Path:
     if not path.exists():
         raise CheckpointError(f"checkpoint or run directory {path} does not exist")
     return path
-
-
-def load_policy(path: Path | str) -> Policy:
-    """Deterministic policy (``policy(obs) -> action``) from a run dir or checkpoint file.
-
-    Raises:
-        CheckpointError: If the checkpoint is missing, corrupt or incomplete.
-    """
-    ckpt = find_checkpoint(Path(path))
-    payload = load_checkpoint(ckpt)
-    try:
-        return Policy.from_payload(payload)
-    except (KeyError, RuntimeError, ValueError) as exc:
-        raise CheckpointError(f"checkpoint {ckpt}: cannot rebuild the policy: {exc}") from exc

@@ -1,0 +1,49 @@
+"""Algorithms by name, and the named presets of the command line.
+
+Adding an algorithm: write ``flipper_rl/agents/NAME.py`` with a config
+dataclass and an agent class (see :mod:`flipper_rl.agents.protocol`), then add
+one line to :data:`ALGORITHMS`. Modules are imported only when used, so the
+command line stays fast and no algorithm depends on another.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+ALGORITHMS: dict[str, tuple[str, str, str]] = {
+    "ddpg": ("flipper_rl.agents.ddpg", "DDPGConfig", "DDPG"),
+    "dagger": ("flipper_rl.agents.dagger", "DAggerConfig", "DAgger"),
+}
+"""name -> (module, config class, agent class)."""
+
+PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
+    # The paper's learning setup (section "Learning Setup"); what it leaves open
+    # (batch, gamma, OU parameters) uses the DDPG paper's values.
+    "paper": ("ddpg", dict(actor_lr=1e-6, critic_lr=1e-6, tau=1e-5, buffer_size=45000, noise="ou",
+                           noise_sigma=0.2, noise_theta=0.15, noise_dt=1.0, max_episode_steps=150,
+                           reward="paper", batch_size=64, learning_starts=64, random_warmup=False)),
+    # Values that learn in reasonable CPU time (Pendulum-v1 in ~1 minute).
+    "fast": ("ddpg", dict(actor_lr=1e-4, critic_lr=1e-3, tau=5e-3, buffer_size=45000, noise="ou",
+                          noise_sigma=0.2, noise_theta=0.15, noise_dt=1.0, reward="paper",
+                          batch_size=64, learning_starts=1000, random_warmup=True)),
+    # DAgger from the scripted expert (the shipped climber): 12 rounds of 24 episodes on the
+    # train half of the random flights (a quarter on `standard`), evaluated on `standard`.
+    "climb": ("dagger", dict(env_kwargs={"terrain": "train", "proprioception": True},
+                             eval_env_kwargs={"terrain": "standard"}, total_steps=None, eval_every=None,
+                             checkpoint_every=None, eval_episodes=10, eval_seed=10_000_000, torch_threads=1)),
+}
+"""name -> (algorithm, field overrides by field name); applied on the algorithm's defaults."""
+
+
+def algorithm(name: str) -> tuple[type, type]:
+    """(config class, agent class) of a registered algorithm.
+
+    Raises:
+        ValueError: Unknown name, listing the known ones.
+    """
+    if name not in ALGORITHMS:
+        raise ValueError(f"algo={name!r} is not known; allowed: {', '.join(ALGORITHMS)}")
+    module, config_cls, agent_cls = ALGORITHMS[name]
+    mod = importlib.import_module(module)
+    return getattr(mod, config_cls), getattr(mod, agent_cls)

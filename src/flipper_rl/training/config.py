@@ -1,0 +1,291 @@
+"""Run configuration: the env, loop and algorithm parts of a run, presets, ``field=value`` overrides.
+
+A :class:`RunConfig` holds an :class:`EnvConfig`, a :class:`LoopConfig` and the
+algorithm's own config dataclass (e.g. :class:`~flipper_rl.agents.ddpg.DDPGConfig`,
+which nests a :class:`~flipper_rl.agents.networks.NetConfig`). Every field of
+every part is validated on construction by :mod:`flipper_rl.validation`
+(a ValueError naming the field, the bad value and what is allowed), can be set
+from the command line with ``--set name=value`` (a leaf field's name, unique
+across the parts, or its dotted path such as ``agent.network.hidden``), and is
+stored in the run's ``config.json``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import typing
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import torch
+
+from flipper_rl.agents.registry import PRESETS, algorithm
+from flipper_rl.validation import bounds, describe_type, optional_inner, validate_fields
+
+FLIPPER_ENV_ID = "flipper_rl/FlipperStairs-v0"
+"""Gymnasium id of the stairs environment."""
+
+
+@dataclass
+class EnvConfig:
+    """Which env a run trains and evaluates on."""
+
+    env_id: str = FLIPPER_ENV_ID
+    """Gymnasium id of the training env (any Box-action env with Box / Dict-of-Box obs)."""
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    """Extra keyword arguments for ``gymnasium.make`` (JSON on the command line)."""
+    eval_env_kwargs: dict[str, Any] = field(default_factory=dict)
+    """Overrides of ``env_kwargs`` for the evaluation env (e.g. ``{"terrain": "standard"}``)."""
+    reward: Literal["paper", "shaped"] | None = "paper"
+    """Reward variant passed as ``reward=`` to the flipper env only (None: env default)."""
+    max_episode_steps: int | None = field(default=None, metadata=bounds(ge=1, le=1_000_000))
+    """Episode length limit (truncation; bootstrapped). None keeps the env's own limit."""
+
+    def __post_init__(self) -> None:
+        validate_fields(self)
+
+
+@dataclass
+class LoopConfig:
+    """What the run skeleton does around the algorithm: budget, seeds, evaluation, checkpoints."""
+
+    total_steps: int | None = field(default=100_000, metadata=bounds(ge=0, le=1_000_000_000))
+    """Env steps to train for (None: until the algorithm ends the run, e.g. DAgger's rounds)."""
+    seed: int = field(default=0, metadata=bounds(ge=0, le=2**32 - 1))
+    """Seed of every random draw of the run (networks, replay sampling, noise, env resets)."""
+    eval_every: int | None = field(default=5000, metadata=bounds(ge=1))
+    """Env steps between deterministic-policy evaluations (at episode ends; None: only at the
+    algorithm's milestones and at the end)."""
+    eval_episodes: int = field(default=5, metadata=bounds(ge=0, le=10_000))
+    """Episodes per evaluation (seeds eval_seed, eval_seed + 1, ...); 0 disables evaluation."""
+    eval_seed: int = field(default=1_000_000, metadata=bounds(ge=0, le=2**31 - 10_001))
+    """First env seed of the evaluation episodes (fixed across evaluations)."""
+    checkpoint_every: int | None = field(default=5000, metadata=bounds(ge=1))
+    """Env steps between ``last.pt`` checkpoints (at the next episode end; None: by time only)."""
+    checkpoint_every_s: float = field(default=180.0, metadata=bounds(gt=0, le=86_400))
+    """Wall-clock seconds between ``last.pt`` checkpoints (at the next episode end): a killed run
+    loses at most this much work, plus one episode."""
+    log_every: int = field(default=1000, metadata=bounds(ge=1))
+    """Env steps between loss / speed log rows."""
+    torch_threads: int = field(default=0, metadata=bounds(ge=0, le=256))
+    """Torch intra-op threads; 0 = auto = 1. Set 2 only on an otherwise idle 2-core machine:
+    it speeds conv updates ~1.6x there, but slows them ~30x when another process holds a core."""
+    device: str = "cpu"
+    """Torch device of the networks and batches (``cpu``, or ``cuda`` where available)."""
+
+    def __post_init__(self) -> None:
+        validate_fields(self)
+        try:
+            device = torch.device(self.device)
+        except (RuntimeError, TypeError):
+            raise ValueError(f"device={self.device!r} is not a torch device; allowed: 'cpu', 'cuda'") from None
+        if device.type == "cuda" and not torch.cuda.is_available():
+            raise ValueError(f"device={self.device!r}: no CUDA device on this machine; allowed: 'cpu'")
+        if device.type not in ("cpu", "cuda"):
+            raise ValueError(f"device={self.device!r}; allowed: 'cpu', 'cuda'")
+
+
+RESUME_MAY_CHANGE = ("loop.total_steps", "loop.eval_every", "loop.eval_episodes", "loop.checkpoint_every",
+                     "loop.checkpoint_every_s", "loop.log_every", "loop.torch_threads")
+"""Fields a resumed run may change; an algorithm adds its own (``RESUME_MAY_CHANGE`` on its config)."""
+
+
+@dataclass
+class RunConfig:
+    """Everything that defines a run."""
+
+    algo: str
+    env: EnvConfig
+    loop: LoopConfig
+    agent: Any
+    preset: str | None = None
+
+    def __post_init__(self) -> None:
+        config_cls, _ = algorithm(self.algo)
+        if not isinstance(self.agent, config_cls):
+            raise ValueError(f"agent config {type(self.agent).__name__} does not belong to algo={self.algo!r}")
+
+    def to_json(self) -> dict[str, Any]:
+        """JSON-able nested dict (what ``config.json`` holds)."""
+        return {"algo": self.algo, "preset": self.preset, "env": dataclasses.asdict(self.env),
+                "loop": dataclasses.asdict(self.loop), "agent": dataclasses.asdict(self.agent)}
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> RunConfig:
+        """Inverse of :meth:`to_json`.
+
+        Raises:
+            ValueError: Not a run config, an unknown algorithm or field, or a bad value.
+        """
+        if not isinstance(data, dict) or "algo" not in data:
+            raise ValueError("not a run config (no 'algo'); was it written by an older flipper_rl?")
+        unknown = sorted(set(data) - {"algo", "preset", "env", "loop", "agent"})
+        if unknown:
+            raise ValueError(f"unknown config section(s) {unknown}")
+        config_cls, _ = algorithm(data["algo"])
+        return cls(data["algo"], _from_dict(EnvConfig, data.get("env", {}), "env"),
+                   _from_dict(LoopConfig, data.get("loop", {}), "loop"),
+                   _from_dict(config_cls, data.get("agent", {}), "agent"), data.get("preset"))
+
+    def leaves(self) -> dict[str, tuple[Any, dataclasses.Field]]:
+        """Every leaf field by dotted path: ``{"agent.network.hidden": (owner, field), ...}``."""
+        out: dict[str, tuple[Any, dataclasses.Field]] = {}
+
+        def walk(obj: Any, prefix: str) -> None:
+            for f in dataclasses.fields(obj):
+                value = getattr(obj, f.name)
+                if dataclasses.is_dataclass(value):
+                    walk(value, f"{prefix}{f.name}.")
+                else:
+                    out[prefix + f.name] = (obj, f)
+
+        for section in ("env", "loop", "agent"):
+            walk(getattr(self, section), section + ".")
+        return out
+
+    def resume_may_change(self) -> tuple[str, ...]:
+        """Dotted paths of the fields a resume may change."""
+        extra = getattr(type(self.agent), "RESUME_MAY_CHANGE", ())
+        return (*RESUME_MAY_CHANGE, *(f"agent.{name}" for name in extra))
+
+
+def _from_dict(cls: type, data: dict[str, Any], where: str) -> Any:
+    if not isinstance(data, dict):
+        raise ValueError(f"config section {where!r}: expected an object, got {data!r}")
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - names)
+    if unknown:
+        raise ValueError(f"unknown config field(s) {[f'{where}.{u}' for u in unknown]}; "
+                         f"allowed: {sorted(names)}")
+    values = {}
+    for k, v in data.items():
+        tp = hints[k]
+        if dataclasses.is_dataclass(tp):
+            values[k] = _from_dict(tp, v, f"{where}.{k}")
+        else:
+            values[k] = tuple(v) if _is_tuple(tp) and isinstance(v, list) else v
+    return cls(**values)
+
+
+def _is_tuple(tp: Any) -> bool:
+    inner = optional_inner(tp)
+    return typing.get_origin(inner if inner is not None else tp) is tuple
+
+
+def make_config(preset: str | None = None, algo: str | None = None, overrides: dict[str, Any] | None = None,
+                sets: list[str] | None = None) -> RunConfig:
+    """A run config: the algorithm's defaults, then a preset's values, then ``overrides``
+    (typed values by field name or dotted path), then ``"name=value"`` strings.
+
+    With neither ``preset`` nor ``algo``, the ``fast`` preset (DDPG).
+
+    Raises:
+        ValueError: Unknown preset, algorithm or field; a preset of another algorithm; a bad value.
+    """
+    values: dict[str, Any] = {}
+    if preset is None and algo is None:
+        preset = "fast"
+    if preset is not None:
+        if preset not in PRESETS:
+            raise ValueError(f"preset={preset!r} is not known; allowed: {', '.join(PRESETS)}")
+        preset_algo, values = PRESETS[preset]
+        if algo is not None and algo != preset_algo:
+            raise ValueError(f"preset={preset!r} is for algo={preset_algo!r}, not algo={algo!r}")
+        algo = preset_algo
+    config_cls, _ = algorithm(algo)
+    cfg = RunConfig(algo, EnvConfig(), LoopConfig(), config_cls(), preset)
+    cfg = replace_fields(cfg, {**values, **(overrides or {})})
+    return apply_sets(cfg, sets or [])
+
+
+def resolve(cfg: RunConfig, name: str) -> str:
+    """The dotted path of field ``name`` (a path, or a leaf name unique across the sections).
+
+    Raises:
+        ValueError: An unknown or ambiguous name, listing the allowed ones.
+    """
+    leaves = cfg.leaves()
+    if name in leaves:
+        return name
+    matches = [path for path in leaves if path.rsplit(".", 1)[-1] == name]
+    if len(matches) == 1:
+        return matches[0]
+    if matches:
+        raise ValueError(f"config field {name!r} is ambiguous: use one of {matches}")
+    short = sorted({p.rsplit(".", 1)[-1] for p in leaves})
+    raise ValueError(f"unknown config field {name!r} for algo={cfg.algo!r}; allowed: {', '.join(short)}")
+
+
+def replace_fields(cfg: RunConfig, changes: dict[str, Any]) -> RunConfig:
+    """A copy of ``cfg`` with typed ``changes`` (by name or dotted path), re-validated."""
+    by_path = {resolve(cfg, name): value for name, value in changes.items()}
+
+    def rebuild(obj: Any, prefix: str) -> Any:
+        updates = {}
+        for f in dataclasses.fields(obj):
+            value = getattr(obj, f.name)
+            path = prefix + f.name
+            if dataclasses.is_dataclass(value):
+                if any(p.startswith(path + ".") for p in by_path):
+                    updates[f.name] = rebuild(value, path + ".")
+            elif path in by_path:
+                updates[f.name] = by_path[path]
+        return dataclasses.replace(obj, **updates) if updates else obj
+
+    return dataclasses.replace(cfg, env=rebuild(cfg.env, "env."), loop=rebuild(cfg.loop, "loop."),
+                               agent=rebuild(cfg.agent, "agent."))
+
+
+def apply_sets(cfg: RunConfig, sets: list[str]) -> RunConfig:
+    """Apply ``["name=value", ...]`` (values parsed by the field's type) to a copy of ``cfg``."""
+    leaves = cfg.leaves()
+    changes: dict[str, Any] = {}
+    for item in sets:
+        name, sep, text = item.partition("=")
+        if not sep:
+            raise ValueError(f"--set expects name=value, got {item!r}")
+        path = resolve(cfg, name.strip())
+        owner, f = leaves[path]
+        changes[path] = parse_value(path, typing.get_type_hints(type(owner))[f.name], text.strip())
+    return replace_fields(cfg, changes)
+
+
+def parse_value(name: str, tp: Any, text: str) -> Any:
+    """Parse command-line ``text`` as field ``name`` of type ``tp`` (range checks come after).
+
+    Raises:
+        ValueError: Naming the field, the text and the expected type.
+    """
+    inner = optional_inner(tp)
+    if inner is not None:
+        return None if text.lower() in ("none", "null") else parse_value(name, inner, text)
+    try:
+        if typing.get_origin(tp) is Literal:
+            if text not in typing.get_args(tp):
+                raise ValueError
+            return text
+        if tp is bool:
+            lowered = text.lower()
+            if lowered not in ("true", "false", "1", "0", "yes", "no"):
+                raise ValueError
+            return lowered in ("true", "1", "yes")
+        if tp is int:
+            number = float(text.replace("_", ""))
+            if not number.is_integer():
+                raise ValueError
+            return int(number)
+        if tp is float:
+            return float(text)
+        if _is_tuple(tp):
+            elem = typing.get_args(tp)[0] if typing.get_args(tp) else int
+            return tuple(elem(x) for x in text.split(",") if x.strip())
+        if tp is dict or typing.get_origin(tp) is dict:
+            value = json.loads(text)
+            if not isinstance(value, dict):
+                raise ValueError
+            return value
+        return text
+    except (ValueError, OverflowError):
+        raise ValueError(f"config field {name!r}: cannot use {text!r}; expected {describe_type(tp)}") from None
