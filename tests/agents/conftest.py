@@ -25,6 +25,14 @@ class StackingDepthEnv(gym.Env):
 
     def __init__(self, episode_len: int = 150, size: int = 34, frames: int = 4,
                  terminate_prob: float = 0.0, proprio: bool = False) -> None:
+        from flipper_rl.validation import check_bool, check_number
+
+        # validated like every env of the package, so config property tests can pass it anything
+        episode_len = check_number("episode_len", episode_len, ge=1, le=10_000, integer=True)
+        size = check_number("size", size, ge=8, le=64, integer=True)
+        frames = check_number("frames", frames, ge=1, le=8, integer=True)
+        terminate_prob = check_number("terminate_prob", terminate_prob, ge=0, le=1)
+        proprio = check_bool("proprio", proprio)
         self.episode_len, self.size, self.frames = episode_len, size, frames
         self.terminate_prob = terminate_prob
         depth = spaces.Box(0.0, 4.5, (frames, size, size), np.float32)

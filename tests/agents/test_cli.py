@@ -71,3 +71,18 @@ def test_bench_update_json(cli):
     assert {"updates_per_s", "sb3_updates_per_s", "ratio", "replay_bytes_per_transition",
             "replay_mb_45000"} <= set(result)
     assert result["replay_mb_45000"] <= 128
+
+
+@pytest.mark.parametrize(("args", "expected"), [
+    (["--env", "NoSuchEnv-v0", "--policy", "pretrained"], "NoSuchEnv-v0"),
+    (["--env", "Pendulum-v1", "--policy", "pretrained"], "trained on"),
+    (["--env", "Pendulum-v1", "--policy", "scripted"], "drives only"),
+    (["--policy", "no/such/run"], "does not exist"),
+])
+def test_eval_refuses_envs_a_policy_cannot_act_in_with_one_line(args, expected):
+    from flipper_rl.cli import app as main_app
+
+    result = CliRunner().invoke(main_app, ["eval", "--episodes", "1", *args])
+    assert result.exit_code == 2, result.output
+    assert expected in result.output and "Traceback" not in result.output
+    assert len(result.output.strip().splitlines()) == 1

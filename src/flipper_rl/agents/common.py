@@ -24,6 +24,16 @@ def soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:
         torch._foreach_lerp_(targets, sources, tau)
 
 
+def td_target(rewards: torch.Tensor, terminated: torch.Tensor, next_q: torch.Tensor,
+              gamma: float) -> torch.Tensor:
+    """One-step TD target y = r + gamma (1 - terminated) Q'(s', a').
+
+    Only true terminations (flip, goal) stop bootstrapping; a truncation at the
+    time limit has ``terminated = 0`` and bootstraps from Q'.
+    """
+    return rewards + gamma * (1.0 - terminated) * next_q
+
+
 def make_target(net: nn.Module) -> nn.Module:
     """A frozen deep copy used as target network (theta' = theta at start)."""
     target = copy.deepcopy(net)

@@ -30,7 +30,7 @@ import torch
 import torch.nn.functional as F
 from gymnasium import spaces
 
-from flipper_rl.agents.common import frozen, make_adam, make_target, soft_update
+from flipper_rl.agents.common import frozen, make_adam, make_target, soft_update, td_target  # noqa: F401
 from flipper_rl.agents.networks import NetConfig, build_actor, build_critic, input_memory_format
 from flipper_rl.agents.noise import make_noise
 from flipper_rl.agents.obs import ObsSpec, obs_to_tensors
@@ -86,16 +86,6 @@ class DDPGConfig:
         if self.noise_theta * self.noise_dt > 1:
             raise ValueError(f"noise_theta={self.noise_theta} with noise_dt={self.noise_dt}: their product "
                              "must be at most 1 (the OU step overshoots its mean beyond that)")
-
-
-def td_target(rewards: torch.Tensor, terminated: torch.Tensor, next_q: torch.Tensor,
-              gamma: float) -> torch.Tensor:
-    """One-step TD target y = r + gamma (1 - terminated) Q'(s', a').
-
-    Only true terminations (flip, goal) stop bootstrapping; a truncation at the
-    time limit has ``terminated = 0`` and bootstraps from Q'.
-    """
-    return rewards + gamma * (1.0 - terminated) * next_q
 
 
 class DDPG:

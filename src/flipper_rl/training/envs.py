@@ -32,4 +32,4 @@ def make_env(cfg: EnvConfig, evaluation: bool = False) -> gym.Env:
     try:
         return gym.make(cfg.env_id, **kwargs)
     except TypeError as exc:  # an argument the env's constructor does not take
-        raise ValueError(f"env {cfg.env_id}: {exc}") from None
+        raise ValueError(f"env_kwargs={kwargs!r} do not fit env_id={cfg.env_id!r}: {exc}") from None
