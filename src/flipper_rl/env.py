@@ -11,6 +11,7 @@ import numpy as np
 from gymnasium import spaces
 
 from flipper_rl.depth_codec import DEPTH_MAX_M
+from flipper_rl.privileged import PRIVILEGED_BOUND, PRIVILEGED_FIELDS, privileged_state
 from flipper_rl.rendering import SceneRenderer
 from flipper_rl.rewards import TERMS, RewardWeights
 from flipper_rl.robot import FLIPPER_LIMIT_RAD, ROBOT_WIDTH_M, RobotHandles
@@ -65,6 +66,8 @@ class FlipperStairsEnv(gym.Env):
     | ``imu`` | (6,) float32 | gyro x, y, z (rad/s), specific force x, y, z (m/s^2), body frame; |
     |  |  | mean of the last 4 control instants |
     | ``proprio`` (if ``proprioception``) | (4,) float32 | flipper angles / 90 deg, previous action |
+    | ``privileged`` (if ``privileged``) | (23,) float32 | simulator state for training critics only: |
+    |  |  | pose, velocities, flipper angles and rates, the flight, distances (:mod:`flipper_rl.privileged`) |
 
     Frames are 0.25 s apart; after a reset all four slots hold the first frame.
 
@@ -95,7 +98,8 @@ class FlipperStairsEnv(gym.Env):
     - Reward weights: see :class:`RewardWeights` (each 0-1e6, ``stuck_threshold_m`` 0-2);
       ``reward``: ``"paper"`` or ``"shaped"``.
     - ``imu``: None or an :class:`ImuSpec`; ``camera``: None or a :class:`DepthCameraSpec` (each checks
-      its own fields); ``proprioception``: a bool.
+      its own fields); ``proprioception``: a bool; ``privileged``: a bool (adds the ``privileged``
+      entry, for asymmetric critics during training; actors never see it).
     - ``render_mode``: None, ``"rgb_array"`` (chase camera) or ``"depth_array"`` (the latest front and
       back depth images side by side, 34 x 68, metres); ``render_width`` / ``render_height``: whole
       numbers 16-4096 (px).
@@ -127,6 +131,7 @@ class FlipperStairsEnv(gym.Env):
         imu: ImuSpec | None = None,
         camera: DepthCameraSpec | None = None,
         proprioception: bool = False,
+        privileged: bool = False,
         render_mode: str | None = None,
         render_width: int = 640,
         render_height: int = 480,
@@ -165,6 +170,7 @@ class FlipperStairsEnv(gym.Env):
         check_instance("imu", imu, ImuSpec, optional=True)
         check_instance("camera", camera, DepthCameraSpec, optional=True)
         proprioception = check_bool("proprioception", proprioception)
+        privileged = check_bool("privileged", privileged)
         render_width = check_typed("render_width", int, render_width, RENDER_PX_LIMITS)
         render_height = check_typed("render_height", int, render_height, RENDER_PX_LIMITS)
         # Physics steps between IMU samples; as even as the division allows.
@@ -191,6 +197,7 @@ class FlipperStairsEnv(gym.Env):
         self.imu = Imu(imu)
         self.camera_spec = camera or DepthCameraSpec()
         self.proprioception = proprioception
+        self.privileged = privileged
         self.render_mode = render_mode
         self._renderer = SceneRenderer(render_width, render_height)
 
@@ -204,6 +211,8 @@ class FlipperStairsEnv(gym.Env):
         }
         if self.proprioception:
             obs["proprio"] = spaces.Box(-1.0, 1.0, (4,), np.float32)
+        if self.privileged:
+            obs["privileged"] = spaces.Box(-PRIVILEGED_BOUND, PRIVILEGED_BOUND, (len(PRIVILEGED_FIELDS),), np.float32)
         self.observation_space = spaces.Dict(obs)
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
 
@@ -325,6 +334,8 @@ class FlipperStairsEnv(gym.Env):
             obs["proprio"] = np.clip(
                 np.concatenate([angles, self._prev_action]), -1.0, 1.0
             ).astype(np.float32)
+        if self.privileged:
+            obs["privileged"] = privileged_state(self.robot, self.stairs)
         return obs
 
     def _info(self, sq_gyro: np.ndarray, terms: dict[str, float], delta: float, tilt: float | None = None

@@ -24,7 +24,7 @@ class StackingDepthEnv(gym.Env):
     metadata: dict = {"render_modes": []}
 
     def __init__(self, episode_len: int = 150, size: int = 34, frames: int = 4,
-                 terminate_prob: float = 0.0, proprio: bool = False) -> None:
+                 terminate_prob: float = 0.0, proprio: bool = False, privileged: bool = False) -> None:
         from flipper_rl.validation import check_bool, check_number
 
         # validated like every env of the package, so config property tests can pass it anything
@@ -33,6 +33,7 @@ class StackingDepthEnv(gym.Env):
         frames = check_number("frames", frames, ge=1, le=8, integer=True)
         terminate_prob = check_number("terminate_prob", terminate_prob, ge=0, le=1)
         proprio = check_bool("proprio", proprio)
+        privileged = check_bool("privileged", privileged)
         self.episode_len, self.size, self.frames = episode_len, size, frames
         self.terminate_prob = terminate_prob
         depth = spaces.Box(0.0, 4.5, (frames, size, size), np.float32)
@@ -40,6 +41,8 @@ class StackingDepthEnv(gym.Env):
                "imu": spaces.Box(-50.0, 50.0, (6,), np.float32)}
         if proprio:
             obs["proprio"] = spaces.Box(-1.0, 1.0, (4,), np.float32)
+        if privileged:  # stands in for the stairs env's simulator state (asymmetric critics)
+            obs["privileged"] = spaces.Box(-10.0, 10.0, (5,), np.float32)
         self.observation_space = spaces.Dict(obs)
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
 
@@ -53,6 +56,8 @@ class StackingDepthEnv(gym.Env):
         out["imu"] = self.np_random.normal(0, 3, 6).astype(np.float32)
         if "proprio" in self.observation_space.spaces:
             out["proprio"] = self.np_random.uniform(-1, 1, 4).astype(np.float32)
+        if "privileged" in self.observation_space.spaces:
+            out["privileged"] = np.full(5, self.t if hasattr(self, "t") else 0, np.float32).clip(-10, 10)
         return out
 
     def reset(self, *, seed=None, options=None):

@@ -74,6 +74,9 @@ class DDPGConfig:
     """OU time step per env step."""
     noise_mu: float = field(default=0.0, metadata=bounds(ge=-1, le=1))
     """Noise mean."""
+    asymmetric_critic: bool = False
+    """The critic also sees the env's privileged state (env_kwargs ``privileged=true``); the actor
+    never does (Pinto et al. 2018)."""
     amp_bf16: bool = False
     """bfloat16 autocast of network forwards (CPU speed-up; off unless validated)."""
 
@@ -113,7 +116,7 @@ class DDPG:
         self.spec, self.action_dim, self.cfg, self.env_id = spec, action_dim, config, env_id
         self.device = torch.device(device)
         self.actor = build_actor(spec, action_dim, config.network).to(self.device)
-        self.critic = build_critic(spec, action_dim, config.network).to(self.device)
+        self.critic = build_critic(spec, action_dim, config.network, config.asymmetric_critic).to(self.device)
         self.actor_target = make_target(self.actor)
         self.critic_target = make_target(self.critic)
         self.actor_opt = make_adam(self.actor.parameters(), config.actor_lr)

@@ -42,7 +42,7 @@ from typing import Any, Literal
 import torch
 from torch import nn
 
-from flipper_rl.agents.obs import ObsSpec
+from flipper_rl.agents.obs import PRIVILEGED_KEY, ObsSpec
 from flipper_rl.validation import bounds, validate_fields
 
 NETS = ("2d", "3d")
@@ -281,10 +281,18 @@ def build_encoder(spec: ObsSpec, cfg: NetConfig, channels_last: bool = True) -> 
 
 
 def build_actor(spec: ObsSpec, action_dim: int, cfg: NetConfig) -> Actor:
-    """A fresh actor with its own encoder: what every deployable continuous policy is."""
-    return Actor(build_encoder(spec, cfg), action_dim, cfg.hidden, cfg.leaky_slope)
+    """A fresh actor with its own encoder: what every deployable continuous policy is.
+
+    It never sees the privileged state (:data:`PRIVILEGED_KEY`), so a deployed policy needs none.
+    """
+    return Actor(build_encoder(spec.without(PRIVILEGED_KEY), cfg), action_dim, cfg.hidden, cfg.leaky_slope)
 
 
-def build_critic(spec: ObsSpec, action_dim: int, cfg: NetConfig) -> Critic:
-    """A fresh Q(s, a) critic with its own encoder."""
-    return Critic(build_encoder(spec, cfg), action_dim, cfg.hidden, cfg.vector_dim, cfg.leaky_slope)
+def build_critic(spec: ObsSpec, action_dim: int, cfg: NetConfig, privileged: bool = False) -> Critic:
+    """A fresh Q(s, a) critic with its own encoder; ``privileged``: it also sees the privileged
+    state (an asymmetric critic; the observation must then carry it)."""
+    if privileged and PRIVILEGED_KEY not in {k.name for k in spec.keys}:
+        raise ValueError(f"an asymmetric critic needs the {PRIVILEGED_KEY!r} observation: make the env "
+                         "with privileged=True (env_kwargs)")
+    seen = spec if privileged else spec.without(PRIVILEGED_KEY)
+    return Critic(build_encoder(seen, cfg), action_dim, cfg.hidden, cfg.vector_dim, cfg.leaky_slope)

@@ -24,6 +24,8 @@ from flipper_rl.depth_codec import DEPTH_STEP_M, encode_depth
 
 BOX_KEY = "obs"
 """Key under which a plain Box observation is carried."""
+PRIVILEGED_KEY = "privileged"
+"""Observation key of the simulator's privileged state (critics only; see :mod:`flipper_rl.privileged`)."""
 
 _STEP = torch.tensor(np.float32(DEPTH_STEP_M))  # 0-dim float32: f32 x f32 multiply, as numpy
 
@@ -83,6 +85,10 @@ class ObsSpec:
     def vector_keys(self) -> tuple[KeySpec, ...]:
         """Vector keys (dense branches, float32 in replay)."""
         return tuple(k for k in self.keys if k.kind == "vector")
+
+    def without(self, *names: str) -> ObsSpec:
+        """The same layout minus the keys ``names`` (e.g. what an actor sees: no privileged state)."""
+        return ObsSpec(tuple(k for k in self.keys if k.name not in names), self.is_dict)
 
     def as_dict(self, obs: Any) -> dict[str, np.ndarray]:
         """The env's observation as a dict keyed like the spec."""

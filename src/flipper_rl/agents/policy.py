@@ -21,7 +21,7 @@ import torch
 from gymnasium import spaces
 
 from flipper_rl.agents.networks import Actor, NetConfig, build_actor
-from flipper_rl.agents.obs import ObsSpec, obs_to_tensors
+from flipper_rl.agents.obs import PRIVILEGED_KEY, ObsSpec, obs_to_tensors
 from flipper_rl.storage import CheckpointError, find_checkpoint, load_checkpoint
 
 POLICY_KINDS = ("actor",)
@@ -66,7 +66,9 @@ class Policy:
     def __init__(self, actor: Actor, spec: ObsSpec, action_low: np.ndarray, action_high: np.ndarray,
                  network: NetConfig, algo: str = "", env_id: str = "", env_kwargs: dict[str, Any] | None = None,
                  device: str | torch.device = "cpu") -> None:
-        self.actor, self.spec, self.network, self.device = actor, spec, network, torch.device(device)
+        # what the actor reads: never the privileged state, which a deployed robot does not have
+        self.actor, self.spec = actor, spec.without(PRIVILEGED_KEY)
+        self.network, self.device = network, torch.device(device)
         self.algo, self.env_id, self.env_kwargs = algo, env_id, dict(env_kwargs or {})
         self.low = np.asarray(action_low, np.float32)
         self.high = np.asarray(action_high, np.float32)
@@ -87,7 +89,7 @@ class Policy:
             ValueError: Naming the env and what differs.
         """
         try:
-            got = ObsSpec.from_space(observation_space)
+            got = ObsSpec.from_space(observation_space).without(PRIVILEGED_KEY)
         except ValueError as exc:
             raise ValueError(f"env {env_name}: {exc}") from None
         if got != self.spec:
