@@ -126,3 +126,54 @@ def bench_env(steps: int = 600, repeats: int = 5, seed: int = 0, physics_dt_s: f
         "repeats": repeats,
         "pinned_to_one_core": pinned,
     }
+
+
+def bench_vector_env(num_envs: int = 2, steps: int = 300, repeats: int = 3, seed: int = 0) -> dict:
+    """Env steps per second of ``num_envs`` envs in subprocesses against one env in this process.
+
+    Both replay the scripted climb's actions (all sub-envs the same ones), in interleaved
+    repeats, best of each. Nothing is pinned: the point is to use every core. This is the
+    collection speed a vectorised training run can reach (learning not included).
+
+    Returns:
+        ``vector_env_steps_per_s`` (all sub-envs together), ``single_env_steps_per_s``,
+        ``speedup``, ``num_envs``, ``cores``.
+    """
+    if not isinstance(num_envs, int) or num_envs < 1:
+        raise ValueError(f"num_envs={num_envs!r} must be a whole number >= 1")
+    single = gym.make(ENV_ID)
+    actions = _climb_actions(single.unwrapped, steps, seed)
+    vec = gym.vector.AsyncVectorEnv([lambda: gym.make(ENV_ID) for _ in range(num_envs)],
+                                    autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+
+    def run_single() -> float:
+        single.reset(seed=seed)
+        t = time.perf_counter()
+        for a in actions:
+            _, _, term, trunc, _ = single.step(a)
+            if term or trunc:
+                single.reset(seed=seed)
+        return steps / (time.perf_counter() - t)
+
+    def run_vector() -> float:
+        vec.reset(seed=[seed + i for i in range(num_envs)])
+        t = time.perf_counter()
+        for a in actions:
+            vec.step(np.repeat(a[None], num_envs, axis=0))
+        return steps * num_envs / (time.perf_counter() - t)
+
+    try:
+        run_single()
+        run_vector()  # warm-up: worker start, first models
+        singles, vectors = [], []
+        for i in range(repeats):
+            order = (run_single, run_vector) if i % 2 == 0 else (run_vector, run_single)
+            for run in order:
+                (singles if run is run_single else vectors).append(run())
+    finally:
+        vec.close()
+        single.close()
+    best_single, best_vector = max(singles), max(vectors)
+    return {"vector_env_steps_per_s": round(best_vector, 1), "single_env_steps_per_s": round(best_single, 1),
+            "speedup": round(best_vector / best_single, 3), "num_envs": num_envs,
+            "cores": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()}

@@ -99,11 +99,23 @@ def bench_env_cmd(
     steps: Annotated[int, typer.Option(min=50, help="Control steps per timed block.")] = 600,
     repeats: Annotated[int, typer.Option(min=1, help="Interleaved env/physics blocks.")] = 5,
     physics_dt_s: Annotated[float | None, typer.Option(help="Physics timestep (default: the env's).")] = None,
+    envs: Annotated[int, typer.Option(min=1, max=64, help="With N > 1: N envs in subprocesses against one env "
+                                                          "(collection speed-up, all cores).")] = 1,
     as_json: Annotated[bool, typer.Option("--json", help="Print a JSON line last.")] = False,
 ) -> None:
     """Env control steps/s on one core against physics alone; efficiency = env / physics."""
-    from flipper_rl.bench_env import bench_env
+    from flipper_rl.bench_env import bench_env, bench_vector_env
 
+    if envs > 1:
+        if physics_dt_s is not None:
+            _fail("--physics-dt-s applies to the one-env benchmark, not to --envs")
+        result = bench_vector_env(num_envs=envs, steps=min(steps, 300), repeats=min(repeats, 3))
+        typer.echo(f"{envs} envs: {result['vector_env_steps_per_s']:.0f} steps/s, one env "
+                   f"{result['single_env_steps_per_s']:.0f} steps/s, speed-up {result['speedup']:.2f} "
+                   f"on {result['cores']} cores")
+        if as_json:
+            typer.echo(json.dumps(result))
+        return
     result = bench_env(steps=steps, repeats=repeats, physics_dt_s=physics_dt_s)
     typer.echo(f"env {result['env_steps_per_s']:.0f} steps/s, physics only {result['physics_steps_per_s']:.0f} "
                f"steps/s, efficiency {result['efficiency']:.2f} (dt {result['physics_dt_s']} s)")

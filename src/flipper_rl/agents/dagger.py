@@ -87,6 +87,8 @@ class DAgger:
         ValueError: Another env than the stairs env.
     """
 
+    needs_env = True
+    """The expert reads the env's true state and the agent picks flights: one env in this process."""
     ends_itself = True
     """The run ends after ``iterations`` rounds."""
 

@@ -32,8 +32,8 @@ from tqdm import tqdm
 
 from flipper_rl.agents.common import set_torch_threads
 from flipper_rl.agents.obs import ObsSpec
-from flipper_rl.agents.policy import PolicyController, action_bounds, scale_action
-from flipper_rl.agents.protocol import Agent, Transition
+from flipper_rl.agents.policy import PolicyController, action_bounds
+from flipper_rl.agents.protocol import Agent
 from flipper_rl.agents.registry import algorithm
 from flipper_rl.evaluation import FLIP_KEYS, SUCCESS_KEYS, evaluate_env, info_flag
 from flipper_rl.storage import (
@@ -47,6 +47,7 @@ from flipper_rl.storage import (
     save_checkpoint,
     write_json,
 )
+from flipper_rl.training.collect import SingleEnv, VectorEnvs
 from flipper_rl.training.config import RunConfig
 from flipper_rl.training.envs import make_env
 from flipper_rl.training.logger import CSV_NAME, RunLogger
@@ -234,47 +235,53 @@ def train(cfg: RunConfig, out_dir: Path | str, resume: bool = False, progress: b
     bar = tqdm(total=cfg.loop.total_steps, initial=state.step, unit="step", disable=not progress,
                dynamic_ncols=True, smoothing=0.05, desc=cfg.algo)
     window = _Window()
-    obs, ep_return, ep_len, base = None, 0.0, 0, env.unwrapped
-    try:
-        while not done():
-            if obs is None:  # reset lazily so a checkpoint at an episode end resumes exactly
-                options = agent.begin_episode()
-                obs, _ = env.reset(seed=int(rng.integers(2**31)), options=options)
-                ep_return, ep_len = 0.0, 0
-            action = agent.act(obs, base)
-            next_obs, reward, terminated, truncated, info = env.step(scale_action(action, low, high))
-            agent.observe(Transition(obs, action, float(reward), next_obs, terminated, truncated, info))
+
+    def learn(n: int) -> None:
+        for _ in range(n):
             t0 = time.perf_counter()
             metrics = agent.update()
             window.add(metrics, time.perf_counter() - t0)
             state.updates += int(metrics.get("updates", 0))
-            state.step, obs = state.step + 1, next_obs
-            ep_return, ep_len = ep_return + float(reward), ep_len + 1
-            bar.update(1)
-            if state.step % cfg.loop.log_every == 0:
-                logger.log(state.step, window.row())
-                window = _Window()
-            if not (terminated or truncated):
-                continue
-            row = {"train/episode_return": ep_return, "train/episode_length": ep_len}
-            for name, keys in (("train/success", SUCCESS_KEYS), ("train/flip", FLIP_KEYS)):
-                flag = info_flag(info, keys)
-                if flag is not None:
-                    row[name] = float(flag)
-            logger.log(state.step, row)
-            state.episode, obs = state.episode + 1, None
-            bar.set_postfix(ep=state.episode, ret=f"{ep_return:.1f}", refresh=False)
-            due = state.next_eval is not None and state.step >= state.next_eval
-            if cfg.loop.eval_episodes > 0 and (due or agent.milestone):
-                evaluate()
-            while state.next_eval is not None and state.next_eval <= state.step:
-                state.next_eval += cfg.loop.eval_every
-            milestone, agent.milestone = agent.milestone, False
-            by_steps = state.next_checkpoint is not None and state.step >= state.next_checkpoint
-            if by_steps or milestone or time.monotonic() - last_save_t >= cfg.loop.checkpoint_every_s:
-                while state.next_checkpoint is not None and state.next_checkpoint <= state.step:
-                    state.next_checkpoint += cfg.loop.checkpoint_every
-                save_last()
+
+    collector: SingleEnv | VectorEnvs | None = None
+    try:
+        if cfg.loop.num_envs == 1:
+            collector = SingleEnv(env, rng, low, high)
+        else:
+            env.close()  # the workers make their own
+            collector = VectorEnvs(lambda: make_env(cfg.env), cfg.loop.num_envs, rng, low, high, agent)
+        returns, lengths = np.zeros(collector.num_envs), np.zeros(collector.num_envs, int)
+        while not done():
+            for i, t in collector.step(agent, learn):
+                state.step += 1
+                returns[i] += t.reward
+                lengths[i] += 1
+                bar.update(1)
+                if state.step % cfg.loop.log_every == 0:
+                    logger.log(state.step, window.row())
+                    window = _Window()
+                if not t.done:
+                    continue
+                row = {"train/episode_return": returns[i], "train/episode_length": lengths[i]}
+                for name, keys in (("train/success", SUCCESS_KEYS), ("train/flip", FLIP_KEYS)):
+                    flag = info_flag(t.info, keys)
+                    if flag is not None:
+                        row[name] = float(flag)
+                logger.log(state.step, row)
+                state.episode += 1
+                bar.set_postfix(ep=state.episode, ret=f"{returns[i]:.1f}", refresh=False)
+                returns[i], lengths[i] = 0.0, 0
+                due = state.next_eval is not None and state.step >= state.next_eval
+                if cfg.loop.eval_episodes > 0 and (due or agent.milestone):
+                    evaluate()
+                while state.next_eval is not None and state.next_eval <= state.step:
+                    state.next_eval += cfg.loop.eval_every
+                milestone, agent.milestone = agent.milestone, False
+                by_steps = state.next_checkpoint is not None and state.step >= state.next_checkpoint
+                if by_steps or milestone or time.monotonic() - last_save_t >= cfg.loop.checkpoint_every_s:
+                    while state.next_checkpoint is not None and state.next_checkpoint <= state.step:
+                        state.next_checkpoint += cfg.loop.checkpoint_every
+                    save_last()
         if cfg.loop.eval_episodes > 0 and state.last_eval_step != state.step:
             evaluate()
         state.finished = True
@@ -283,7 +290,7 @@ def train(cfg: RunConfig, out_dir: Path | str, resume: bool = False, progress: b
     finally:
         bar.close()
         logger.close()
-        env.close()
+        (collector or env).close()
         if eval_env is not None:
             eval_env.close()
     return {**summary(), "note": note}

@@ -1,0 +1,113 @@
+"""How the run skeleton gathers experience: one env in this process, or several in subprocesses.
+
+Both collectors do, per call of :meth:`step`: ask the agent for actions, step the env(s),
+let the agent ``observe`` each transition, and call ``learn(n)`` for the agent's updates
+(``n`` = transitions to learn after). They return the transitions (with the env index) so
+that the skeleton does its bookkeeping (logs, evaluations, checkpoints) once for both.
+
+- :class:`SingleEnv` keeps the exact order act, step, observe, learn, resets lazily with the
+  agent's ``begin_episode`` options, and gives the agent the unwrapped env (an expert may read
+  its true state). A run checkpointed at an episode end resumes bit for bit.
+- :class:`VectorEnvs` runs ``num_envs`` envs in subprocesses (Gymnasium's AsyncVectorEnv,
+  same-step autoreset) and learns *while* they step: act on all, send the actions, run the
+  updates due for the transitions observed so far, then receive and observe. On a 2-core
+  machine the physics and the gradient updates then use both cores. Episodes restart inside
+  the workers (seeded once, then from each env's own generator), so agents that need reset
+  options or the env's true state (DAgger) are refused, and a resumed run restarts every
+  episode that was in flight (its stored transitions are kept): resume is exact for the
+  agent, not for the episodes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from flipper_rl.agents.policy import scale_action
+from flipper_rl.agents.protocol import Transition
+
+Learn = Callable[[int], None]
+
+
+class SingleEnv:
+    """One env in this process (the default)."""
+
+    num_envs = 1
+
+    def __init__(self, env: gym.Env, rng: np.random.Generator, low: np.ndarray, high: np.ndarray) -> None:
+        self.env, self.rng, self.low, self.high = env, rng, low, high
+        self.obs: Any = None
+
+    def step(self, agent, learn: Learn) -> list[tuple[int, Transition]]:
+        if self.obs is None:  # reset lazily so a checkpoint at an episode end resumes exactly
+            options = agent.begin_episode()
+            self.obs, _ = self.env.reset(seed=int(self.rng.integers(2**31)), options=options)
+        action = agent.act(self.obs, self.env.unwrapped)
+        next_obs, reward, terminated, truncated, info = self.env.step(scale_action(action, self.low, self.high))
+        t = Transition(self.obs, action, float(reward), next_obs, bool(terminated), bool(truncated), info)
+        agent.observe(t)
+        learn(1)
+        self.obs = None if t.done else next_obs
+        return [(0, t)]
+
+    def close(self) -> None:
+        self.env.close()
+
+
+class VectorEnvs:
+    """``num_envs`` envs in subprocesses, stepping while the agent learns.
+
+    Raises:
+        ValueError: An agent that needs the env's true state or reset options.
+    """
+
+    def __init__(self, make: Callable[[], gym.Env], num_envs: int, rng: np.random.Generator,
+                 low: np.ndarray, high: np.ndarray, agent) -> None:
+        if getattr(agent, "needs_env", False):
+            raise ValueError(f"num_envs={num_envs}: {type(agent).__name__} reads the env's true state or "
+                             "chooses its flights, which only works with num_envs=1")
+        self.num_envs, self.low, self.high = num_envs, low, high
+        self.envs = gym.vector.AsyncVectorEnv([make for _ in range(num_envs)],
+                                              autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+        obs, _ = self.envs.reset(seed=[int(s) for s in rng.integers(2**31, size=num_envs)])
+        self.obs = [self._one(obs, i) for i in range(num_envs)]
+        for _ in range(num_envs):
+            agent.begin_episode()
+
+    @staticmethod
+    def _one(batch: Any, i: int) -> Any:
+        if isinstance(batch, dict):
+            return {k: v[i] for k, v in batch.items()}
+        return batch[i]
+
+    @staticmethod
+    def _info(info: dict[str, Any], i: int) -> dict[str, Any]:
+        return {k: v[i] for k, v in info.items()
+                if not k.startswith("_") and k not in ("final_info", "final_obs") and info.get("_" + k, [True] * (i + 1))[i]}
+
+    def step(self, agent, learn: Learn) -> list[tuple[int, Transition]]:
+        actions = np.stack([agent.act(o, None) for o in self.obs])
+        self.envs.step_async(np.stack([scale_action(a, self.low, self.high) for a in actions]))
+        learn(self.num_envs)  # the workers simulate meanwhile
+        next_obs, rewards, terms, truncs, info = self.envs.step_wait()
+        out = []
+        for i in range(self.num_envs):
+            done = bool(terms[i] or truncs[i])
+            if done:  # same-step autoreset: the step's own result sits in final_obs / final_info
+                final, step_info = info["final_obs"][i], self._info(info["final_info"], i)
+            else:
+                final, step_info = self._one(next_obs, i), self._info(info, i)
+            t = Transition(self.obs[i], actions[i], float(rewards[i]), final, bool(terms[i]), bool(truncs[i]),
+                           step_info)
+            agent.observe(t)
+            if done:
+                agent.begin_episode()
+            self.obs[i] = self._one(next_obs, i)
+            out.append((i, t))
+        return out
+
+    def close(self) -> None:
+        self.envs.close()
