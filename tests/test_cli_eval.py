@@ -1,13 +1,17 @@
 """The flipper-rl eval / video / bench env commands."""
 
 import json
+from dataclasses import replace
 
 import pytest
 from typer.testing import CliRunner
 
 from flipper_rl.cli import app
+from flipper_rl.terrain import PRESETS
 
 runner = CliRunner()
+BELT_SPEED_MPS = 0.2
+"""The env's default belt speed, which ``flipper-rl eval`` uses."""
 
 
 def _last_json(output: str) -> dict:
@@ -25,11 +29,29 @@ def test_eval_json_has_the_documented_fields():
     assert "success rate" in result.output
 
 
-def test_eval_terrain_overrides_and_null_time_when_no_success():
+def test_eval_null_time_when_no_success():
     result = runner.invoke(app, ["eval", "--policy", "flat", "--episodes", "1", "--num-steps", "3",
                                  "--rise-m", "0.19", "--json"])
     assert result.exit_code == 0, result.output
-    assert _last_json(result.output)["mean_time_to_goal_s"] is None
+    summary = _last_json(result.output)
+    assert summary["success_rate"] == 0.0 and summary["mean_time_to_goal_s"] is None
+
+
+def test_eval_terrain_overrides_reach_the_env():
+    """--rise-m and --num-steps change the flight that is climbed.
+
+    Flat flippers climb 4 cm steps but jam at the standard 17 cm riser, so success shows the rise
+    arrived; the time to the goal, at the 0.2 m/s belt speed, shows 2 steps (2.2 m to the goal
+    line, 11 s) and not the standard 6 (3.4 m, 17 s).
+    """
+    result = runner.invoke(app, ["eval", "--policy", "flat", "--episodes", "1", "--num-steps", "2",
+                                 "--rise-m", "0.04", "--json"])
+    assert result.exit_code == 0, result.output
+    summary = _last_json(result.output)
+    assert summary["success_rate"] == 1.0
+    stairs = replace(PRESETS["standard"], num_steps=2, rise_m=0.04)
+    # The start jitters by up to 0.1 m (0.5 s); the climb slows the robot a little.
+    assert summary["mean_time_to_goal_s"] == pytest.approx(stairs.goal_x / BELT_SPEED_MPS, abs=1.5)
 
 
 @pytest.mark.parametrize("args, message", [

@@ -36,5 +36,9 @@ def test_logger_resume_truncates_later_rows(tmp_path):
 def test_plot_errors(tmp_path):
     with pytest.raises(FileNotFoundError, match="metrics.csv"):
         plot_runs([tmp_path], tmp_path / "x.png")
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="needs at least one run directory"):
         plot_runs([], tmp_path / "x.png")
+    _fake_run(tmp_path / "a", 1.0)
+    with pytest.raises(ValueError, match="labels must match run_dirs"):
+        plot_runs([tmp_path / "a"], tmp_path / "x.png", labels=["a", "b"])
+    assert not (tmp_path / "x.png").exists()

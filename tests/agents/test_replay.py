@@ -149,3 +149,54 @@ def test_real_flipper_env_stacks_bit_exact():
     assert buffer._fcount <= 160 + episodes + 1  # frames shared, not re-stored
     for _ in range(4):
         _check_batch(buffer.sample(64), records)
+
+
+def _rows(batch, rows):
+    """The ``rows`` of ``batch`` as a smaller Batch (``rows``: an index array)."""
+    idx = torch.as_tensor(rows)
+
+    def pick(obs: dict) -> dict:
+        return {k: v[idx] for k, v in obs.items()}
+
+    return type(batch)(pick(batch.obs), batch.actions[idx], batch.rewards[idx], pick(batch.next_obs),
+                       batch.terminated[idx])
+
+
+# Episode schedule: (steps, ends terminated?); length-1 episodes, terminations and truncations mixed.
+_EPISODES = [(1, True), (3, False), (1, False), (6, True), (2, True), (9, False), (1, True), (4, False),
+             (1, True), (1, False), (7, True), (2, False), (5, True), (1, True), (3, True), (8, False)]
+
+
+@pytest.mark.parametrize("capacity, frame_capacity", [(12, None), (12, 10), (7, 13), (20, 11)])
+def test_every_live_transition_is_intact_after_every_add(stacking_env_cls, capacity, frame_capacity):
+    """Through several wrap-arounds of both rings, no live transition points at an overwritten frame.
+
+    After each ``add`` a large batch is sampled; every live transition must appear in it and
+    equal what was added (a Python-side record of the last ``len(buffer)`` transitions).
+    """
+    env = stacking_env_cls(size=8)  # small frames: sampling big batches stays cheap
+    buffer = ReplayBuffer(ObsSpec.from_space(env.observation_space), 2, capacity, seed=0,
+                          frame_capacity=frame_capacity)
+    rng = np.random.default_rng(0)
+    records = []
+    for episode, (length, ends_terminated) in enumerate(_EPISODES * 3):
+        obs, _ = env.reset(seed=episode)
+        for t in range(length):
+            action = np.array([len(records) / 1e4, rng.uniform(-1, 1)], np.float32)
+            next_obs, reward, _, _, _ = env.step(action)
+            last = t == length - 1
+            terminated, truncated = last and ends_terminated, last and not ends_terminated
+            buffer.add(obs, action, reward, next_obs, terminated, truncated)
+            records.append((obs, action, reward, next_obs, terminated))
+            obs = next_obs
+
+            n = len(buffer)
+            assert 1 <= n <= min(capacity, len(records))
+            batch = buffer.sample(16 * n)  # misses a live transition with odds ~ n * exp(-16)
+            ids = np.rint(batch.actions[:, 0].numpy() * 1e4).astype(int)
+            assert set(ids) == set(range(len(records) - n, len(records))), "sampled = the live window"
+            _, first = np.unique(ids, return_index=True)  # check each transition once
+            _check_batch(_rows(batch, first), records)  # stacks, vectors, reward, terminated
+            np.testing.assert_array_equal(batch.actions.numpy()[first], np.stack([records[i][1] for i in ids[first]]))
+    assert len(records) > 4 * capacity, "the transition ring wrapped several times"
+    assert buffer._fcount > 4 * buffer.frame_capacity, "the frame ring wrapped several times"

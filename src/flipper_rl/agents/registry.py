@@ -14,6 +14,8 @@ from typing import Any
 ALGORITHMS: dict[str, tuple[str, str, str]] = {
     "ddpg": ("flipper_rl.agents.ddpg", "DDPGConfig", "DDPG"),
     "dagger": ("flipper_rl.agents.dagger", "DAggerConfig", "DAgger"),
+    "td3": ("flipper_rl.agents.td3", "TD3Config", "TD3"),
+    "sac": ("flipper_rl.agents.sac", "SACConfig", "SAC"),
 }
 """name -> (module, config class, agent class)."""
 

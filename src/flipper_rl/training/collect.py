@@ -85,8 +85,10 @@ class VectorEnvs:
 
     @staticmethod
     def _info(info: dict[str, Any], i: int) -> dict[str, Any]:
+        """Env ``i``'s entries of a vector info dict (``_key`` masks say which envs have ``key``)."""
+        skip = ("final_info", "final_obs")
         return {k: v[i] for k, v in info.items()
-                if not k.startswith("_") and k not in ("final_info", "final_obs") and info.get("_" + k, [True] * (i + 1))[i]}
+                if not k.startswith("_") and k not in skip and info.get("_" + k, [True] * (i + 1))[i]}
 
     def step(self, agent, learn: Learn) -> list[tuple[int, Transition]]:
         actions = np.stack([agent.act(o, None) for o in self.obs])
