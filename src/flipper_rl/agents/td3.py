@@ -1,0 +1,227 @@
+"""TD3: twin delayed deep deterministic policy gradient (Fujimoto, van Hoof & Meger 2018).
+
+DDPG's critic overestimates: the actor climbs Q's errors and the bootstrapped
+target feeds them back. TD3 makes three changes to DDPG and keeps the rest.
+Read top to bottom: the config; the agent, which holds a deterministic actor
+mu(s), *two* critics Q1 and Q2 (each with its own encoder; one
+:class:`~flipper_rl.agents.heads.TwinCritic`), target copies of all three, one
+Adam for the actor and one for both critics, the replay memory and Gaussian
+exploration noise. Per env step the run skeleton calls :meth:`TD3.act` (mu(s) +
+N(0, exploration_std^2), or uniform random before ``learning_starts``),
+:meth:`TD3.observe` and :meth:`TD3.update`, which runs ``updates_per_step``
+gradient steps (:meth:`TD3.gradient_step`):
+
+1. target policy smoothing: a' = clip(mu'(s') + clip(N(0, target_noise_std^2), +-target_noise_clip), -1, 1);
+2. clipped double Q: y = r + gamma (1 - terminated) min(Q1'(s', a'), Q2'(s', a'));
+3. critics: minimise (Q1(s, a) - y)^2 + (Q2(s, a) - y)^2;
+4. every ``policy_delay``-th gradient step only: the actor maximises Q1(s, mu(s)) (critic
+   frozen), then the targets of the actor and both critics move by tau (theta' <- tau theta
+   + (1 - tau) theta').
+
+The deployed policy is the actor (as DDPG's). The loop itself (seeding, logging,
+evaluation, checkpoints) is the shared :mod:`flipper_rl.training.run`.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from gymnasium import spaces
+
+from flipper_rl.agents.common import frozen, make_adam, make_target, soft_update, td_target
+from flipper_rl.agents.heads import TwinCritic, UpdateSchedule, run_updates
+from flipper_rl.agents.networks import NetConfig, build_actor, input_memory_format
+from flipper_rl.agents.noise import GaussianNoise
+from flipper_rl.agents.obs import ObsSpec, obs_to_tensors
+from flipper_rl.agents.policy import Policy, action_bounds
+from flipper_rl.agents.protocol import Transition
+from flipper_rl.agents.replay import Batch, ReplayBuffer
+from flipper_rl.validation import bounds, validate_fields
+
+
+@dataclass
+class TD3Config:
+    """TD3's own settings (the run's env and loop parts live in the run config).
+
+    Noise scales are in the agent's [-1, 1] action units.
+    """
+
+    network: NetConfig = field(default_factory=NetConfig)
+    """Architecture of the actor and both critics (each has its own encoder)."""
+    actor_lr: float = field(default=3e-4, metadata=bounds(gt=0, le=1))
+    """Adam learning rate of the actor."""
+    critic_lr: float = field(default=1e-3, metadata=bounds(gt=0, le=1))
+    """Adam learning rate of the two critics."""
+    tau: float = field(default=5e-3, metadata=bounds(gt=0, le=1))
+    """Target-network soft-update rate: theta' <- tau theta + (1 - tau) theta'."""
+    gamma: float = field(default=0.99, metadata=bounds(ge=0, le=1))
+    """Discount factor."""
+    batch_size: int = field(default=64, metadata=bounds(ge=1, le=65_536))
+    """Minibatch size of each gradient update."""
+    buffer_size: int = field(default=45000, metadata=bounds(ge=1, le=2_000_000))
+    """Replay capacity in transitions (each holds 4-frame observations; ~2.6 kB on the stairs)."""
+    learning_starts: int = field(default=1000, metadata=bounds(ge=0, le=1_000_000_000))
+    """Env steps before the first gradient update."""
+    updates_per_step: float = field(default=1.0, metadata=bounds(ge=0, le=64))
+    """Gradient updates (critic steps) per env step (0.5 = one every 2 steps)."""
+    random_warmup: bool = True
+    """Uniform random actions until ``learning_starts`` (False: policy + noise from step 0)."""
+    exploration_std: float = field(default=0.1, metadata=bounds(ge=0, le=10))
+    """Std of the Gaussian noise added to mu(s) when acting."""
+    target_noise_std: float = field(default=0.2, metadata=bounds(ge=0, le=10))
+    """Std of the target policy smoothing noise on mu'(s')."""
+    target_noise_clip: float = field(default=0.5, metadata=bounds(ge=0, le=10))
+    """The smoothing noise is clipped to +- this before it is added."""
+    policy_delay: int = field(default=2, metadata=bounds(ge=1, le=1000))
+    """Critic steps per actor step (and per target update)."""
+    asymmetric_critic: bool = False
+    """The critics also see the env's privileged state (env_kwargs ``privileged=true``); the actor
+    never does (Pinto et al. 2018)."""
+
+    def __post_init__(self) -> None:
+        validate_fields(self)
+        if not isinstance(self.network, NetConfig):
+            raise ValueError(f"network={self.network!r} is not a NetConfig")
+        if self.batch_size > self.buffer_size:
+            raise ValueError(f"batch_size={self.batch_size} exceeds buffer_size={self.buffer_size}")
+
+
+class TD3:
+    """TD3 agent (implements :class:`~flipper_rl.agents.protocol.Agent`).
+
+    Args:
+        config: TD3 settings.
+        spec: Observation layout (from the env's observation space).
+        action_space: The env's 1-D finite Box; the agent acts in [-1, 1] per component.
+        seeds: Seed sequence of the agent's draws (replay sampling, exploration and smoothing
+            noise, warm-up actions).
+        env_id: Gymnasium id of the training env (recorded in the policy).
+        device: Torch device of the networks and batches.
+
+    Networks are initialised from torch's global RNG: the skeleton seeds it before construction.
+    """
+
+    ends_itself = False
+    """Runs until the loop's ``total_steps``."""
+
+    def __init__(self, config: TD3Config, spec: ObsSpec, action_space: spaces.Box,
+                 seeds: np.random.SeedSequence, env_id: str = "", device: str = "cpu") -> None:
+        self.low, self.high = action_bounds(action_space)
+        action_dim = len(self.low)
+        self.spec, self.action_dim, self.cfg, self.env_id = spec, action_dim, config, env_id
+        self.device = torch.device(device)
+        self.actor = build_actor(spec, action_dim, config.network).to(self.device)
+        self.critic = TwinCritic(spec, action_dim, config.network, config.asymmetric_critic).to(self.device)
+        self.actor_target = make_target(self.actor)
+        self.critic_target = make_target(self.critic)
+        self.actor_opt = make_adam(self.actor.parameters(), config.actor_lr)
+        self.critic_opt = make_adam(self.critic.parameters(), config.critic_lr)
+        replay_ss, noise_ss, warmup_ss, smooth_ss = seeds.spawn(4)
+        self.buffer = ReplayBuffer(spec, action_dim, config.buffer_size,
+                                   seed=int(replay_ss.generate_state(1)[0]),
+                                   memory_format=input_memory_format(config.network.net), device=self.device)
+        self.noise = GaussianNoise(action_dim, np.random.default_rng(noise_ss), sigma=config.exploration_std)
+        self.rng = np.random.default_rng(warmup_ss)
+        # the smoothing noise has its own generator: reproducible, saved, and independent of torch's global RNG
+        self.smooth_gen = torch.Generator(self.device).manual_seed(int(smooth_ss.generate_state(1)[0]))
+        self.schedule = UpdateSchedule(config.updates_per_step)
+        self.steps, self.n_updates = 0, 0
+        self.finished, self.milestone = False, False
+
+    # --- the Agent protocol ---------------------------------------------------------------
+    def begin_episode(self) -> dict | None:
+        self.noise.reset()
+        return None
+
+    def act(self, obs: Any, env: Any = None) -> np.ndarray:
+        """Exploring action: uniform random during warm-up, else mu(s) + Gaussian noise, clipped to [-1, 1]."""
+        if self.cfg.random_warmup and self.steps < self.cfg.learning_starts:
+            return self.rng.uniform(-1.0, 1.0, self.action_dim).astype(np.float32)
+        mu = self.deterministic(obs_to_tensors(self.spec, obs, self.device))
+        return np.clip(mu + self.noise.sample(), -1.0, 1.0).astype(np.float32)
+
+    def observe(self, t: Transition) -> None:
+        self.buffer.add(t.obs, t.action, float(t.reward), t.next_obs, t.terminated, t.truncated)
+        self.steps += 1
+
+    def update(self) -> dict[str, float]:
+        """The due gradient steps once ``learning_starts`` steps are stored (mean metrics)."""
+        if self.steps < self.cfg.learning_starts or len(self.buffer) < self.cfg.batch_size:
+            return {}
+        return run_updates(self.gradient_step, self.buffer, self.cfg.batch_size, self.schedule.due())
+
+    def policy(self) -> Policy:
+        return Policy(self.actor, self.spec, self.low, self.high, self.cfg.network, "td3", self.env_id,
+                      device=self.device)
+
+    # --- the algorithm ----------------------------------------------------------------------
+    @torch.inference_mode()
+    def deterministic(self, obs: dict[str, torch.Tensor]) -> np.ndarray:
+        """Deterministic action mu(s) in [-1, 1] for a batch-of-one observation dict."""
+        return self.actor(obs).float().cpu().numpy()[0]
+
+    def target_actions(self, next_obs: dict[str, torch.Tensor]) -> torch.Tensor:
+        """Smoothed target actions clip(mu'(s') + clipped noise, -1, 1) (step 1)."""
+        with torch.no_grad():
+            a = self.actor_target(next_obs)
+            noise = torch.randn(a.shape, generator=self.smooth_gen, device=a.device, dtype=a.dtype)
+            noise = (noise * self.cfg.target_noise_std).clamp(-self.cfg.target_noise_clip, self.cfg.target_noise_clip)
+            return (a + noise).clamp(-1.0, 1.0)
+
+    def gradient_step(self, batch: Batch) -> dict[str, torch.Tensor]:
+        """One TD3 gradient step on ``batch``; returns detached scalar diagnostics."""
+        # 1.-2. clipped double-Q target on smoothed target actions
+        with torch.no_grad():
+            next_q = self.critic_target.min_q(batch.next_obs, self.target_actions(batch.next_obs))
+        y = td_target(batch.rewards, batch.terminated, next_q, self.cfg.gamma)
+        # 3. both critics towards the one target
+        q1, q2 = self.critic(batch.obs, batch.actions)
+        critic_loss = F.mse_loss(q1, y) + F.mse_loss(q2, y)
+        self.critic_opt.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        self.critic_opt.step()
+        self.n_updates += 1
+        metrics = {"critic_loss": critic_loss.detach(), "q_mean": q1.detach().mean()}
+        if self.n_updates % self.cfg.policy_delay:
+            return metrics
+
+        # 4. delayed: the actor up Q1's action gradient (Q2 only guards the target), then the targets
+        with frozen(self.critic.q1):
+            actor_loss = -self.critic.q1(batch.obs, self.actor(batch.obs)).mean()
+        self.actor_opt.zero_grad(set_to_none=True)
+        actor_loss.backward()
+        self.actor_opt.step()
+        soft_update(self.critic_target, self.critic, self.cfg.tau)
+        soft_update(self.actor_target, self.actor, self.cfg.tau)
+        return metrics | {"actor_loss": actor_loss.detach()}
+
+    # --- checkpoints ------------------------------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        """Networks, targets, optimisers, replay, noise, RNGs and counters."""
+        return {
+            "actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
+            "actor_target": self.actor_target.state_dict(), "critic_target": self.critic_target.state_dict(),
+            "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict(),
+            "replay": self.buffer.state_dict(), "noise": self.noise.state_dict(),
+            "rng": self.rng.bit_generator.state, "smooth_gen": self.smooth_gen.get_state(),
+            "steps": self.steps, "n_updates": self.n_updates, "update_credit": self.schedule.credit,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict` output (same architecture)."""
+        for name in ("actor", "critic", "actor_target", "critic_target"):
+            getattr(self, name).load_state_dict(state[name])
+        # optimisers keep the given tensors (no copy): copy so ``state`` stays untouched
+        self.actor_opt.load_state_dict(copy.deepcopy(state["actor_opt"]))
+        self.critic_opt.load_state_dict(copy.deepcopy(state["critic_opt"]))
+        self.buffer.load_state_dict(state["replay"])
+        self.noise.load_state_dict(state["noise"])
+        self.rng.bit_generator.state = state["rng"]
+        self.smooth_gen.set_state(state["smooth_gen"])
+        self.steps, self.n_updates = int(state["steps"]), int(state["n_updates"])
+        self.schedule.credit = float(state["update_credit"])
