@@ -47,3 +47,16 @@ def test_ddpg_asymmetric_critic_sees_privileged_and_the_policy_does_not(tmp_path
 def test_asymmetric_critic_without_privileged_obs_is_a_clear_error(tmp_path, synth_config):
     with pytest.raises(ValueError, match="privileged=True"):
         train(synth_config(asymmetric_critic=True), tmp_path, progress=False)
+
+
+def test_state_only_critic_reads_no_camera(synth_config):
+    from flipper_rl.agents.networks import NetConfig, build_critic
+    from flipper_rl.agents.obs import ObsSpec
+
+    space = gym.make("FlipperSynthetic-v0", privileged=True).observation_space
+    spec = ObsSpec.from_space(space)
+    critic = build_critic(spec, 2, NetConfig(critic_depth=False), privileged=True)
+    assert set(critic.encoder.branches) == {"imu", PRIVILEGED_KEY}
+    camera_only = ObsSpec.from_space(gym.spaces.Dict({"front_depth": gym.spaces.Box(0, 4.5, (4, 34, 34))}))
+    with pytest.raises(ValueError, match="critic_depth"):
+        build_critic(camera_only, 2, NetConfig(critic_depth=False))

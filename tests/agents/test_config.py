@@ -24,7 +24,10 @@ def test_presets():
     assert climb.algo == "dagger" and climb.loop.total_steps is None
     assert climb.env.env_kwargs == {"terrain": "train", "proprioception": True}
     assert climb.env.eval_env_kwargs == {"terrain": "standard"}
-    assert set(PRESETS) == {"paper", "fast", "climb"}
+    scratch = make_config("scratch")
+    assert scratch.algo == "sac" and scratch.agent.asymmetric_critic and not scratch.agent.network.critic_depth
+    assert scratch.env.reward == "shaped" and scratch.env.env_kwargs["privileged"] is True
+    assert set(PRESETS) == {"paper", "fast", "climb", "scratch"}
     assert make_config() == fast  # no preset and no algo: fast
     assert make_config(algo="ddpg").agent.actor_lr == 1e-4
 

@@ -67,6 +67,10 @@ class NetConfig:
     """Widths of the dense LeakyReLU layers after the branches are concatenated."""
     leaky_slope: float = field(default=0.01, metadata=bounds(ge=0, le=1))
     """Negative slope of every LeakyReLU."""
+    critic_depth: bool = True
+    """Critics read the depth stacks. False: critics read only the vector entries; with an asymmetric
+    critic the privileged state (which holds the flight's geometry) then stands in for the cameras,
+    and the critic is a small MLP (much cheaper to train on a CPU)."""
 
     def __post_init__(self) -> None:
         validate_fields(self)
@@ -295,4 +299,8 @@ def build_critic(spec: ObsSpec, action_dim: int, cfg: NetConfig, privileged: boo
         raise ValueError(f"an asymmetric critic needs the {PRIVILEGED_KEY!r} observation: make the env "
                          "with privileged=True (env_kwargs)")
     seen = spec if privileged else spec.without(PRIVILEGED_KEY)
+    if not cfg.critic_depth:
+        seen = seen.without(*(k.name for k in seen.stack_keys))
+    if not seen.keys:
+        raise ValueError("critic_depth=False leaves the critic no input: the observation has only depth stacks")
     return Critic(build_encoder(seen, cfg), action_dim, cfg.hidden, cfg.vector_dim, cfg.leaky_slope)

@@ -34,6 +34,15 @@ PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
     "climb": ("dagger", dict(env_kwargs={"terrain": "train", "proprioception": True},
                              eval_env_kwargs={"terrain": "standard"}, total_steps=None, eval_every=None,
                              checkpoint_every=None, eval_episodes=10, eval_seed=10_000_000, torch_threads=1)),
+    # RL from scratch on the stairs (no demonstrations, no scripted controller): SAC with an
+    # asymmetric, camera-free critic on the privileged state, a light actor encoder sized for
+    # 34x34 depth on a CPU, two envs stepping while it learns, the shaped reward (paper + height).
+    "scratch": ("sac", dict(env_kwargs={"terrain": "train", "proprioception": True, "privileged": True},
+                            eval_env_kwargs={"terrain": "standard"}, reward="shaped", asymmetric_critic=True,
+                            critic_depth=False, conv_filters=(8, 16), vector_dim=32, hidden=(128, 128),
+                            batch_size=64, buffer_size=100_000, learning_starts=2000, total_steps=400_000,
+                            eval_every=5000, eval_episodes=5, checkpoint_every=None, checkpoint_every_s=600,
+                            log_every=500, num_envs=2, torch_threads=1)),
 }
 """name -> (algorithm, field overrides by field name); applied on the algorithm's defaults."""
 
