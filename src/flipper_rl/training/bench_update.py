@@ -22,7 +22,6 @@ from gymnasium import spaces
 
 from flipper_rl.agents.common import set_torch_threads
 from flipper_rl.agents.ddpg import DDPG, DDPGConfig
-from flipper_rl.agents.networks import build_encoder
 from flipper_rl.agents.obs import ObsSpec
 from flipper_rl.agents.replay import ReplayBuffer
 from flipper_rl.depth_codec import DEPTH_MAX_M, decode_depth
@@ -76,20 +75,13 @@ class _SpaceEnv(gym.Env):
 def _sb3_model(cfg: DDPGConfig, buffer_size: int, batch_size: int, rng: np.random.Generator):
     from stable_baselines3 import DDPG as SB3DDPG  # dev dependency: imported only here
     from stable_baselines3.common.logger import Logger
-    from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
-    class PaperExtractor(BaseFeaturesExtractor):
-        """Our encoder with SB3's default (NCHW) layout."""
+    from flipper_rl.sb3 import FlipperFeaturesExtractor
 
-        def __init__(self, observation_space: spaces.Dict) -> None:
-            encoder = build_encoder(ObsSpec.from_space(flipper_space()), cfg.network, channels_last=False)
-            super().__init__(observation_space, encoder.features_dim)
-            self.encoder = encoder
-
-        def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
-            return self.encoder(obs)
-
-    kwargs = dict(features_extractor_class=PaperExtractor, net_arch=list(cfg.network.hidden),
+    # the same encoder as ours, in SB3's usual NCHW layout
+    kwargs = dict(features_extractor_class=FlipperFeaturesExtractor,
+                  features_extractor_kwargs={"channels_last": False, **cfg.network.to_json()},
+                  net_arch=list(cfg.network.hidden),
                   activation_fn=torch.nn.LeakyReLU, share_features_extractor=False)
     model = SB3DDPG("MultiInputPolicy", _SpaceEnv(flipper_space(np.uint8)),
                     buffer_size=buffer_size, batch_size=batch_size, learning_starts=0,
