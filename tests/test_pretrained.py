@@ -13,3 +13,14 @@ def test_pretrained_policy_is_small_and_climbs_standard():
     summary, _ = evaluate(lambda s: controller, episodes=3, seed=0, env_kwargs=controller.env_kwargs,
                           progress=False)
     assert summary["success_rate"] == 1.0 and summary["flip_rate"] == 0.0
+
+
+def test_every_shipped_policy_has_a_model_card_and_loads():
+    from flipper_rl.policies import shipped_policies
+
+    cards = shipped_policies()
+    assert {"pretrained", "pretrained-dagger"} <= set(cards)
+    for name, card in cards.items():
+        for key in ("algorithm", "training_command", "reward", "env_steps", "wall_clock_s", "machine", "eval"):
+            assert key in card, f"{name}: model card lacks {key}"
+        assert load_controller(name).policy.spec.keys

@@ -53,7 +53,9 @@ def _controller_factory(policy: str, env_id: str | None = None):
     try:
         return controller_factory(policy, env_id or ENV_ID)
     except (FileNotFoundError, CheckpointError) as exc:
-        _fail(f"--policy {policy!r}: {exc}. Allowed: {', '.join(REFERENCE_CONTROLLERS)}, 'pretrained', "
+        from flipper_rl.policies import shipped_policies
+
+        _fail(f"--policy {policy!r}: {exc}. Allowed: {', '.join([*REFERENCE_CONTROLLERS, *shipped_policies()])}, "
               "a run directory or a checkpoint file")
     except (ValueError, RuntimeError) as exc:
         _fail(f"--policy {policy!r}: {exc}")
