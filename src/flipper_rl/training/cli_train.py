@@ -97,6 +97,20 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         except (FileNotFoundError, ValueError) as exc:
             _fail(str(exc))
 
+    @app.command("curves")
+    def curves_cmd(
+        runs: Annotated[list[Path], typer.Argument(help="Run directories (name_s0, name_s1, ... form one band).")],
+        out: Annotated[Path, typer.Option(help="Output PNG.")],
+        metric: Annotated[list[str] | None, typer.Option(help="eval/* metric (repeatable).")] = None,
+    ) -> None:
+        """Learning curves: evaluation metrics against env steps and wall-clock, seeds as mean and band."""
+        from flipper_rl.training.curves import plot_curves
+
+        try:
+            typer.echo(str(plot_curves(runs, out, metric or ("eval/success_rate", "eval/return"))))
+        except (FileNotFoundError, ValueError) as exc:
+            _fail(str(exc))
+
     @bench_app.command("update")
     def bench_update_cmd(
         json_out: Annotated[bool, typer.Option("--json", help="Print JSON last.")] = False,

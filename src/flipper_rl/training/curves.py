@@ -1,0 +1,89 @@
+"""Learning curves over seeds: evaluation metrics against env steps and against wall-clock.
+
+Runs whose directory names differ only by a seed suffix (``sac_s0``, ``sac_s1``, or
+``..._seed3``) form one group, drawn as the mean over seeds with a band from the lowest to
+the highest seed; a group of one run is a plain line. Every run skeleton run logs
+``eval/*`` and ``perf/wall_s`` at each evaluation, so this works for every algorithm.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from flipper_rl.training.logger import read_metrics
+
+SEED_SUFFIX = re.compile(r"[_-](s|seed)\d+$")
+"""What is stripped from a run directory's name to find its group."""
+
+
+def group_name(run: Path | str) -> str:
+    """The group of a run: its directory name without a trailing seed suffix."""
+    return SEED_SUFFIX.sub("", Path(run).resolve().name)
+
+
+def _series(run: Path, metric: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(env steps, wall-clock s, values) of ``metric`` at each evaluation of ``run``."""
+    metrics = read_metrics(run)
+    if metric not in metrics:
+        have = sorted(k for k in metrics if k.startswith("eval/"))
+        raise ValueError(f"run {run} has no {metric!r} rows; it has {have}")
+    steps, values = metrics[metric]
+    wall_steps, wall = metrics.get("perf/wall_s", (np.array([]), np.array([])))
+    walls = np.interp(steps, wall_steps, wall) if len(wall) else np.full(len(steps), np.nan)
+    return steps, walls, values
+
+
+def _band(xs: list[np.ndarray], ys: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Mean, min and max over runs on a common grid (up to the shortest run's end)."""
+    end = min(x[-1] for x in xs)
+    grid = np.unique(np.concatenate([x[x <= end] for x in xs]))
+    stack = np.stack([np.interp(grid, x, y) for x, y in zip(xs, ys, strict=True)])
+    return grid, stack.mean(0), stack.min(0), stack.max(0)
+
+
+def plot_curves(run_dirs: Sequence[Path | str], out_png: Path | str, metrics: Sequence[str] = (
+        "eval/success_rate", "eval/return")) -> Path:
+    """One row per metric, columns: against env steps, against wall-clock minutes.
+
+    Raises:
+        FileNotFoundError: A run directory without ``metrics.csv``.
+        ValueError: No run given, or a run without the metric.
+    """
+    if not run_dirs:
+        raise ValueError("plot_curves needs at least one run directory")
+    groups: dict[str, list[Path]] = {}
+    for run in run_dirs:
+        groups.setdefault(group_name(run), []).append(Path(run))
+    fig = Figure(figsize=(12, 4 * len(metrics)), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = np.atleast_2d(fig.subplots(len(metrics), 2))
+    for row, metric in enumerate(metrics):
+        for i, (name, runs) in enumerate(groups.items()):
+            series = [_series(run, metric) for run in runs]
+            label = name if len(runs) == 1 else f"{name} ({len(runs)} seeds)"
+            for col, x_of in enumerate((lambda s: s[0], lambda s: s[1] / 60.0)):
+                ax = axes[row, col]
+                xs = [x_of(s) for s in series]
+                if any(np.isnan(x).any() for x in xs):
+                    continue  # runs from before wall-clock logging have no time axis
+                grid, mean, lo, hi = _band(xs, [s[2] for s in series])
+                ax.plot(grid, mean, color=f"C{i % 10}", label=label, lw=1.5)
+                if len(runs) > 1:
+                    ax.fill_between(grid, lo, hi, color=f"C{i % 10}", alpha=0.2, lw=0)
+        for col, xlabel in enumerate(("env steps", "wall-clock (min)")):
+            ax = axes[row, col]
+            ax.set_xlabel(xlabel)
+            ax.set_ylabel(metric)
+            ax.grid(alpha=0.3)
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(fontsize=8)
+    out = Path(out_png)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    return out
