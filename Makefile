@@ -15,14 +15,15 @@ run: setup
 	.venv/bin/flipper-rl eval --policy pretrained --episodes 20 --seed 0
 	.venv/bin/flipper-rl video --policy pretrained --out climb.mp4
 
-## Full test suite (slow learning tests included) and lint, as CI runs it.
+## Full test suite (slow learning tests included) and lint, as CI runs it; two workers (pytest-xdist)
+## keep both cores busy.
 test: setup
 	.venv/bin/ruff check src tests
-	.venv/bin/python -m pytest -q; rc=$$?; [ $$rc -eq 5 ] && rc=0; exit $$rc
+	.venv/bin/python -m pytest -q -n 2; rc=$$?; [ $$rc -eq 5 ] && rc=0; exit $$rc
 
 ## Fast tests only.
 test-fast: setup
-	.venv/bin/python -m pytest -q -m "not slow"
+	.venv/bin/python -m pytest -q -n 2 -m "not slow"
 
 bench: setup
 	.venv/bin/flipper-rl bench env --json

@@ -37,7 +37,7 @@ SMOKE = {  # a small run per algorithm: (preset or None, typed overrides by dott
 """Algorithms not listed here run their DDPG-like smoke (same env, same budget fields)."""
 LOOP = {"loop.total_steps": 24, "loop.eval_every": 12, "loop.eval_episodes": 1, "loop.log_every": 4,
         "loop.checkpoint_every": 12, "loop.torch_threads": 1}
-CAPS = {"loop.total_steps": 24, "loop.eval_episodes": 1, "loop.torch_threads": 2, "env.max_episode_steps": 12,
+CAPS = {"loop.total_steps": 24, "loop.num_envs": 2, "loop.eval_episodes": 1, "loop.torch_threads": 2, "env.max_episode_steps": 12,
         "agent.iterations": 1, "agent.episodes_per_iteration": 2, "agent.epochs_per_iteration": 2,
         "agent.learning_starts": 12, "agent.buffer_size": 256, "agent.capacity": 256, "agent.batch_size": 16,
         "agent.network.hidden": None, "agent.network.vector_dim": 32, "agent.network.conv_filters": None}
@@ -131,7 +131,9 @@ def test_every_field_is_refused_by_name_or_runs(algo, path, hint, limits, tmp_pa
         finally:
             signal.alarm(0)
             signal.signal(signal.SIGALRM, previous)
-        assert summary["steps"] == run_cfg.loop.total_steps or summary["episodes"] >= 1  # dagger may end first
+        total, envs = run_cfg.loop.total_steps, run_cfg.loop.num_envs
+        # dagger may end first; n envs step together, so a run may pass its budget by < n steps
+        assert total <= summary["steps"] < total + envs or summary["episodes"] >= 1
         with open(run_dir / "metrics.csv", newline="") as f:
             values = [float(row[2]) for row in list(csv.reader(f))[1:]]
         assert all(math.isfinite(v) for v in values), f"{path}={value!r} logged non-finite numbers"

@@ -296,7 +296,7 @@ def build_critic(spec: ObsSpec, action_dim: int, cfg: NetConfig, privileged: boo
     """A fresh Q(s, a) critic with its own encoder; ``privileged``: it also sees the privileged
     state (an asymmetric critic; the observation must then carry it)."""
     if privileged and PRIVILEGED_KEY not in {k.name for k in spec.keys}:
-        raise ValueError(f"an asymmetric critic needs the {PRIVILEGED_KEY!r} observation: make the env "
+        raise ValueError(f"asymmetric_critic=True needs the {PRIVILEGED_KEY!r} observation: make the env "
                          "with privileged=True (env_kwargs)")
     seen = spec if privileged else spec.without(PRIVILEGED_KEY)
     if not cfg.critic_depth:

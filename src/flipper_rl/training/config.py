@@ -70,7 +70,8 @@ class LoopConfig:
     """Env steps between loss / speed log rows."""
     num_envs: int = field(default=1, metadata=bounds(ge=1, le=64))
     """Envs collecting experience: 1 in this process (exact resume), more in subprocesses that
-    step while the agent learns (both cores busy; agents that read the env's state need 1)."""
+    step while the agent learns (both cores busy; agents that read the env's state need 1). They
+    step together, so a run may end up to ``num_envs - 1`` steps past ``total_steps``."""
     torch_threads: int = field(default=0, metadata=bounds(ge=0, le=256))
     """Torch intra-op threads; 0 = auto = 1. Set 2 only on an otherwise idle 2-core machine:
     it speeds conv updates ~1.6x there, but slows them ~30x when another process holds a core."""
