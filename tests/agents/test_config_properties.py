@@ -37,7 +37,8 @@ SMOKE = {  # a small run per algorithm: (preset or None, typed overrides by dott
 """Algorithms not listed here run their DDPG-like smoke (same env, same budget fields)."""
 LOOP = {"loop.total_steps": 24, "loop.eval_every": 12, "loop.eval_episodes": 1, "loop.log_every": 4,
         "loop.checkpoint_every": 12, "loop.torch_threads": 1}
-CAPS = {"loop.total_steps": 24, "loop.num_envs": 2, "loop.eval_episodes": 1, "loop.torch_threads": 2, "env.max_episode_steps": 12,
+CAPS = {"loop.total_steps": 24, "loop.num_envs": 2, "loop.eval_episodes": 1, "loop.torch_threads": 2,
+        "env.max_episode_steps": 12,
         "agent.iterations": 1, "agent.episodes_per_iteration": 2, "agent.epochs_per_iteration": 2,
         "agent.learning_starts": 12, "agent.buffer_size": 256, "agent.capacity": 256, "agent.batch_size": 16,
         "agent.network.hidden": None, "agent.network.vector_dim": 32, "agent.network.conv_filters": None}

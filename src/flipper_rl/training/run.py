@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -42,18 +41,14 @@ from flipper_rl.storage import (
     EVALS,
     LAST,
     SUMMARY,
-    CheckpointError,
-    load_checkpoint,
     save_checkpoint,
     write_json,
 )
 from flipper_rl.training.collect import SingleEnv, VectorEnvs
 from flipper_rl.training.config import RunConfig
 from flipper_rl.training.envs import make_env
-from flipper_rl.training.logger import CSV_NAME, RunLogger
-
-RESUME_KEYS = ("config", "agent", "run", "rng", "torch_rng")
-"""Entries of ``last.pt``."""
+from flipper_rl.training.logger import RunLogger
+from flipper_rl.training.rundir import open_run_dir
 
 
 @dataclass
@@ -98,41 +93,6 @@ class _Window:
         return out
 
 
-def _check_resume(given: RunConfig, saved: RunConfig) -> None:
-    if given.algo != saved.algo:
-        raise ValueError(f"cannot resume: the run is algo={saved.algo!r}, not {given.algo!r}")
-    allowed = given.resume_may_change()
-    got, had = given.leaves(), saved.leaves()
-    diff = [p for p in had if p not in allowed
-            and getattr(got[p][0], got[p][1].name) != getattr(had[p][0], had[p][1].name)]
-    if diff:
-        raise ValueError(f"cannot resume with a different config: {diff} differ from the saved run "
-                         f"(only {list(allowed)} may change)")
-
-
-def _open_run_dir(cfg: RunConfig, out: Path, resume: bool) -> tuple[dict[str, Any] | None, str]:
-    """The checkpoint to resume from (None: start at step 0) and a note on what happens."""
-    if not resume:
-        for name in (LAST, CONFIG):
-            if (out / name).exists():
-                raise FileExistsError(f"{out} already holds a run ({name}); continue it with --resume {out} "
-                                      "or pick a new directory")
-        return None, f"new run in {out}"
-    if (out / LAST).is_file():
-        ckpt = load_checkpoint(out / LAST, require=RESUME_KEYS)
-        _check_resume(cfg, RunConfig.from_json(ckpt["config"]))
-        return ckpt, f"resuming {out} from step {ckpt['run']['step']}"
-    if not (out / CONFIG).is_file():
-        raise CheckpointError(f"cannot resume {out}: it holds neither {LAST} nor {CONFIG}")
-    # Killed before its first checkpoint: nothing to continue, so start over from its config.
-    for stale in (CSV_NAME, SUMMARY):
-        (out / stale).unlink(missing_ok=True)
-    for stale in ("tb", EVALS):
-        shutil.rmtree(out / stale, ignore_errors=True)
-    (out / BEST).unlink(missing_ok=True)
-    return None, f"{out} has no checkpoint yet: starting it again from its {CONFIG} (step 0)"
-
-
 def train(cfg: RunConfig, out_dir: Path | str, resume: bool = False, progress: bool = True) -> dict[str, Any]:
     """Train ``cfg.algo`` per ``cfg``, writing the run to ``out_dir``.
 
@@ -153,147 +113,186 @@ def train(cfg: RunConfig, out_dir: Path | str, resume: bool = False, progress: b
         ValueError: A resume config that changes fixed fields; a config the env or agent refuses.
     """
     out = Path(out_dir)
-    config_cls, agent_cls = algorithm(cfg.algo)
+    _, agent_cls = algorithm(cfg.algo)
     if cfg.loop.total_steps is None and not getattr(agent_cls, "ends_itself", False):
         raise ValueError(f"total_steps=None: {cfg.algo} runs until total_steps; give a number")
-    ckpt, note = _open_run_dir(cfg, out, resume)
+    ckpt, note = open_run_dir(cfg, out, resume)
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / CONFIG, cfg.to_json())
+    run = Run(cfg, out, agent_cls, ckpt)
+    try:
+        if run.state.finished and run.done():
+            return {**run.summary(), "note": f"{out} is already complete at step {run.state.step}; nothing to do"}
+        run.loop(progress)
+    finally:
+        run.close()
+    return {**run.summary(), "note": note}
 
-    torch_ss, env_ss, agent_ss = np.random.SeedSequence(cfg.loop.seed).spawn(3)
-    env = make_env(cfg.env)
-    eval_env = None
-    spec = ObsSpec.from_space(env.observation_space)
-    low, high = action_bounds(env.action_space)
-    # auto = 1 thread: a 2nd thread speeds conv updates 1.6x on an idle 2-core machine but
-    # slows them ~30x once another process (parallel run, evaluation) holds a core
-    set_torch_threads(cfg.loop.torch_threads or 1)
-    torch.manual_seed(int(torch_ss.generate_state(1)[0]))
-    agent: Agent = agent_cls(cfg.agent, spec, env.action_space, agent_ss, cfg.env.env_id, cfg.loop.device)
-    rng = np.random.default_rng(env_ss)
-    state = RunState(next_eval=cfg.loop.eval_every, next_checkpoint=cfg.loop.checkpoint_every)
-    if ckpt is not None:
-        agent.load_state_dict(ckpt["agent"])
-        state = RunState(**ckpt["run"])
-        rng.bit_generator.state = ckpt["rng"]
-        torch.set_rng_state(ckpt["torch_rng"])
 
-    def done() -> bool:
-        total = cfg.loop.total_steps
-        return agent.finished or (total is not None and state.step >= total)
+class Run:
+    """One run in progress: its config, agent, state, logs and envs (built by :func:`train`).
 
-    def summary() -> dict[str, Any]:
-        return {"algo": cfg.algo, "steps": state.step, "episodes": state.episode, "updates": state.updates,
-                "wall_s": round(state.wall_s, 1), "last_eval": state.last_eval}
+    Args:
+        cfg: Run configuration.
+        out: Run directory (exists, with its ``config.json``).
+        agent_cls: The algorithm's agent class.
+        ckpt: The ``last.pt`` contents to continue from, or None to start at step 0.
+    """
 
-    if state.finished and done():
-        env.close()
-        return {**summary(), "note": f"{out} is already complete at step {state.step}; nothing to do"}
-    state.finished = False
+    def __init__(self, cfg: RunConfig, out: Path, agent_cls: type, ckpt: dict[str, Any] | None) -> None:
+        self.cfg, self.out = cfg, out
+        torch_ss, env_ss, agent_ss = np.random.SeedSequence(cfg.loop.seed).spawn(3)
+        self.env, self.eval_env, self.collector = make_env(cfg.env), None, None
+        self.spec = ObsSpec.from_space(self.env.observation_space)
+        self.low, self.high = action_bounds(self.env.action_space)
+        # auto = 1 thread: a 2nd thread speeds conv updates 1.6x on an idle 2-core machine but
+        # slows them ~30x once another process (parallel run, evaluation) holds a core
+        set_torch_threads(cfg.loop.torch_threads or 1)
+        torch.manual_seed(int(torch_ss.generate_state(1)[0]))
+        self.agent: Agent = agent_cls(cfg.agent, self.spec, self.env.action_space, agent_ss, cfg.env.env_id,
+                                      cfg.loop.device)
+        self.rng = np.random.default_rng(env_ss)
+        self.state = RunState(next_eval=cfg.loop.eval_every, next_checkpoint=cfg.loop.checkpoint_every)
+        if ckpt is not None:
+            self.agent.load_state_dict(ckpt["agent"])
+            self.state = RunState(**ckpt["run"])
+            self.rng.bit_generator.state = ckpt["rng"]
+            torch.set_rng_state(ckpt["torch_rng"])
+        self.resumed = ckpt is not None
+        self.logger: RunLogger | None = None
+        self.session_t0, self.wall_at_start = time.monotonic(), self.state.wall_s
+        self.last_save_t = time.monotonic()
+        self.window = _Window()
 
-    session_t0, wall_at_start = time.monotonic(), state.wall_s
-    last_save_t = time.monotonic()
+    # --- what a run is at any moment ---------------------------------------------------------
+    def done(self) -> bool:
+        """The agent ended the run, or the step budget is spent."""
+        total = self.cfg.loop.total_steps
+        return self.agent.finished or (total is not None and self.state.step >= total)
 
-    def policy():
-        deployed = agent.policy()
-        deployed.env_kwargs = dict(cfg.env.env_kwargs)  # what its observations need (e.g. proprioception)
+    def summary(self) -> dict[str, Any]:
+        s = self.state
+        return {"algo": self.cfg.algo, "steps": s.step, "episodes": s.episode, "updates": s.updates,
+                "wall_s": round(s.wall_s, 1), "last_eval": s.last_eval}
+
+    def policy(self):
+        """The agent's deployable policy, with the env arguments its observations need."""
+        deployed = self.agent.policy()
+        deployed.env_kwargs = dict(self.cfg.env.env_kwargs)
         return deployed
 
-    def save_last() -> None:
-        nonlocal last_save_t
-        state.wall_s = wall_at_start + time.monotonic() - session_t0
-        save_checkpoint(out / LAST, {
-            "kind": "last", "config": cfg.to_json(), "policy": policy().to_payload(),
-            "agent": agent.state_dict(), "run": dataclasses.asdict(state),
-            "rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state()})
-        last_save_t = time.monotonic()
+    def _clock(self) -> None:
+        self.state.wall_s = self.wall_at_start + time.monotonic() - self.session_t0
 
-    def evaluate() -> None:
-        nonlocal eval_env
-        eval_env = eval_env or make_env(cfg.env, evaluation=True)
-        state.wall_s = wall_at_start + time.monotonic() - session_t0
-        deployed = policy()
-        result, _ = evaluate_env(eval_env, PolicyController(deployed), cfg.loop.eval_episodes, cfg.loop.eval_seed)
+    # --- the loop -------------------------------------------------------------------------------
+    def loop(self, progress: bool) -> None:
+        """Collect and learn until done, then evaluate a last time and save everything."""
+        cfg, state = self.cfg, self.state
+        state.finished = False
+        self.logger = RunLogger(self.out, resume_step=state.step if self.resumed else None)
+        bar = tqdm(total=cfg.loop.total_steps, initial=state.step, unit="step", disable=not progress,
+                   dynamic_ncols=True, smoothing=0.05, desc=cfg.algo)
+        try:
+            if cfg.loop.num_envs == 1:
+                self.collector = SingleEnv(self.env, self.rng, self.low, self.high)
+            else:
+                self.env.close()  # the workers make their own
+                self.collector = VectorEnvs(lambda: make_env(cfg.env), cfg.loop.num_envs, self.rng, self.low,
+                                            self.high, self.agent)
+            returns = np.zeros(self.collector.num_envs)
+            lengths = np.zeros(self.collector.num_envs, int)
+            while not self.done():
+                for i, t in self.collector.step(self.agent, self.learn):
+                    state.step += 1
+                    returns[i] += t.reward
+                    lengths[i] += 1
+                    bar.update(1)
+                    if state.step % cfg.loop.log_every == 0:
+                        self.logger.log(state.step, self.window.row())
+                        self.window = _Window()
+                    if t.done:
+                        self.episode_end(t, returns[i], int(lengths[i]))
+                        bar.set_postfix(ep=state.episode, ret=f"{returns[i]:.1f}", refresh=False)
+                        returns[i], lengths[i] = 0.0, 0
+            if cfg.loop.eval_episodes > 0 and state.last_eval_step != state.step:
+                self.evaluate()
+            state.finished = True
+            self.save_last()
+            write_json(self.out / SUMMARY, _finite(self.summary()))
+        finally:
+            bar.close()
+
+    def learn(self, n: int) -> None:
+        """``n`` calls of the agent's update, timed and logged."""
+        for _ in range(n):
+            t0 = time.perf_counter()
+            metrics = self.agent.update()
+            self.window.add(metrics, time.perf_counter() - t0)
+            self.state.updates += int(metrics.get("updates", 0))
+
+    def episode_end(self, t, episode_return: float, episode_length: int) -> None:
+        """Log the episode; evaluate and checkpoint when due (checkpoints only here: exact resume)."""
+        cfg, state = self.cfg, self.state
+        row = {"train/episode_return": episode_return, "train/episode_length": episode_length}
+        for name, keys in (("train/success", SUCCESS_KEYS), ("train/flip", FLIP_KEYS)):
+            flag = info_flag(t.info, keys)
+            if flag is not None:
+                row[name] = float(flag)
+        self.logger.log(state.step, row)
+        state.episode += 1
+        due = state.next_eval is not None and state.step >= state.next_eval
+        if cfg.loop.eval_episodes > 0 and (due or self.agent.milestone):
+            self.evaluate()
+        while state.next_eval is not None and state.next_eval <= state.step:
+            state.next_eval += cfg.loop.eval_every
+        milestone, self.agent.milestone = self.agent.milestone, False
+        by_steps = state.next_checkpoint is not None and state.step >= state.next_checkpoint
+        if by_steps or milestone or time.monotonic() - self.last_save_t >= cfg.loop.checkpoint_every_s:
+            while state.next_checkpoint is not None and state.next_checkpoint <= state.step:
+                state.next_checkpoint += cfg.loop.checkpoint_every
+            self.save_last()
+
+    # --- evaluation and checkpoints ---------------------------------------------------------------
+    def evaluate(self) -> None:
+        """Score the deterministic policy on the eval env; log it, snapshot it, keep the best."""
+        cfg, state = self.cfg, self.state
+        self.eval_env = self.eval_env or make_env(cfg.env, evaluation=True)
+        self._clock()
+        deployed = self.policy()
+        result, _ = evaluate_env(self.eval_env, PolicyController(deployed), cfg.loop.eval_episodes,
+                                 cfg.loop.eval_seed)
         row = {"eval/return": result["mean_return"], "eval/length": result["mean_episode_steps"],
                "perf/wall_s": state.wall_s}
         for key, name in (("success_rate", "success_rate"), ("flip_rate", "flip_rate"),
                           ("mean_sq_gyro", "sq_gyro"), ("mean_time_to_goal_s", "time_to_goal_s")):
             if result[key] is not None:
                 row[f"eval/{name}"] = result[key]
-        logger.log(state.step, row)
+        self.logger.log(state.step, row)
         state.last_eval, state.last_eval_step = result, state.step
         payload = {"policy": deployed.to_payload(), "eval": result, "step": state.step,
                    "wall_s": state.wall_s, "episodes": state.episode}
-        (out / EVALS).mkdir(exist_ok=True)
-        save_checkpoint(out / EVALS / f"step_{state.step:09d}.pt", {"kind": "eval", **payload})
+        (self.out / EVALS).mkdir(exist_ok=True)
+        save_checkpoint(self.out / EVALS / f"step_{state.step:09d}.pt", {"kind": "eval", **payload})
         key = [result["success_rate"] or 0.0, -(result["flip_rate"] or 0.0), result["mean_return"]]
         if state.best_key is None or key > state.best_key:
             state.best_key = key
-            save_checkpoint(out / BEST, {"kind": "best", **payload})
+            save_checkpoint(self.out / BEST, {"kind": "best", **payload})
 
-    logger = RunLogger(out, resume_step=state.step if ckpt is not None else None)
-    bar = tqdm(total=cfg.loop.total_steps, initial=state.step, unit="step", disable=not progress,
-               dynamic_ncols=True, smoothing=0.05, desc=cfg.algo)
-    window = _Window()
+    def save_last(self) -> None:
+        """Write ``last.pt``: config, policy, the agent's full state, counters and every RNG."""
+        self._clock()
+        save_checkpoint(self.out / LAST, {
+            "kind": "last", "config": self.cfg.to_json(), "policy": self.policy().to_payload(),
+            "agent": self.agent.state_dict(), "run": dataclasses.asdict(self.state),
+            "rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state()})
+        self.last_save_t = time.monotonic()
 
-    def learn(n: int) -> None:
-        for _ in range(n):
-            t0 = time.perf_counter()
-            metrics = agent.update()
-            window.add(metrics, time.perf_counter() - t0)
-            state.updates += int(metrics.get("updates", 0))
-
-    collector: SingleEnv | VectorEnvs | None = None
-    try:
-        if cfg.loop.num_envs == 1:
-            collector = SingleEnv(env, rng, low, high)
-        else:
-            env.close()  # the workers make their own
-            collector = VectorEnvs(lambda: make_env(cfg.env), cfg.loop.num_envs, rng, low, high, agent)
-        returns, lengths = np.zeros(collector.num_envs), np.zeros(collector.num_envs, int)
-        while not done():
-            for i, t in collector.step(agent, learn):
-                state.step += 1
-                returns[i] += t.reward
-                lengths[i] += 1
-                bar.update(1)
-                if state.step % cfg.loop.log_every == 0:
-                    logger.log(state.step, window.row())
-                    window = _Window()
-                if not t.done:
-                    continue
-                row = {"train/episode_return": returns[i], "train/episode_length": lengths[i]}
-                for name, keys in (("train/success", SUCCESS_KEYS), ("train/flip", FLIP_KEYS)):
-                    flag = info_flag(t.info, keys)
-                    if flag is not None:
-                        row[name] = float(flag)
-                logger.log(state.step, row)
-                state.episode += 1
-                bar.set_postfix(ep=state.episode, ret=f"{returns[i]:.1f}", refresh=False)
-                returns[i], lengths[i] = 0.0, 0
-                due = state.next_eval is not None and state.step >= state.next_eval
-                if cfg.loop.eval_episodes > 0 and (due or agent.milestone):
-                    evaluate()
-                while state.next_eval is not None and state.next_eval <= state.step:
-                    state.next_eval += cfg.loop.eval_every
-                milestone, agent.milestone = agent.milestone, False
-                by_steps = state.next_checkpoint is not None and state.step >= state.next_checkpoint
-                if by_steps or milestone or time.monotonic() - last_save_t >= cfg.loop.checkpoint_every_s:
-                    while state.next_checkpoint is not None and state.next_checkpoint <= state.step:
-                        state.next_checkpoint += cfg.loop.checkpoint_every
-                    save_last()
-        if cfg.loop.eval_episodes > 0 and state.last_eval_step != state.step:
-            evaluate()
-        state.finished = True
-        save_last()
-        write_json(out / SUMMARY, _finite(summary()))
-    finally:
-        bar.close()
-        logger.close()
-        (collector or env).close()
-        if eval_env is not None:
-            eval_env.close()
-    return {**summary(), "note": note}
+    def close(self) -> None:
+        if self.logger is not None:
+            self.logger.close()
+        (self.collector or self.env).close()
+        if self.eval_env is not None:
+            self.eval_env.close()
 
 
 def _finite(data: Any) -> Any:
