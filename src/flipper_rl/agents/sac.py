@@ -39,6 +39,7 @@ import torch
 import torch.nn.functional as F
 from gymnasium import spaces
 
+from flipper_rl.agents.augment import augment_batch
 from flipper_rl.agents.common import frozen, make_adam, make_target, soft_update, td_target
 from flipper_rl.agents.heads import SquashedGaussianActor, TwinCritic, UpdateSchedule, run_updates
 from flipper_rl.agents.networks import NetConfig, input_memory_format
@@ -79,6 +80,8 @@ class SACConfig:
     """Gradient updates per env step (update-to-data ratio; 0.5 = one every 2 steps)."""
     random_warmup: bool = True
     """Uniform random actions until ``learning_starts`` (False: policy samples from step 0)."""
+    augment_shift_px: int = field(default=0, metadata=bounds(ge=0, le=8))
+    """DrQ random shift of the depth stacks in every update, up to this many pixels (0: off)."""
     asymmetric_critic: bool = False
     """The critics also see the env's privileged state (env_kwargs ``privileged=true``); the actor
     never does (Pinto et al. 2018)."""
@@ -174,6 +177,7 @@ class SAC:
 
     def gradient_step(self, batch: Batch) -> dict[str, torch.Tensor]:
         """One SAC gradient step on ``batch``; returns detached scalar diagnostics."""
+        batch = augment_batch(batch, self.spec, self.cfg.augment_shift_px, self.gen)
         alpha = self.log_alpha.detach().exp()
         # 1. soft target: clipped double Q of a fresh next action, minus its entropy cost
         with torch.no_grad():

@@ -33,6 +33,7 @@ import torch
 import torch.nn.functional as F
 from gymnasium import spaces
 
+from flipper_rl.agents.augment import augment_batch
 from flipper_rl.agents.common import frozen, make_adam, make_target, soft_update, td_target
 from flipper_rl.agents.heads import TwinCritic, UpdateSchedule, run_updates
 from flipper_rl.agents.networks import NetConfig, build_actor, input_memory_format
@@ -79,6 +80,8 @@ class TD3Config:
     """The smoothing noise is clipped to +- this before it is added."""
     policy_delay: int = field(default=2, metadata=bounds(ge=1, le=1000))
     """Critic steps per actor step (and per target update)."""
+    augment_shift_px: int = field(default=0, metadata=bounds(ge=0, le=8))
+    """DrQ random shift of the depth stacks in every update, up to this many pixels (0: off)."""
     asymmetric_critic: bool = False
     """The critics also see the env's privileged state (env_kwargs ``privileged=true``); the actor
     never does (Pinto et al. 2018)."""
@@ -175,6 +178,7 @@ class TD3:
 
     def gradient_step(self, batch: Batch) -> dict[str, torch.Tensor]:
         """One TD3 gradient step on ``batch``; returns detached scalar diagnostics."""
+        batch = augment_batch(batch, self.spec, self.cfg.augment_shift_px, self.smooth_gen)
         # 1.-2. clipped double-Q target on smoothed target actions
         with torch.no_grad():
             next_q = self.critic_target.min_q(batch.next_obs, self.target_actions(batch.next_obs))
