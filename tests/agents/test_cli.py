@@ -63,9 +63,10 @@ def test_clear_errors(cli, tmp_path):
     assert res.exit_code == 2 and "metrics.csv" in res.output
 
 
-def test_bench_update_json(cli):
+@pytest.mark.parametrize("algo", ["ddpg", "td3", "sac"])
+def test_bench_update_json(cli, algo):
     res = cli("bench", "update", "--json", "--repeats", 2, "--block-updates", 2,
-              "--buffer-size", 300)
+              "--buffer-size", 300, "--algo", algo)
     assert res.exit_code == 0, res.output
     result = json.loads(res.output.strip().splitlines()[-1])
     assert {"updates_per_s", "sb3_updates_per_s", "ratio", "replay_bytes_per_transition",

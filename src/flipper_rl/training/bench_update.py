@@ -1,4 +1,4 @@
-"""Gradient-update speed of our DDPG against Stable-Baselines3's on flipper-shaped data.
+"""Gradient-update speed of our DDPG / TD3 / SAC against Stable-Baselines3's on flipper-shaped data.
 
 Both sides use the paper-architecture 2-D networks (same layers and sizes:
 the SB3 features extractor *is* :class:`~flipper_rl.agents.networks.ObsEncoder`,
@@ -11,6 +11,7 @@ is taken per repeat (median reported). SB3 is imported lazily (dev dependency).
 
 from __future__ import annotations
 
+import dataclasses
 import statistics
 import time
 from typing import Any
@@ -21,8 +22,8 @@ import torch
 from gymnasium import spaces
 
 from flipper_rl.agents.common import set_torch_threads
-from flipper_rl.agents.ddpg import DDPG, DDPGConfig
 from flipper_rl.agents.obs import ObsSpec
+from flipper_rl.agents.registry import algorithm
 from flipper_rl.agents.replay import ReplayBuffer
 from flipper_rl.depth_codec import DEPTH_MAX_M, decode_depth
 
@@ -72,8 +73,12 @@ class _SpaceEnv(gym.Env):
         return self.observation_space.sample(), 0.0, False, False, {}
 
 
-def _sb3_model(cfg: DDPGConfig, buffer_size: int, batch_size: int, rng: np.random.Generator):
-    from stable_baselines3 import DDPG as SB3DDPG  # dev dependency: imported only here
+SB3_NAMES = {"ddpg": "DDPG", "td3": "TD3", "sac": "SAC"}
+"""Algorithms timed against SB3's class of the same name."""
+
+
+def _sb3_model(algo: str, cfg, buffer_size: int, batch_size: int, rng: np.random.Generator):
+    import stable_baselines3  # dev dependency: imported only here
     from stable_baselines3.common.logger import Logger
 
     from flipper_rl.sb3 import FlipperFeaturesExtractor
@@ -83,7 +88,7 @@ def _sb3_model(cfg: DDPGConfig, buffer_size: int, batch_size: int, rng: np.rando
                   features_extractor_kwargs={"channels_last": False, **cfg.network.to_json()},
                   net_arch=list(cfg.network.hidden),
                   activation_fn=torch.nn.LeakyReLU, share_features_extractor=False)
-    model = SB3DDPG("MultiInputPolicy", _SpaceEnv(flipper_space(np.uint8)),
+    model = getattr(stable_baselines3, SB3_NAMES[algo])("MultiInputPolicy", _SpaceEnv(flipper_space(np.uint8)),
                     buffer_size=buffer_size, batch_size=batch_size, learning_starts=0,
                     learning_rate=cfg.critic_lr, tau=cfg.tau, gamma=cfg.gamma,
                     policy_kwargs=kwargs, device="cpu", seed=0)
@@ -103,10 +108,12 @@ def _sb3_model(cfg: DDPGConfig, buffer_size: int, batch_size: int, rng: np.rando
 
 def bench_update(repeats: int = 12, block_updates: int = 15, warmup_updates: int = 10,
                  batch_size: int = 64, buffer_size: int = 45000, threads: int = 0,
-                 amp_bf16: bool = False, include_sb3: bool = True, seed: int = 0) -> dict[str, Any]:
+                 amp_bf16: bool = False, include_sb3: bool = True, seed: int = 0, algo: str = "ddpg") -> dict[str, Any]:
     """Measure gradient updates per second (ours and SB3's, interleaved).
 
     Args:
+        algo: ``ddpg``, ``td3`` or ``sac`` (each against SB3's own, with the same networks and
+            its default settings; TD3's delayed actor makes half its steps critic-only on both sides).
         repeats: Rounds of one block per runner (order rotated each round).
         block_updates: Updates per timed block.
         warmup_updates: Untimed updates per runner first (oneDNN set-up).
@@ -126,9 +133,16 @@ def bench_update(repeats: int = 12, block_updates: int = 15, warmup_updates: int
     threads = set_torch_threads(threads)
     rng = np.random.default_rng(seed)
     torch.manual_seed(seed)
-    cfg = DDPGConfig(batch_size=batch_size, buffer_size=buffer_size, amp_bf16=amp_bf16)
+    if algo not in SB3_NAMES:
+        raise ValueError(f"algo={algo!r}; allowed: {', '.join(SB3_NAMES)}")
+    config_cls, agent_cls = algorithm(algo)
+    names = {f.name for f in dataclasses.fields(config_cls)}
+    if amp_bf16 and "amp_bf16" not in names:
+        raise ValueError(f"--bf16: {algo} has no bfloat16 autocast (only ddpg)")
+    extra = {"amp_bf16": amp_bf16} if amp_bf16 else {}
+    cfg = config_cls(batch_size=batch_size, buffer_size=buffer_size, **extra)
     spec = ObsSpec.from_space(flipper_space())
-    agent = DDPG(cfg, spec, spaces.Box(-1.0, 1.0, (2,), np.float32), np.random.SeedSequence(seed))
+    agent = agent_cls(cfg, spec, spaces.Box(-1.0, 1.0, (2,), np.float32), np.random.SeedSequence(seed))
     buffer = agent.buffer
     fill_replay(buffer, buffer_size, rng)
 
@@ -140,7 +154,7 @@ def bench_update(repeats: int = 12, block_updates: int = 15, warmup_updates: int
 
     runners = {"ours": ours}
     if include_sb3:
-        model = _sb3_model(cfg, buffer_size, batch_size, rng)
+        model = _sb3_model(algo, cfg, buffer_size, batch_size, rng)
         runners["sb3"] = lambda n: model.train(gradient_steps=n, batch_size=batch_size)
     for run in runners.values():
         run(warmup_updates)

@@ -120,12 +120,16 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         bf16: Annotated[bool, typer.Option(help="Time our update under bf16 autocast.")] = False,
         sb3: Annotated[bool, typer.Option(help="Compare with Stable-Baselines3.")] = True,
         buffer_size: Annotated[int, typer.Option(hidden=True)] = 45000,
+        algo: Annotated[str, typer.Option(help="ddpg, td3 or sac (against SB3's same algorithm).")] = "ddpg",
     ) -> None:
         """Gradient updates/s of our DDPG vs SB3 on flipper-shaped data (batch 64)."""
         from flipper_rl.training.bench_update import bench_update
 
-        result = bench_update(repeats=repeats, block_updates=block_updates, threads=threads,
-                              amp_bf16=bf16, include_sb3=sb3, buffer_size=buffer_size)
+        try:
+            result = bench_update(repeats=repeats, block_updates=block_updates, threads=threads,
+                                  amp_bf16=bf16, include_sb3=sb3, buffer_size=buffer_size, algo=algo)
+        except ValueError as exc:
+            _fail(str(exc))
         if not json_out:
             for key, value in result.items():
                 typer.echo(f"{key}: {value}")
