@@ -134,7 +134,8 @@ def test_every_field_is_refused_by_name_or_runs(algo, path, hint, limits, tmp_pa
             signal.signal(signal.SIGALRM, previous)
         total, envs = run_cfg.loop.total_steps, run_cfg.loop.num_envs
         # dagger may end first; n envs step together, so a run may pass its budget by < n steps
-        assert total <= summary["steps"] < total + envs or summary["episodes"] >= 1
+        within_budget = total is not None and total <= summary["steps"] < total + envs
+        assert within_budget or summary["episodes"] >= 1
         with open(run_dir / "metrics.csv", newline="") as f:
             values = [float(row[2]) for row in list(csv.reader(f))[1:]]
         assert all(math.isfinite(v) for v in values), f"{path}={value!r} logged non-finite numbers"
