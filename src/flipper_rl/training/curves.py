@@ -2,7 +2,8 @@
 
 Runs whose directory names differ only by a seed suffix (``sac_s0``, ``sac_s1``, or
 ``..._seed3``) form one group, drawn as the mean over seeds with a band from the lowest to
-the highest seed; a group of one run is a plain line. Every run skeleton run logs
+the highest seed (past a seed's last evaluation, over the seeds still running); a group of
+one run is a plain line. Every run skeleton run logs
 ``eval/*`` and ``perf/wall_s`` at each evaluation, so this works for every algorithm.
 """
 
@@ -40,11 +41,12 @@ def _series(run: Path, metric: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 def _band(xs: list[np.ndarray], ys: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Mean, min and max over runs on a common grid (up to the shortest run's end)."""
-    end = min(x[-1] for x in xs)
-    grid = np.unique(np.concatenate([x[x <= end] for x in xs]))
-    stack = np.stack([np.interp(grid, x, y) for x, y in zip(xs, ys, strict=True)])
-    return grid, stack.mean(0), stack.min(0), stack.max(0)
+    """Mean, min and max over the runs that reached each point of a common grid (a run that
+    stopped earlier drops out of the statistics past its last evaluation)."""
+    grid = np.unique(np.concatenate(xs))
+    stack = np.stack([np.where((grid >= x[0]) & (grid <= x[-1]), np.interp(grid, x, y), np.nan)
+                      for x, y in zip(xs, ys, strict=True)])
+    return grid, np.nanmean(stack, 0), np.nanmin(stack, 0), np.nanmax(stack, 0)
 
 
 def plot_curves(run_dirs: Sequence[Path | str], out_png: Path | str, metrics: Sequence[str] = (
