@@ -2,7 +2,7 @@
 export MUJOCO_GL ?= egl
 PY := .venv/bin/python
 
-.PHONY: setup run test test-fast lint bench
+.PHONY: setup run test test-fast lint bench mutation
 
 .venv/.installed: pyproject.toml scripts/setup.sh
 	bash scripts/setup.sh
@@ -28,3 +28,7 @@ test-fast: setup
 bench: setup
 	.venv/bin/flipper-rl bench env --json
 	.venv/bin/flipper-rl bench update --json
+
+## Mutation testing of the result-critical modules (slow: not part of test/CI); scores in docs/testing.md.
+mutation: setup
+	.venv/bin/python scripts/mutation.py
