@@ -30,5 +30,6 @@ bench: setup
 	.venv/bin/flipper-rl bench update --json
 
 ## Mutation testing of the result-critical modules (slow: not part of test/CI); scores in docs/testing.md.
+## Some modules only: make mutation MODULES="rewards replay".
 mutation: setup
-	.venv/bin/python scripts/mutation.py
+	.venv/bin/python scripts/mutation.py $(MODULES)

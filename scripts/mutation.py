@@ -37,12 +37,12 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     # name: (source file, tests that exercise it). The one place that says which tests cover
     # which module; smallest (fastest) modules first.
     "depth_codec": ("src/flipper_rl/depth_codec.py",
-                    ("tests/test_sensors.py", "tests/agents/test_replay.py")),
+                    ("tests/test_depth_codec.py", "tests/test_sensors.py", "tests/agents/test_replay.py")),
     "rewards": ("src/flipper_rl/rewards.py", ("tests/test_rewards.py", "tests/test_env.py")),
     "replay": ("src/flipper_rl/agents/replay.py", ("tests/agents/test_replay.py", "tests/agents/test_targets.py")),
     "terrain": ("src/flipper_rl/terrain.py", ("tests/test_terrain.py", "tests/test_env_rules.py")),
     "evaluation": ("src/flipper_rl/evaluation.py",
-                   ("tests/test_cli_eval.py", "tests/agents/test_run.py",
+                   ("tests/test_evaluation.py", "tests/test_cli_eval.py", "tests/agents/test_run.py",
                     "tests/test_controllers.py")),
     "ddpg": ("src/flipper_rl/agents/ddpg.py",
              ("tests/agents/test_update_direction.py", "tests/agents/test_targets.py",

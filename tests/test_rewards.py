@@ -67,6 +67,24 @@ def test_height_is_shaped_only(variant):
         assert height == (pytest.approx(50.0 * delta_z_m) if variant == "shaped" else 0.0)
 
 
+def test_height_change_defaults_to_none():
+    """``delta_z_m`` left out means the chassis gained no height: the shaped variant pays nothing for it."""
+    terms = _weights("shaped").terms(MEAN_SQ_GYRO, ACCEL, 0.05, False, False)
+    assert terms["height"] == 0.0
+    assert terms == _weights("shaped").terms(MEAN_SQ_GYRO, ACCEL, 0.05, False, False, delta_z_m=0.0)
+
+
+def test_unknown_variant_is_refused_under_the_env_keyword_name():
+    with pytest.raises(ValueError, match=r"^reward='sparse'; allowed: 'paper', 'shaped'$"):
+        RewardWeights(variant="sparse")
+
+
+def test_to_dict_has_every_field_and_rebuilds_the_same_weights():
+    weights = _weights("shaped")
+    assert weights.to_dict() == {**WEIGHTS, "variant": "shaped"}
+    assert RewardWeights(**weights.to_dict()) == weights
+
+
 @pytest.mark.parametrize("variant", VARIANTS)
 @pytest.mark.parametrize("flipped, goal, term, value", [
     (True, False, "flip", -1000.0), (False, True, "goal", 100.0), (True, True, "flip", -1000.0),

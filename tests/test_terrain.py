@@ -1,12 +1,15 @@
 """Stair generator: geometry, presets, the random distribution, and bad parameters."""
 
 import math
+import xml.etree.ElementTree as ET
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 import pytest
 
 import flipper_rl
+from flipper_rl.scene import build_model
 from flipper_rl.terrain import PRESETS, StairDistribution, StairSpec, stairs_mjcf
 
 
@@ -33,16 +36,177 @@ def test_mjcf_has_one_column_per_step():
 @pytest.mark.parametrize(
     "field, value",
     [("rise_m", -0.1), ("num_steps", 0), ("rise_m", float("nan")), ("friction", -1.0),
-     ("tread_m", float("inf")), ("num_steps", 2.5), ("width_m", 0.5), ("friction", "high")],
+     ("tread_m", float("inf")), ("num_steps", 2.5), ("width_m", 0.5), ("friction", "high"),
+     # every upper limit too (rise 0.26 on a 0.6 m tread is only 23 deg: the limit, not the slope, refuses it)
+     ("num_steps", 21), ("tread_m", 0.61), ("width_m", 4.01), ("approach_m", 5.01), ("landing_m", 5.01),
+     ("friction", 2.01)],
 )
 def test_bad_parameters_name_the_field_and_range(field, value):
     with pytest.raises(ValueError, match=field):
         StairSpec(**{field: value})
 
 
+def test_rise_and_goal_distance_upper_limits():
+    with pytest.raises(ValueError, match="rise_m"):
+        StairSpec(rise_m=0.26, tread_m=0.6)
+    with pytest.raises(ValueError, match="goal_distance_m"):
+        StairSpec(goal_distance_m=4.51, landing_m=5.0)
+
+
+# rise / tread exactly on the slope limit: math.degrees(math.atan2(rise, tread)) == 40.0 for these floats
+RISE_AT_40_DEG, TREAD_AT_40_DEG = 0.20977490779432, 0.25  # the largest such rise
+
+
+def test_slope_limit_is_inclusive():
+    assert math.degrees(math.atan2(RISE_AT_40_DEG, TREAD_AT_40_DEG)) == 40.0
+    assert StairSpec(rise_m=RISE_AT_40_DEG, tread_m=TREAD_AT_40_DEG).slope_deg == 40.0
+    with pytest.raises(ValueError, match=r"40.0 deg flight; allowed slope is at most 40.0 deg"):
+        StairSpec(rise_m=math.nextafter(RISE_AT_40_DEG, 1.0), tread_m=TREAD_AT_40_DEG)
+    StairDistribution(rise_m=(0.12, RISE_AT_40_DEG), tread_m=(TREAD_AT_40_DEG, 0.35))
+    with pytest.raises(ValueError, match=r"can draw a 40.0 deg flight; allowed: at most 40.0 deg \(rise_m\[1\] "
+                                         r"/ tread_m\[0\] <= 0.839\)"):
+        StairDistribution(rise_m=(0.12, math.nextafter(RISE_AT_40_DEG, 1.0)), tread_m=(TREAD_AT_40_DEG, 0.35))
+
+
+def test_goal_must_lie_on_the_landing_at_least_20_cm_from_its_end():
+    assert StairSpec(landing_m=1.5, goal_distance_m=1.5 - 0.2).goal_distance_m == 1.5 - 0.2  # at most: inclusive
+    with pytest.raises(ValueError, match=r"goal_distance_m=1.3\d* must be at most landing_m - 0.2 = 1.30 so the goal"):
+        StairSpec(landing_m=1.5, goal_distance_m=math.nextafter(1.5 - 0.2, 2.0))
+
+
+def test_to_dict_rebuilds_the_same_flight():
+    spec = StairSpec(num_steps=4, rise_m=0.15, tread_m=0.31, friction=0.9)
+    assert spec.to_dict() == {"num_steps": 4, "rise_m": 0.15, "tread_m": 0.31, "width_m": 1.6, "approach_m": 0.6,
+                              "landing_m": 1.5, "goal_distance_m": 0.6, "friction": 0.9}
+    assert StairSpec(**spec.to_dict()) == spec
+
+
+def test_floor_height_steps_up_at_each_riser_and_stays_on_the_landing():
+    s = StairSpec(num_steps=4, rise_m=0.15, tread_m=0.31)
+    for i in range(4):
+        riser = s.first_riser_x + i * s.tread_m
+        assert s.floor_height(riser - 1e-6) == pytest.approx(i * s.rise_m)
+        assert s.floor_height(riser + 1e-6) == pytest.approx((i + 1) * s.rise_m)
+        assert s.floor_height(riser + 0.5 * s.tread_m) == pytest.approx((i + 1) * s.rise_m)
+    assert s.floor_height(s.top_edge_x + 0.01) == s.floor_height(s.goal_x + 1.0) == pytest.approx(s.height_m)
+
+
+# A flight where every dimension differs from the defaults (and from each other).
+ODD_FLIGHT = StairSpec(num_steps=4, rise_m=0.15, tread_m=0.31, width_m=1.3, approach_m=0.9, landing_m=1.7,
+                       goal_distance_m=0.8, friction=0.9)
+
+
+def _extent(model, name: str, axis: int) -> tuple[float, float]:
+    """(low, high) of an axis-aligned box geom along ``axis`` (the compiled model's pos +- size)."""
+    g = model.geom(name)
+    np.testing.assert_allclose(g.quat, [1, 0, 0, 0])
+    return (g.pos[axis] - g.size[axis], g.pos[axis] + g.size[axis])
+
+
+def test_mjcf_geometry_matches_the_spec():
+    """Each step: a riser strip, the rounded nosing and the tread box, together a solid from the floor."""
+    s, r = ODD_FLIGHT, 0.01
+    model = build_model(s)
+    half_w = s.width_m / 2
+    close = dict(abs=2e-5)  # the MJCF is written with 5 decimals
+    material = {model.material(m).id: m for m in ("stair_a", "stair_b")}
+    for i in range(1, s.num_steps + 1):
+        x0, h = s.first_riser_x + (i - 1) * s.tread_m, i * s.rise_m
+        assert _extent(model, f"step_{i}", 0) == pytest.approx((x0 + r, x0 + s.tread_m), **close)
+        assert _extent(model, f"step_{i}", 2) == pytest.approx((0.0, h), **close)
+        assert _extent(model, f"riser_{i}", 0) == pytest.approx((x0, x0 + r), **close)
+        assert _extent(model, f"riser_{i}", 2) == pytest.approx((0.0, h - r), **close)
+        for name in (f"step_{i}", f"riser_{i}"):
+            assert _extent(model, name, 1) == pytest.approx((-half_w, half_w), **close)
+        nosing = model.geom(f"nosing_{i}")
+        assert nosing.pos == pytest.approx((x0 + r, 0.0, h - r), **close)
+        assert nosing.size[:2] == pytest.approx((r, half_w), **close)  # radius, half-length along y
+        assert abs(abs(nosing.quat[0]) - np.sqrt(0.5)) < 1e-6 and abs(abs(nosing.quat[1]) - np.sqrt(0.5)) < 1e-6
+        for name in (f"step_{i}", f"riser_{i}", f"nosing_{i}"):
+            assert material[int(model.geom(name).matid[0])] == ("stair_a" if i % 2 else "stair_b")
+    assert _extent(model, "landing", 0) == pytest.approx((s.top_edge_x, s.top_edge_x + s.landing_m), **close)
+    assert _extent(model, "landing", 1) == pytest.approx((-half_w, half_w), **close)
+    assert _extent(model, "landing", 2) == pytest.approx((0.0, s.height_m), **close)
+    goal = model.site("goal")
+    assert goal.pos == pytest.approx((s.goal_x, 0.0, s.height_m + 0.005), **close)
+    assert goal.size == pytest.approx((0.02, half_w, 0.005), **close)
+    terrain = [model.geom(i) for i in range(model.ngeom) if model.geom(i).name.split("_")[0]
+               in ("floor", "step", "riser", "nosing", "landing")]
+    assert len(terrain) == 2 + 3 * s.num_steps
+    for g in terrain:
+        assert g.friction == pytest.approx((0.9, 0.005, 0.0001))
+
+
+def test_mjcf_fragment_is_elements_only():
+    root = ET.fromstring(f"<worldbody>{stairs_mjcf(ODD_FLIGHT)}</worldbody>")
+    assert not (root.text or "").strip() and all(not (e.tail or "").strip() for e in root)
+    assert [e.get("name") for e in root][:4] == ["floor", "step_1", "riser_1", "nosing_1"]
+
+
+def test_downward_rays_see_the_floor_height_profile():
+    """The compiled terrain and ``StairSpec.floor_height`` agree away from the rounded edges."""
+    s = ODD_FLIGHT
+    model = build_model(s)
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)  # geom poses for the ray tests
+    terrain_groups = np.array([1, 0, 1, 0, 0, 0], np.uint8)  # 0: solids, 2: rounding; not the robot
+    geomid = np.zeros(1, np.int32)
+    xs = np.linspace(s.first_riser_x - 0.3, s.top_edge_x + s.landing_m - 0.05, 400)
+    checked = 0
+    for x in xs:
+        along = (x - s.first_riser_x) % s.tread_m
+        if x > s.first_riser_x - 0.02 and x < s.top_edge_x + 0.02 and min(along, s.tread_m - along) < 0.02:
+            continue  # within 2 cm of a riser: the nosing rounds the edge
+        dist = mujoco.mj_ray(model, data, np.array([x, 0.3, 3.0]), np.array([0.0, 0.0, -1.0]), terrain_groups,
+                             1, -1, geomid)
+        assert 3.0 - dist == pytest.approx(s.floor_height(x), abs=2e-5), x
+        checked += 1
+    assert checked > 300
+
+
 def test_too_steep_flight_is_refused():
     with pytest.raises(ValueError, match="deg"):
         StairSpec(rise_m=0.25, tread_m=0.2)
+
+
+def test_distribution_refusals_name_the_pair_and_the_rule():
+    with pytest.raises(ValueError, match=r"rise_m=\(0.15, 0.15\); allowed: \(low, high\) with low < high"):
+        StairDistribution(rise_m=(0.15, 0.15))
+    with pytest.raises(ValueError, match=r"num_steps=\(5, 4\); allowed: \(low, high\) with low <= high"):
+        StairDistribution(num_steps=(5, 4))
+    assert {StairDistribution(num_steps=(4, 4)).sample(np.random.default_rng(s)).num_steps for s in range(5)} == {4}
+    with pytest.raises(ValueError, match=r"split='test'; allowed"):
+        StairDistribution(split="test")
+    for ratio, drawn in (((0.1, 0.2), "0.0343 to 0.16"), ((1.0, 11.0), "0.343 to 8.8")):
+        with pytest.raises(ValueError, match=rf"draws friction {drawn}; allowed: friction within \[0.05, 2.0\]"):
+            StairDistribution(friction_ratio=ratio)
+
+
+def test_distribution_range_fields_are_bounded_by_the_spec_limits():
+    for field, value in (("rise_m", (0.01, 0.2)), ("tread_m", (0.25, 0.7)), ("num_steps", (0, 5)),
+                         ("num_steps", (3, 21)), ("rise_m", (0.12,)), ("tread_m", (0.2, 0.3, 0.4))):
+        with pytest.raises(ValueError, match=field):
+            StairDistribution(**{field: value})
+
+
+def test_friction_limits_are_inclusive():
+    """Ranges whose extreme draws give friction exactly 0.05 and exactly 2.0 (powers of two keep them exact)."""
+    d = StairDistribution(rise_m=(0.0625, 0.125), tread_m=(0.25, 0.5), friction_ratio=(0.4, 4.0))
+    assert 0.4 * 0.0625 / 0.5 == 0.05 and 4.0 * 0.125 / 0.25 == 2.0
+    rng = np.random.default_rng(0)
+    assert all(0.05 <= d.sample(rng).friction <= 2.0 for _ in range(20))
+
+
+def test_every_step_count_of_the_range_is_drawn():
+    rng, d = np.random.default_rng(4), StairDistribution()
+    assert {d.sample(rng).num_steps for _ in range(300)} == set(range(3, 11))
+
+
+def test_top_edge_of_a_range_belongs_to_the_last_cell():
+    d = StairDistribution()
+    for rise, tread, ratio in ((0.20, 0.30, 1.1), (0.13, 0.35, 1.1), (0.13, 0.30, 1.30), (0.20, 0.35, 1.30)):
+        below = [math.nextafter(v, 0.0) if v in (0.20, 0.35, 1.30) else v for v in (rise, tread, ratio)]
+        assert d.cell_parity(rise, tread, ratio) == d.cell_parity(*below)
 
 
 def test_distribution_is_seeded_and_in_range():

@@ -67,3 +67,74 @@ def test_updates_per_step_ratio(tmp_path, pendulum_config):
                     tmp_path, progress=False)
     assert summary["updates"] == 100  # (300 - 100 + 1) steps at one update per two
     assert summary["last_eval"] is None and not (tmp_path / "best.pt").exists()
+
+
+# --- DDPG's act / update contract, on Pendulum-v1 (no env steps needed) -------------------------------
+
+def _ddpg(**overrides):
+    """A small DDPG agent for Pendulum-v1's spaces; ``overrides`` are DDPGConfig fields."""
+    import gymnasium as gym
+
+    from flipper_rl.agents.ddpg import DDPG, DDPGConfig
+    from flipper_rl.agents.networks import NetConfig
+
+    env = gym.make("Pendulum-v1")
+    torch.manual_seed(0)
+    config = DDPGConfig(network=NetConfig(hidden=(16, 16), vector_dim=8), **overrides)
+    return DDPG(config, ObsSpec.from_space(env.observation_space), env.action_space, np.random.SeedSequence(0))
+
+
+PENDULUM_OBS = np.array([0.6, -0.8, 0.3], np.float32)
+
+
+def _mu(agent) -> np.ndarray:
+    return agent.deterministic(obs_to_tensors(agent.spec, PENDULUM_OBS))
+
+
+def test_ddpg_warm_up_acts_uniformly_until_learning_starts_then_follows_the_policy():
+    agent = _ddpg(learning_starts=5, noise="none")
+    draws = []
+    for steps in range(5):
+        agent.steps = steps
+        draws += [agent.act(PENDULUM_OBS) for _ in range(200)]
+    draws = np.stack(draws)
+    assert draws.dtype == np.float32 and draws.shape == (1000, 1)
+    assert draws.min() >= -1.0 and draws.max() <= 1.0
+    assert draws.min() < -0.99 and draws.max() > 0.99 and abs(draws.mean()) < 0.08  # uniform on [-1, 1]
+    agent.steps = 5  # learning_starts reached: the policy acts (no noise here)
+    np.testing.assert_array_equal(agent.act(PENDULUM_OBS), _mu(agent))
+    assert not np.any(draws == _mu(agent))
+
+
+def test_ddpg_without_random_warm_up_follows_the_policy_from_the_first_step():
+    agent = _ddpg(learning_starts=5, random_warmup=False, noise="none")
+    np.testing.assert_array_equal(agent.act(PENDULUM_OBS), _mu(agent))
+
+
+def test_ddpg_exploring_action_is_the_policy_plus_noise_clipped():
+    import copy
+
+    agent = _ddpg(learning_starts=0, noise="gaussian", noise_sigma=0.3)
+    twin = copy.deepcopy(agent.noise)  # draws the same noise as the agent's own
+    mu = _mu(agent)
+    for _ in range(50):
+        expected = np.clip(mu + twin.sample(), -1.0, 1.0)
+        action = agent.act(PENDULUM_OBS)
+        assert action.dtype == np.float32
+        np.testing.assert_allclose(action, expected, rtol=0, atol=1e-6)
+    loud = _ddpg(learning_starts=0, noise="gaussian", noise_sigma=10.0)
+    actions = np.stack([loud.act(PENDULUM_OBS) for _ in range(200)])
+    assert actions.dtype == np.float32
+    assert actions.min() == -1.0 and actions.max() == 1.0  # both bounds reached, none passed
+
+
+def test_ddpg_updates_once_the_buffer_holds_a_batch_and_averages_the_step_metrics(monkeypatch):
+    from flipper_rl.agents.protocol import Transition
+
+    agent = _ddpg(learning_starts=0, batch_size=4, updates_per_step=3.0)
+    for i in range(4):
+        assert agent.update() == {}  # fewer than batch_size transitions stored
+        agent.observe(Transition(PENDULUM_OBS, np.zeros(1, np.float32), float(i), PENDULUM_OBS, False, False, {}))
+    losses = iter([1.0, 2.0, 6.0])
+    monkeypatch.setattr(agent, "gradient_step", lambda batch: {"critic_loss": torch.tensor(next(losses))})
+    assert agent.update() == {"critic_loss": 3.0, "updates": 3.0}  # the mean over the three steps
