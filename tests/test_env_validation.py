@@ -20,10 +20,11 @@ from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
 import flipper_rl
-from flipper_rl.env import TERRAIN_NAMES, FlipperStairsEnv
+from flipper_rl.env import RANDOM_TERRAINS, TERRAIN_NAMES, FlipperStairsEnv
 from flipper_rl.rewards import VARIANTS
 from flipper_rl.sensors import DepthCameraSpec, ImuSpec
 from flipper_rl.terrain import LIMITS, StairDistribution, StairSpec
+from flipper_rl.terrains import TERRAINS
 
 STEPS = 2
 """Control steps run on every accepted configuration."""
@@ -117,7 +118,8 @@ imu_specs = st.builds(
 
 MAX_WEIGHT = 1e6
 VALID: dict[str, st.SearchStrategy] = {
-    "terrain": st.one_of(st.sampled_from(TERRAIN_NAMES), stair_specs()),
+    "terrain": st.one_of(st.sampled_from(TERRAIN_NAMES), stair_specs(),
+                         st.sampled_from([e.spec for e in TERRAINS.values() if e.spec is not None])),
     "distribution": st.one_of(st.none(), distributions()),
     "belt_speed_mps": st.floats(0.0, 1.0),
     "control_dt_s": st.integers(4, 800).map(lambda k: k * 0.0025),  # whole multiples of the default physics step
@@ -248,10 +250,13 @@ def test_keywords_together_are_refused_by_name_or_run(data):
 def test_valid_keywords_together_run(data):
     """Values valid alone, combined: only the control/physics/IMU step counts constrain each other."""
     names = data.draw(st.lists(st.sampled_from(list(VALID)), min_size=3, max_size=12, unique=True), label="names")
-    kwargs = {name: data.draw(VALID[name], label=name) for name in names}
+    kwargs = {key: value for name in names for key, value in CONTEXT.get(name, {}).items()}
+    kwargs.update({name: data.draw(VALID[name], label=name) for name in names})
     coupled = {"control_dt_s", "physics_dt_s", "imu_samples_per_step"}
     accepted = refused_or_runs(kwargs, names)
-    assert accepted or len(coupled & set(names)) >= 2, "only coupled step counts may refuse a valid mix"
+    # A distribution with a drawn terrain that is not a random flight up is refused by name too.
+    misplaced = kwargs.get("distribution") is not None and kwargs.get("terrain", "standard") not in RANDOM_TERRAINS
+    assert accepted or misplaced or len(coupled & set(names)) >= 2, "only coupled step counts may refuse a valid mix"
 
 
 # --- the spec dataclasses the env takes ------------------------------------------------------
@@ -356,7 +361,9 @@ def test_negative_zero_jitter_runs():
 
 
 @pytest.mark.parametrize("options, message", [
-    ({"stairs": StairSpec(), "seed": 3}, "unknown keys 'seed'; allowed: 'stairs'"),
+    ({"stairs": StairSpec(), "seed": 3}, "unknown keys 'seed'; allowed: 'terrain', 'stairs'"),
+    ({"stairs": StairSpec(), "terrain": StairSpec()}, "both 'terrain' and 'stairs'"),
+    ({"terrain": "standard"}, "StairSpec or a CourseSpec"),
     ({"flight": StairSpec()}, "'flight'"),
     ({"stairs": "standard"}, "StairSpec"),
     (["stairs"], "options"),

@@ -95,7 +95,7 @@ def test_run_episode_fills_every_field_on_a_stairs_like_env():
     assert result == EpisodeResult(seed=7, success=True, flipped=False, episode_return=3.0, steps=3,
                                    climbed_fraction=1.0, time_to_goal_s=0.75,
                                    mean_sq_gyro=pytest.approx((0.1 + 0.2 + 0.6) / 3), rise_m=0.15, tread_m=0.31,
-                                   num_steps=4, friction=0.9)
+                                   num_steps=4, friction=0.9, terrain_kind="stairs-up")
     assert controller.seeds == [7] and env.unwrapped.resets == [(7, options)]
     # the controller sees each observation before the step and the unwrapped env
     assert [obs for obs, _ in controller.shown] == [0.0, 1.0, 2.0]

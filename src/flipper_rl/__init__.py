@@ -1,6 +1,7 @@
 """flipper_rl: learned flipper control for tracked robots on stairs.
 
-Importing the package registers ``flipper_rl/FlipperStairs-v0`` with Gymnasium.
+Importing the package registers ``flipper_rl/FlipperStairs-v0`` (a flight up, 150 steps) and
+``flipper_rl/FlipperTerrain-v0`` (every terrain, default the ``mixed`` course, 400 steps) with Gymnasium.
 """
 
 from gymnasium.envs.registration import register
@@ -14,4 +15,15 @@ register(
     id=ENV_ID,
     entry_point="flipper_rl.env:FlipperStairsEnv",
     max_episode_steps=MAX_EPISODE_STEPS,
+)
+
+TERRAIN_ENV_ID = "flipper_rl/FlipperTerrain-v0"
+"""The same env for the multi-terrain courses: a mixed course is several flights long."""
+TERRAIN_MAX_EPISODE_STEPS = 400
+
+register(
+    id=TERRAIN_ENV_ID,
+    entry_point="flipper_rl.env:FlipperStairsEnv",
+    max_episode_steps=TERRAIN_MAX_EPISODE_STEPS,
+    kwargs={"terrain": "mixed"},
 )

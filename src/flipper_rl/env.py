@@ -10,6 +10,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
+from flipper_rl.course import CourseSpec
 from flipper_rl.depth_codec import DEPTH_MAX_M
 from flipper_rl.privileged import PRIVILEGED_BOUND, PRIVILEGED_FIELDS, privileged_state
 from flipper_rl.rendering import SceneRenderer
@@ -17,14 +18,17 @@ from flipper_rl.rewards import TERMS, RewardWeights
 from flipper_rl.robot import FLIPPER_LIMIT_RAD, ROBOT_WIDTH_M, RobotHandles
 from flipper_rl.scene import build_model
 from flipper_rl.sensors import DepthCamera, DepthCameraSpec, Imu, ImuSpec
-from flipper_rl.terrain import LIMITS, PRESETS, StairDistribution, StairSpec
+from flipper_rl.terrain import LIMITS, StairDistribution, StairSpec
+from flipper_rl.terrains import TERRAINS
 from flipper_rl.validation import check_bool, check_choice, check_instance, check_number, check_typed, show
 
-RANDOM_TERRAINS = {"random": "all", "train": "train", "heldout": "heldout"}
-"""Terrain names that draw a flight per episode, and the distribution split each draws from."""
-TERRAIN_NAMES = (*PRESETS, *RANDOM_TERRAINS)
-"""Every accepted ``terrain`` name: the presets, then the random ones."""
-RESET_OPTIONS = ("stairs",)
+RANDOM_TERRAINS = {name: e.split for name, e in TERRAINS.items() if e.random and e.kind == "stairs-up"}
+"""Terrain names that draw a flight up per episode, and the distribution split each draws from."""
+TERRAIN_NAMES = tuple(TERRAINS)
+"""Every accepted ``terrain`` name (:data:`flipper_rl.terrains.TERRAINS`)."""
+TERRAIN_TYPES = (StairSpec, CourseSpec)
+"""Terrain objects ``terrain`` and ``reset(options={"terrain": ...})`` accept."""
+RESET_OPTIONS = ("terrain", "stairs")
 """Keys ``reset(options=...)`` accepts."""
 MAX_SUBSTEPS = 1000
 """Most physics steps per control step (the default has 100): keeps a step under ~50 ms."""
@@ -45,7 +49,7 @@ FRAMES = 4
 
 
 class FlipperStairsEnv(gym.Env):
-    """Climb a flight of stairs by setting the angles of two flipper pairs.
+    """Cross a terrain (by default climb a flight of stairs) by setting the angles of two flipper pairs.
 
     The robot drives forward on its belts at a constant speed; the agent only
     sets the front and rear flipper angles, as in Paolo, Tai & Liu (2017).
@@ -77,8 +81,12 @@ class FlipperStairsEnv(gym.Env):
     they sum to the step's reward.
 
     ## Episode end
-    - terminated: the chassis tilts past ``flip_tilt_deg`` (flipped over, -1000), or its
-      centre crosses the goal line on the top landing (+100).
+    - terminated: the chassis tilts past ``flip_tilt_deg`` (flipped over, -1000): the tilt is
+      the angle between the chassis' up axis and the vertical, so it counts a flip over the back
+      (climbing), over the nose (descending) and onto a side alike (``info["flip_direction"]``
+      says which: ``"back"``, ``"nose"`` or ``"side"``); or its centre crosses the goal line
+      (+100) while above the goal's surface (the top landing of a flight up, the last flat of a
+      course).
     - truncated: after ``max_episode_steps`` (150 = 37.5 s) steps, added by the
       registered TimeLimit wrapper.
 
@@ -86,10 +94,14 @@ class FlipperStairsEnv(gym.Env):
     Every argument is checked in the constructor; a bad one raises ValueError naming it, the value
     and what is allowed. Numbers must be finite; ranges are inclusive.
 
-    - ``terrain``: a preset name (``"standard"``), ``"random"`` for the randomized distribution
-      (``"train"`` / ``"heldout"`` for its two halves, see :class:`StairDistribution`), or a
-      :class:`StairSpec`. ``reset(options={"stairs": StairSpec})`` overrides it for one episode
-      (``"stairs"`` is the only option). ``distribution``: None or a :class:`StairDistribution`.
+    - ``terrain``: a name from :data:`flipper_rl.terrains.TERRAINS` (``flipper-rl terrains`` lists
+      them: ``"standard"``; ``"random"``, ``"train"``, ``"heldout"`` for flights up drawn per episode,
+      see :class:`StairDistribution`; ``"stairs-down"``, ``"curb-up"``, ``"ramp-random"``,
+      ``"mixed-heldout"``, ``"multi-train"``, ...), a :class:`StairSpec` or a
+      :class:`~flipper_rl.course.CourseSpec`. ``reset(options={"terrain": spec})`` overrides it for
+      one episode (``"stairs"`` is the older name of the same option). ``distribution``: None or a
+      :class:`StairDistribution`, for the random flights up only. Long courses need more than the
+      150 steps of ``FlipperStairs-v0``: ``flipper_rl/FlipperTerrain-v0`` is the same env with 400.
     - ``belt_speed_mps`` 0-1; ``control_dt_s`` 0.01-2, a whole multiple of ``physics_dt_s``
       1e-4-0.01, with at most 1000 physics steps per control step; ``imu_samples_per_step``
       1 to that number of physics steps; ``flip_tilt_deg`` 30-180.
@@ -138,9 +150,13 @@ class FlipperStairsEnv(gym.Env):
     ):
         # Every keyword is checked here, before any work: a bad value must fail now, naming
         # itself, and not at reset or deep inside MuJoCo.
-        if not (isinstance(terrain, StairSpec) or (isinstance(terrain, str) and terrain in TERRAIN_NAMES)):
-            raise ValueError(f"terrain={show(terrain)}; allowed: {', '.join(TERRAIN_NAMES)} or a StairSpec")
+        if not (isinstance(terrain, TERRAIN_TYPES) or (isinstance(terrain, str) and terrain in TERRAIN_NAMES)):
+            raise ValueError(f"terrain={show(terrain)}; allowed: {', '.join(TERRAIN_NAMES)}, a StairSpec or a "
+                             "CourseSpec")
         check_instance("distribution", distribution, StairDistribution, optional=True)
+        if distribution is not None and terrain not in RANDOM_TERRAINS:
+            raise ValueError(f"distribution applies to the random flights up ({', '.join(RANDOM_TERRAINS)}), "
+                             f"not to terrain={show(terrain)}")
         check_choice("render_mode", render_mode, (None, *self.metadata["render_modes"]))
         belt_speed_mps = check_number("belt_speed_mps", belt_speed_mps, ge=0.0, le=1.0)
         control_dt_s = check_number("control_dt_s", control_dt_s, ge=0.01, le=2.0)
@@ -233,20 +249,24 @@ class FlipperStairsEnv(gym.Env):
         if unknown:
             raise ValueError(f"options has unknown keys {', '.join(map(show, unknown))}; allowed: "
                              f"{', '.join(map(repr, RESET_OPTIONS))}")
-        stairs = options.get("stairs")
-        if stairs is None:
-            if isinstance(self.terrain, StairSpec):
-                stairs = self.terrain
+        if "terrain" in options and "stairs" in options:
+            raise ValueError("options has both 'terrain' and 'stairs' (the same option); give one")
+        key = "stairs" if "stairs" in options else "terrain"
+        spec = options.get(key)
+        if spec is None:
+            if isinstance(self.terrain, TERRAIN_TYPES):
+                spec = self.terrain
             elif self.terrain in RANDOM_TERRAINS:
-                stairs = self.distribution.sample(self.np_random)
+                spec = self.distribution.sample(self.np_random)
             else:
-                stairs = PRESETS[self.terrain]
-        if not isinstance(stairs, StairSpec):
-            raise ValueError(f"options['stairs']={show(stairs)} must be a StairSpec")
-        self._load(stairs)
+                spec = TERRAINS[self.terrain].sample(self.np_random)
+        if not isinstance(spec, TERRAIN_TYPES):
+            raise ValueError(f"options[{key!r}]={show(spec)} must be a StairSpec or a CourseSpec")
+        self._load(spec)
         jx, jy, jyaw = self.start_jitter
         rng = self.np_random
-        self.robot.place(rng.uniform(-jx, jx), rng.uniform(-jy, jy), rng.uniform(-jyaw, jyaw))
+        self.robot.place(rng.uniform(-jx, jx), rng.uniform(-jy, jy), rng.uniform(-jyaw, jyaw),
+                         z_m=spec.start_height_m)
         self.robot.set_belt_speed(0.0)
         # Let the suspension-free robot settle onto the floor before the belts start.
         mujoco.mj_step(self.model, self.data, nstep=self.n_substeps)
@@ -298,7 +318,7 @@ class FlipperStairsEnv(gym.Env):
         self._x_prev, self._z_prev = float(x), float(z)
         tilt = self.robot.tilt_rad
         flipped = tilt > self.flip_tilt_rad
-        goal = (not flipped) and x >= self.stairs.goal_x and z > self.stairs.height_m
+        goal = (not flipped) and x >= self.stairs.goal_x and z > self.stairs.goal_height_m
         terms = self.weights.terms(sq_gyro, imu_now[3:], delta, flipped, goal, delta_z)
         reward = float(sum(terms.values()))
         self._prev_action = act.astype(np.float32)
@@ -306,7 +326,7 @@ class FlipperStairsEnv(gym.Env):
         return self._observation(), reward, bool(flipped or goal), False, info
 
     # --- helpers ---------------------------------------------------------------------
-    def _load(self, stairs: StairSpec) -> None:
+    def _load(self, stairs: StairSpec | CourseSpec) -> None:
         if stairs != self.stairs or self.model is None:
             self.model = build_model(stairs, self.physics_dt_s)
             # The scene's offscreen framebuffer is 640 x 480; a larger chase image needs a larger one.
@@ -341,7 +361,10 @@ class FlipperStairsEnv(gym.Env):
     def _info(self, sq_gyro: np.ndarray, terms: dict[str, float], delta: float, tilt: float | None = None
               ) -> dict[str, Any]:
         pos = self.robot.position
-        climbed = (pos[2] - self._z0) / self.stairs.height_m
+        if isinstance(self.stairs, StairSpec):
+            climbed = (pos[2] - self._z0) / self.stairs.height_m
+        else:  # a course may go down: the share of the way to the goal line
+            climbed = self.stairs.progress(float(pos[0]))
         info = {f"reward_{k}": v for k, v in terms.items()}
         info.update(
             x_m=float(pos[0]), z_m=float(pos[2]), progress_m=float(delta),
@@ -350,16 +373,25 @@ class FlipperStairsEnv(gym.Env):
             climbed_fraction=float(np.clip(climbed, 0.0, 1.0)),
             sq_gyro=float(sq_gyro.sum()), time_s=self._steps * self.control_dt_s,
             flipped=terms["flip"] != 0.0, goal_reached=terms["goal"] != 0.0,
-            stairs=self.stairs,
+            flip_direction=self._flip_direction() if terms["flip"] != 0.0 else None,
+            stairs=self.stairs, terrain=self.stairs, terrain_kind=self.stairs.kind,
         )
         return info
 
+    def _flip_direction(self) -> str:
+        """Which way the chassis went over: its up axis leans back, forward or sideways."""
+        up = self.robot.rotation[:, 2]
+        if abs(up[1]) > abs(up[0]):
+            return "side"
+        return "back" if up[0] < 0 else "nose"
+
     # --- ground truth for reference controllers (never part of the observation) ------
     def true_state(self) -> dict[str, Any]:
-        """Pose, flipper angles and stair geometry: for scripted controllers and tests only."""
+        """Pose, flipper angles and the terrain (``"stairs"`` is its older name): for scripted controllers
+        and tests only."""
         return {
             "position_m": self.robot.position.copy(), "pitch_rad": self.robot.pitch_rad,
-            "flipper_angles_rad": self.robot.flipper_angles_rad, "stairs": self.stairs,
+            "flipper_angles_rad": self.robot.flipper_angles_rad, "stairs": self.stairs, "terrain": self.stairs,
         }
 
     def depth_images(self) -> tuple[np.ndarray, np.ndarray]:

@@ -45,13 +45,16 @@ class EpisodeResult:
         flipped: Flipped over (None: the env does not say).
         episode_return: Sum of rewards.
         steps: Control steps taken.
-        climbed_fraction: Share of the flight's height gained at the end, 0..1 (stairs env only).
+        climbed_fraction: At the end, the share of the flight's height gained (a flight up) or of
+            the way to the goal line (a course), 0..1 (stairs env only).
         time_to_goal_s: Simulated time to the goal (None if not reached).
         mean_sq_gyro: Mean over steps of |gyro|^2, (rad/s)^2: the smoothness measure (stairs env only).
         rise_m: Rise of the flight (stairs env only).
         tread_m: Tread of the flight (stairs env only).
         num_steps: Steps of the flight (stairs env only).
-        friction: Friction of the flight (stairs env only).
+        friction: Friction of the terrain (stairs env only).
+        terrain_kind: ``stairs-up``, ``stairs-down``, ``curb``, ``ramp`` or ``mixed`` (stairs env only).
+        flip_direction: ``back``, ``nose`` or ``side`` when it flipped (stairs env only).
     """
 
     seed: int
@@ -66,6 +69,8 @@ class EpisodeResult:
     tread_m: float | None = None
     num_steps: int | None = None
     friction: float | None = None
+    terrain_kind: str | None = None
+    flip_direction: str | None = None
 
 
 def run_episode(env: gym.Env, controller, seed: int, options: dict | None = None,
@@ -94,7 +99,7 @@ def run_episode(env: gym.Env, controller, seed: int, options: dict | None = None
         if terminated or truncated:
             break
     success = info_flag(info, SUCCESS_KEYS)
-    stairs = info.get("stairs")
+    terrain = info.get("terrain", info.get("stairs"))
     result = EpisodeResult(seed=seed, success=success, flipped=info_flag(info, FLIP_KEYS),
                            episode_return=ret, steps=steps)
     if "time_s" in info and success:
@@ -103,9 +108,11 @@ def run_episode(env: gym.Env, controller, seed: int, options: dict | None = None
         result.mean_sq_gyro = sq_gyro / steps
     if "climbed_fraction" in info:
         result.climbed_fraction = float(info["climbed_fraction"])
-    if stairs is not None:
-        result.rise_m, result.tread_m = stairs.rise_m, stairs.tread_m
-        result.num_steps, result.friction = stairs.num_steps, stairs.friction
+    if terrain is not None:
+        result.friction, result.terrain_kind = terrain.friction, terrain.kind
+        result.flip_direction = info.get("flip_direction")
+        if hasattr(terrain, "rise_m"):  # a flight up (StairSpec)
+            result.rise_m, result.tread_m, result.num_steps = terrain.rise_m, terrain.tread_m, terrain.num_steps
     return result
 
 

@@ -136,10 +136,10 @@ class RobotHandles:
         """Noise-free specific force at the IMU, body frame (m/s^2); +9.81 on z at rest."""
         return self.data.sensordata[self.accel_adr].copy()
 
-    def place(self, x_m: float, y_m: float, yaw_rad: float, flipper_rad=(0.0, 0.0)) -> None:
-        """Put the robot at rest on flat ground at (x, y) facing ``yaw_rad``."""
+    def place(self, x_m: float, y_m: float, yaw_rad: float, flipper_rad=(0.0, 0.0), z_m: float = 0.0) -> None:
+        """Put the robot at rest on flat ground of height ``z_m`` at (x, y) facing ``yaw_rad``."""
         d = self.data
-        d.qpos[self.root_qpos : self.root_qpos + 3] = (x_m, y_m, CHASSIS_HEIGHT_M)
+        d.qpos[self.root_qpos : self.root_qpos + 3] = (x_m, y_m, z_m + CHASSIS_HEIGHT_M)
         d.qpos[self.root_qpos + 3 : self.root_qpos + 7] = (
             np.cos(yaw_rad / 2), 0.0, 0.0, np.sin(yaw_rad / 2),
         )

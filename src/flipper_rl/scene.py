@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import mujoco
 
+from flipper_rl.course import CourseSpec
 from flipper_rl.robot import robot_xml
-from flipper_rl.terrain import StairSpec, stairs_mjcf
+from flipper_rl.terrain import StairSpec
 
 SCENE_TEMPLATE = """
 <mujoco model="flipper_stairs">
@@ -50,12 +51,12 @@ SCENE_TEMPLATE = """
 """
 
 
-def scene_xml(spec: StairSpec, timestep_s: float) -> str:
+def scene_xml(spec: StairSpec | CourseSpec, timestep_s: float) -> str:
     """Full scene MJCF for ``spec`` (the robot comes in through ``<include>``)."""
-    return SCENE_TEMPLATE.format(timestep=timestep_s, stairs=stairs_mjcf(spec))
+    return SCENE_TEMPLATE.format(timestep=timestep_s, stairs=spec.mjcf())
 
 
-def build_model(spec: StairSpec, timestep_s: float = 0.002) -> mujoco.MjModel:
-    """Compile the robot on the flight ``spec``."""
+def build_model(spec: StairSpec | CourseSpec, timestep_s: float = 0.002) -> mujoco.MjModel:
+    """Compile the robot on the terrain ``spec``."""
     assets = {"robot.xml": robot_xml().encode()}
     return mujoco.MjModel.from_xml_string(scene_xml(spec, timestep_s), assets)

@@ -35,6 +35,30 @@ LIMITS: dict[str, tuple[float, float]] = {
 
 
 @dataclass(frozen=True)
+class Feature:
+    """One obstacle of a terrain, for the scripted controller and the privileged state.
+
+    Attributes:
+        up: Climbs (True) or descends (False).
+        x_start: Course x where it starts: the first riser or drop, or the foot / top of a ramp (m).
+        x_end: Course x where it ends: one tread past the last riser going up, the last drop
+            going down, the end of a ramp (m).
+        slope_rad: Inclination of the flight (atan(rise / tread)) or of the ramp (rad).
+        rise_m: Height change per step (per ramp), negative going down (m).
+        tread_m: Tread of the flight (the ramp's length along x) (m).
+        num_steps: Steps of the flight (0 for a ramp).
+    """
+
+    up: bool
+    x_start: float
+    x_end: float
+    slope_rad: float
+    rise_m: float
+    tread_m: float
+    num_steps: int
+
+
+@dataclass(frozen=True)
 class StairSpec:
     """Geometry and surface of one flight of stairs.
 
@@ -113,6 +137,24 @@ class StairSpec:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+    # --- the terrain interface shared with flipper_rl.course.CourseSpec ----------------
+    kind = "stairs-up"
+    start_height_m = 0.0
+
+    @property
+    def goal_height_m(self) -> float:
+        return self.height_m
+
+    def features(self) -> tuple[Feature, ...]:
+        """The flight as the one obstacle of this terrain."""
+        return (Feature(up=True, x_start=self.first_riser_x, x_end=self.top_edge_x,
+                        slope_rad=math.atan2(self.rise_m, self.tread_m), rise_m=self.rise_m, tread_m=self.tread_m,
+                        num_steps=self.num_steps),)
+
+    def mjcf(self) -> str:
+        """Worldbody MJCF of this flight (:func:`stairs_mjcf`)."""
+        return stairs_mjcf(self)
 
 
 SPLITS = ("all", "train", "heldout")
