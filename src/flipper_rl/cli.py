@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import os
 import sys
-from dataclasses import replace
 from pathlib import Path
 from typing import Annotated
 
@@ -22,25 +21,24 @@ def _fail(message: str) -> None:
     raise typer.Exit(2)
 
 
-def _stairs(terrain: str, rise_m, tread_m, num_steps, friction):
-    """Env kwargs for the terrain options (overrides apply to a preset flight)."""
-    from flipper_rl.terrain import PRESETS
+def _terrain(terrain: str, rise_m, tread_m, num_steps, friction) -> tuple[str, dict]:
+    """(env id, env kwargs) for the terrain options; overrides apply to a preset.
 
-    overrides = {k: v for k, v in dict(rise_m=rise_m, tread_m=tread_m, num_steps=num_steps,
-                                       friction=friction).items() if v is not None}
-    from flipper_rl.env import RANDOM_TERRAINS
+    A flight up runs on ``FlipperStairs-v0`` (150 steps, the published figures), every other
+    kind on ``FlipperTerrain-v0`` (400 steps: a mixed course is several flights long).
+    """
+    from flipper_rl import ENV_ID, TERRAIN_ENV_ID
+    from flipper_rl.terrains import TERRAINS, with_overrides
 
-    if terrain in RANDOM_TERRAINS:
-        if overrides:
-            _fail("--rise-m/--tread-m/--num-steps/--friction set one flight; they cannot be used with "
-                  f"--terrain {terrain}")
-        return {"terrain": terrain}
-    if terrain not in PRESETS:
-        _fail(f"--terrain {terrain!r} is not known; allowed: {', '.join([*PRESETS, *RANDOM_TERRAINS])}")
+    if terrain not in TERRAINS:
+        _fail(f"--terrain {terrain!r} is not known; allowed: {', '.join(TERRAINS)} (flipper-rl terrains lists them)")
     try:
-        return {"terrain": replace(PRESETS[terrain], **overrides)}
+        spec = with_overrides(terrain, rise_m=rise_m, tread_m=tread_m, num_steps=num_steps, friction=friction)
     except ValueError as exc:
-        _fail(str(exc))
+        _fail(str(exc).replace("rise_m", "--rise-m").replace("tread_m", "--tread-m")
+              .replace("num_steps", "--num-steps").replace("friction", "--friction"))
+    env_id = ENV_ID if TERRAINS[terrain].kind == "stairs-up" else TERRAIN_ENV_ID
+    return env_id, {"terrain": spec}
 
 
 def _controller_factory(policy: str, env_id: str | None = None):
@@ -67,8 +65,9 @@ def eval_cmd(
                                              "directory or checkpoint file")] = "scripted",
     episodes: Annotated[int, typer.Option(min=1, help="Number of seeded episodes.")] = 20,
     seed: Annotated[int, typer.Option(min=0, help="Seed of the first episode (episode i uses seed + i).")] = 0,
-    terrain: Annotated[str, typer.Option(help="standard | random | train | heldout (random flights; train and "
-                                              "heldout are the two halves of random).")] = "standard",
+    terrain: Annotated[str, typer.Option(help="A terrain name (flipper-rl terrains lists them): standard, heldout, "
+                                              "stairs-down, curb-up, ramp-random, mixed, mixed-heldout, ...")
+                       ] = "standard",
     rise_m: Annotated[float | None, typer.Option(help="Override the rise of every step (m).")] = None,
     tread_m: Annotated[float | None, typer.Option(help="Override the tread (m).")] = None,
     num_steps: Annotated[int | None, typer.Option(help="Override the number of steps.")] = None,
@@ -78,19 +77,22 @@ def eval_cmd(
     as_json: Annotated[bool, typer.Option("--json", help="Print a JSON summary as the last line.")] = False,
 ) -> None:
     """Evaluate a controller over seeded episodes and print a table (and JSON)."""
-    from flipper_rl import ENV_ID
+    from flipper_rl import ENV_ID, TERRAIN_ENV_ID
     from flipper_rl.evaluation import evaluate, format_table
 
-    factory, needs = _controller_factory(policy, env)
-    if env is None or env == ENV_ID:
-        env_id, where = ENV_ID, f"{terrain} stairs"
-        env_kwargs = {**_stairs(terrain, rise_m, tread_m, num_steps, friction), **needs}
+    flipper_envs = (ENV_ID, TERRAIN_ENV_ID)
+    if env is None or env in flipper_envs:
+        env_id, terrain_kwargs = _terrain(terrain, rise_m, tread_m, num_steps, friction)
+        env_id = env or env_id
+        where = f"{terrain} ({env_id})"
     else:
         if terrain != "standard" or any(v is not None for v in (rise_m, tread_m, num_steps, friction)):
-            _fail(f"--terrain/--rise-m/--tread-m/--num-steps/--friction apply to the stairs env, not --env {env}")
-        env_id, where, env_kwargs = env, env, {}
+            _fail(f"--terrain/--rise-m/--tread-m/--num-steps/--friction apply to the flipper envs, not --env {env}")
+        env_id, where, terrain_kwargs = env, env, {}
+    factory, needs = _controller_factory(policy, env_id)
+    env_kwargs = {**terrain_kwargs, **needs}
     summary, _ = evaluate(factory, episodes, seed, env_kwargs, progress=True, env_id=env_id)
-    summary = {"policy": policy, "env": env_id, "terrain": terrain if env_id == ENV_ID else None, **summary}
+    summary = {"policy": policy, "env": env_id, "terrain": terrain if env_id in flipper_envs else None, **summary}
     typer.echo(format_table(summary, f"{policy} on {where}"))
     if as_json:
         typer.echo(json.dumps(summary))
@@ -130,7 +132,7 @@ def video(
     policy: Annotated[str, typer.Option(help="Controller, as for eval.")] = "scripted",
     out: Annotated[Path, typer.Option(help="Output .mp4 or .gif.")] = Path("climb.mp4"),
     seed: Annotated[int, typer.Option(help="Episode seed.")] = 0,
-    terrain: Annotated[str, typer.Option(help="standard | random | train | heldout.")] = "standard",
+    terrain: Annotated[str, typer.Option(help="A terrain name, as for eval (flipper-rl terrains).")] = "standard",
     rise_m: Annotated[float | None, typer.Option()] = None,
     tread_m: Annotated[float | None, typer.Option()] = None,
     num_steps: Annotated[int | None, typer.Option()] = None,
@@ -142,16 +144,34 @@ def video(
     os.environ.setdefault("MUJOCO_GL", "egl")
     from flipper_rl.video import record_episode
 
-    factory, needs = _controller_factory(policy)
-    env_kwargs = {**_stairs(terrain, rise_m, tread_m, num_steps, friction), **needs}
+    env_id, terrain_kwargs = _terrain(terrain, rise_m, tread_m, num_steps, friction)
+    factory, needs = _controller_factory(policy, env_id)
+    env_kwargs = {**terrain_kwargs, **needs}
     controller = factory(seed)
     try:
-        result = record_episode(controller, out, seed=seed, env_kwargs=env_kwargs, width=width, height=height)
+        result = record_episode(controller, out, seed=seed, env_kwargs=env_kwargs, width=width, height=height,
+                                env_id=env_id)
     except (ValueError, OSError) as exc:
         _fail(str(exc))
     outcome = "reached the goal" if result.success else "flipped over" if result.flipped else "did not finish"
     typer.echo(f"wrote {out}: {policy} {outcome} in {result.steps * 0.25:.2f} s simulated "
                f"(climbed {result.climbed_fraction:.0%})")
+
+
+@app.command()
+def terrains(
+    as_json: Annotated[bool, typer.Option("--json", help="Print a JSON object of every terrain as the last line.")
+                       ] = False,
+) -> None:
+    """List every terrain name --terrain accepts, with its kind, split and a one-line description."""
+    from flipper_rl.terrains import TERRAINS
+
+    width = max(map(len, TERRAINS))
+    for name, entry in TERRAINS.items():
+        split = entry.split if entry.random else "preset"
+        typer.echo(f"{name:<{width}}  {entry.kind:<11}  {split:<7}  {entry.description}")
+    if as_json:
+        typer.echo(json.dumps({name: entry.to_json() for name, entry in TERRAINS.items()}))
 
 
 def _register_training() -> None:

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import gymnasium as gym
 
-from flipper_rl import ENV_ID
+from flipper_rl import ENV_ID, TERRAIN_ENV_ID
 from flipper_rl.agents.policy import PolicyController, load_policy
 from flipper_rl.storage import find_checkpoint, load_checkpoint, save_checkpoint
 
@@ -72,8 +72,9 @@ def controller_factory(spec: str, env_id: str = ENV_ID):
     from flipper_rl.controllers import REFERENCE_CONTROLLERS, make_controller
 
     if spec in REFERENCE_CONTROLLERS:
-        if env_id != ENV_ID:
-            raise ValueError(f"the reference controller {spec!r} drives only {ENV_ID}, not {env_id}")
+        if env_id not in (ENV_ID, TERRAIN_ENV_ID):
+            raise ValueError(f"the reference controller {spec!r} drives only {ENV_ID} and {TERRAIN_ENV_ID}, "
+                             f"not {env_id}")
         return (lambda seed: make_controller(spec, seed)), {}
     import torch
 
@@ -95,7 +96,7 @@ def check_env_for(policy, env_id: str, env_kwargs: dict) -> None:
         import flipper_rl  # noqa: F401  (registers the package's envs)
     if env_id not in gym.registry:
         raise ValueError(f"--env {env_id!r} is not a registered Gymnasium env")
-    env = gym.make(env_id, **(env_kwargs if env_id == ENV_ID else {}))
+    env = gym.make(env_id, **(env_kwargs if env_id in (ENV_ID, TERRAIN_ENV_ID) else {}))
     try:
         policy.check_spaces(env.observation_space, env.action_space, env_id)
     finally:

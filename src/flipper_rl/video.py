@@ -14,7 +14,7 @@ from flipper_rl.validation import check_number
 
 
 def record_episode(controller, out_path: str | Path, seed: int = 0, env_kwargs: dict | None = None,
-                   width: int = 640, height: int = 480) -> EpisodeResult:
+                   width: int = 640, height: int = 480, env_id: str = ENV_ID) -> EpisodeResult:
     """Run one episode and write it to ``out_path`` (.mp4 or .gif).
 
     Frames are taken at every IMU sample inside a control step (16 per
@@ -28,7 +28,7 @@ def record_episode(controller, out_path: str | Path, seed: int = 0, env_kwargs: 
     if out_path.suffix.lower() not in (".mp4", ".gif"):
         raise ValueError(f"video path {str(out_path)!r} must end in .mp4 or .gif")
     _check_writable(out_path)
-    env = gym.make(ENV_ID, render_mode="rgb_array", render_width=width, render_height=height,
+    env = gym.make(env_id, render_mode="rgb_array", render_width=width, render_height=height,
                    **(env_kwargs or {}))
     base = env.unwrapped
     # The depth panel beside the chase image stacks the two depth images in its height; each

@@ -10,9 +10,10 @@ student otherwise, every visited state is labelled with the expert's action (nev
 executed one), and after ``episodes_per_iteration`` episodes the student is retrained on
 everything gathered so far. The run ends after ``iterations`` rounds.
 
-Flights come from the run's training env (the ``climb`` preset: the ``train`` half of the
-random distribution) and, for a share ``standard_fraction`` of episodes, the ``standard``
-flight; the ``heldout`` half is never visited in training.
+Terrains come from the run's training env (the ``climb`` preset: the ``train`` half of the
+random flights; ``climb-multi``: ``multi-train``, the train half of every kind) and, for a
+share ``standard_fraction`` of episodes, the ``standard`` flight; the ``heldout`` halves are
+never visited in training.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ import numpy as np
 import torch
 from gymnasium import spaces
 
-from flipper_rl import ENV_ID
+from flipper_rl import ENV_ID, TERRAIN_ENV_ID
 from flipper_rl.agents.common import make_adam
 from flipper_rl.agents.imitation import DemoDataset, bc_epoch
 from flipper_rl.agents.networks import NetConfig, build_actor
@@ -80,11 +81,12 @@ class DAgger:
         action_space: The env's action Box.
         seeds: Seed sequence of the agent's draws (flight choice, expert/student mixing, action
             noise, minibatch order).
-        env_id: Gymnasium id of the training env: the stairs env (the expert reads its true state).
+        env_id: Gymnasium id of the training env: the stairs or the terrain env (the expert reads
+            its true state).
         device: Torch device (behaviour cloning runs on the CPU here; kept for the protocol).
 
     Raises:
-        ValueError: Another env than the stairs env.
+        ValueError: Another env than those two.
     """
 
     needs_env = True
@@ -94,8 +96,9 @@ class DAgger:
 
     def __init__(self, config: DAggerConfig, spec: ObsSpec, action_space: spaces.Box,
                  seeds: np.random.SeedSequence, env_id: str = ENV_ID, device: str = "cpu") -> None:
-        if env_id != ENV_ID:
-            raise ValueError(f"env_id={env_id!r}: dagger needs {ENV_ID} (its expert reads the stairs' true state)")
+        if env_id not in (ENV_ID, TERRAIN_ENV_ID):
+            raise ValueError(f"env_id={env_id!r}: dagger needs {ENV_ID} or {TERRAIN_ENV_ID} (its expert reads "
+                             "the terrain's true state)")
         self.cfg, self.spec, self.env_id = config, spec, env_id
         self.low, self.high = action_bounds(action_space)
         self.actor = build_actor(spec, len(self.low), config.network)

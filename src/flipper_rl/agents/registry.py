@@ -34,6 +34,15 @@ PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
     "climb": ("dagger", dict(env_kwargs={"terrain": "train", "proprioception": True},
                              eval_env_kwargs={"terrain": "standard"}, total_steps=None, eval_every=None,
                              checkpoint_every=None, eval_episodes=10, eval_seed=10_000_000, torch_threads=1)),
+    # The same DAgger on every terrain kind (flights up and down, curbs, ramps, mixed courses):
+    # the train half of each, a share on `standard` so that the ascent stays as good, evaluated
+    # on the mixed course. Longer: more rounds and episodes, and episodes up to 400 steps.
+    "climb-multi": ("dagger", dict(env_id="flipper_rl/FlipperTerrain-v0",
+                                   env_kwargs={"terrain": "multi-train", "proprioception": True},
+                                   eval_env_kwargs={"terrain": "mixed"}, total_steps=None, eval_every=None,
+                                   checkpoint_every=None, eval_episodes=5, eval_seed=10_000_000, torch_threads=1,
+                                   iterations=16, episodes_per_iteration=30, standard_fraction=0.15,
+                                   capacity=400_000)),
     # RL from scratch on the stairs (no demonstrations, no scripted controller): SAC with an
     # asymmetric, camera-free critic on the privileged state, a light actor encoder sized for
     # 34x34 depth on a CPU, two envs stepping while it learns, the shaped reward (paper + height).
