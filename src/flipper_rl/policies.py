@@ -5,47 +5,20 @@ This is what ``flipper-rl eval --policy``, ``video --policy`` and the benchmarks
 
 from __future__ import annotations
 
-import json
-from importlib import resources
 from pathlib import Path
 
 import gymnasium as gym
 
 from flipper_rl import ENV_ID, TERRAIN_ENV_ID
 from flipper_rl.agents.policy import PolicyController, load_policy
+from flipper_rl.shipped import PRETRAINED, policy_path, pretrained_dir, pretrained_path, shipped_policies
 from flipper_rl.storage import find_checkpoint, load_checkpoint, save_checkpoint
+
+__all__ = ["PRETRAINED", "check_env_for", "controller_factory", "export_policy", "load_controller",
+           "pretrained_dir", "pretrained_path", "shipped_policies"]
 
 OBSERVATION_KWARGS = ("proprioception",)
 """Env arguments that change the observation, so an evaluation must match the training run."""
-PRETRAINED = "pretrained"
-"""Name of the best shipped learned controller (what the README's main command shows)."""
-
-
-def _pretrained_dir() -> Path:
-    return Path(str(resources.files("flipper_rl").joinpath("pretrained")))
-
-
-def shipped_policies() -> dict[str, dict]:
-    """Every shipped controller's model card by name and alias (``pretrained/*.json``: algorithm,
-    training command, reward, env steps, wall-clock, machine, evaluation figures, ``file``)."""
-    cards: dict[str, dict] = {}
-    for path in sorted(_pretrained_dir().glob("*.json")):
-        card = json.loads(path.read_text())
-        for name in (card["name"], *card.get("aliases", [])):
-            cards[name] = card
-    return cards
-
-
-def pretrained_path(name: str = PRETRAINED) -> Path:
-    """Weights of a shipped controller (``pretrained``: the best one).
-
-    Raises:
-        FileNotFoundError: No shipped controller of that name.
-    """
-    cards = shipped_policies()
-    if name not in cards:
-        raise FileNotFoundError(f"no shipped policy {name!r}; shipped: {', '.join(cards)}")
-    return _pretrained_dir() / cards[name]["file"]
 
 
 def load_controller(spec: str) -> PolicyController:
@@ -55,8 +28,7 @@ def load_controller(spec: str) -> PolicyController:
     Raises:
         FileNotFoundError, CheckpointError: Nothing loadable there.
     """
-    path = pretrained_path(spec) if spec.startswith(PRETRAINED) else Path(spec)
-    policy = load_policy(path)
+    policy = load_policy(policy_path(spec))
     env_kwargs = {k: v for k, v in policy.env_kwargs.items() if k in OBSERVATION_KWARGS}
     return PolicyController(policy, env_kwargs)
 

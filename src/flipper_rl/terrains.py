@@ -212,6 +212,14 @@ TERRAINS: dict[str, TerrainEntry] = {
 }
 """Every terrain name the env's ``terrain`` argument and ``--terrain`` accept."""
 
+def env_id_for(name: str) -> str:
+    """The env a named terrain runs on: a flight up on ``FlipperStairs-v0`` (150 steps, as every
+    published ascent figure), anything else on ``FlipperTerrain-v0`` (400 steps)."""
+    from flipper_rl import ENV_ID, TERRAIN_ENV_ID
+
+    return ENV_ID if TERRAINS[name].kind == "stairs-up" else TERRAIN_ENV_ID
+
+
 STAIR_OVERRIDES = ("rise_m", "tread_m", "num_steps", "friction")
 """Overrides of a preset (``--rise-m``, ...)."""
 

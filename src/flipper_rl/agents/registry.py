@@ -43,6 +43,18 @@ PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
                                    checkpoint_every=None, eval_episodes=5, eval_seed=10_000_000, torch_threads=1,
                                    iterations=16, episodes_per_iteration=30, standard_fraction=0.15,
                                    capacity=400_000)),
+    # RL fine-tuning past the teacher: TD3+BC from the DAgger controller (the actor starts as it and
+    # stays near it), a cheap asymmetric critic on the privileged state, a critic warm-up, small
+    # exploration noise, the paper's reward with the gyro term weighted up (at the paper's weight
+    # 1 it is ~0.3 % of an episode's return: no gradient towards smoothness would survive Q's noise).
+    "finetune": ("td3", dict(env_kwargs={"terrain": "train", "proprioception": True, "privileged": True,
+                                         "gyro_weight": (20.0, 20.0, 20.0)},
+                             eval_env_kwargs={"terrain": "standard"}, reward="paper", init_policy="pretrained-dagger",
+                             bc_alpha=2.5, actor_delay_updates=2000, asymmetric_critic=True, critic_depth=False,
+                             vector_dim=32, hidden=(256, 256), exploration_std=0.05, random_warmup=False,
+                             batch_size=64, buffer_size=100_000, learning_starts=1000, updates_per_step=1.0,
+                             total_steps=60_000, eval_every=5000, eval_episodes=10, checkpoint_every=None,
+                             checkpoint_every_s=600, log_every=500, num_envs=2, torch_threads=1)),
     # RL from scratch on the stairs (no demonstrations, no scripted controller): SAC with an
     # asymmetric, camera-free critic on the privileged state, a light actor encoder sized for
     # 34x34 depth on a CPU, two envs stepping while it learns, the shaped reward (paper + height).

@@ -18,6 +18,14 @@ gradient steps (:meth:`TD3.gradient_step`):
    frozen), then the targets of the actor and both critics move by tau (theta' <- tau theta
    + (1 - tau) theta').
 
+Fine-tuning a trained policy (``init_policy``, e.g. the DAgger controller): the actor and its
+target start as that policy's actor, and with ``bc_alpha`` > 0 the actor loss is TD3+BC's
+(Fujimoto & Gu 2021) with the frozen starting policy pi_0 as the behaviour to stay near:
+``-bc_alpha * Q1(s, mu(s)) / mean|Q1| + mean((mu(s) - pi_0(s))^2)``; Q is normalised so that
+``bc_alpha`` weighs the two terms whatever the reward's scale. ``actor_delay_updates`` critic
+steps come first, with the actor frozen: a fresh critic's gradient would otherwise first undo
+what the starting policy knows.
+
 The deployed policy is the actor (as DDPG's). The loop itself (seeding, logging,
 evaluation, checkpoints) is the shared :mod:`flipper_rl.training.run`.
 """
@@ -38,10 +46,12 @@ from flipper_rl.agents.common import frozen, make_adam, make_target, soft_update
 from flipper_rl.agents.heads import TwinCritic, UpdateSchedule, run_updates
 from flipper_rl.agents.networks import NetConfig, build_actor, input_memory_format
 from flipper_rl.agents.noise import GaussianNoise
-from flipper_rl.agents.obs import ObsSpec, obs_to_tensors
-from flipper_rl.agents.policy import Policy, action_bounds
+from flipper_rl.agents.obs import PRIVILEGED_KEY, ObsSpec, obs_to_tensors
+from flipper_rl.agents.policy import Policy, action_bounds, load_policy
 from flipper_rl.agents.protocol import Transition
 from flipper_rl.agents.replay import Batch, ReplayBuffer
+from flipper_rl.shipped import policy_path
+from flipper_rl.storage import CheckpointError
 from flipper_rl.validation import bounds, validate_fields
 
 
@@ -85,13 +95,42 @@ class TD3Config:
     asymmetric_critic: bool = False
     """The critics also see the env's privileged state (env_kwargs ``privileged=true``); the actor
     never does (Pinto et al. 2018)."""
+    init_policy: str | None = None
+    """Start the actor from this policy: a shipped name (``pretrained-dagger``) or a checkpoint / run
+    directory (None: a fresh actor). Its architecture replaces ``network``'s actor part."""
+    bc_alpha: float = field(default=0.0, metadata=bounds(ge=0, le=1e6))
+    """TD3+BC weight of the normalised Q term against staying near the starting policy (0: plain TD3;
+    needs ``init_policy``)."""
+    actor_delay_updates: int = field(default=0, metadata=bounds(ge=0, le=1_000_000_000))
+    """Critic-only gradient steps before the actor learns (critic warm-up for a fine-tuning)."""
 
     def __post_init__(self) -> None:
         validate_fields(self)
         if not isinstance(self.network, NetConfig):
             raise ValueError(f"network={self.network!r} is not a NetConfig")
+        if self.bc_alpha > 0 and not self.init_policy:
+            raise ValueError(f"bc_alpha={self.bc_alpha} needs init_policy (the policy to stay near)")
         if self.batch_size > self.buffer_size:
             raise ValueError(f"batch_size={self.batch_size} exceeds buffer_size={self.buffer_size}")
+
+
+def load_start_policy(spec_name: str, spec: ObsSpec, action_space: spaces.Box) -> Policy:
+    """The policy a fine-tuning starts from, checked against the training env's spaces.
+
+    Raises:
+        ValueError: It cannot be loaded, or was trained on other observations or actions.
+    """
+    try:
+        policy = load_policy(policy_path(spec_name))
+    except (FileNotFoundError, CheckpointError) as exc:
+        raise ValueError(f"init_policy={spec_name!r}: {exc}") from None
+    if spec.without(PRIVILEGED_KEY) != policy.spec:
+        raise ValueError(f"init_policy={spec_name!r} reads {[k.name for k in policy.spec.keys]} but the env gives "
+                         f"{[k.name for k in spec.without(PRIVILEGED_KEY).keys]} (match proprioception=...)")
+    low, high = action_bounds(action_space)
+    if not (np.allclose(low, policy.low) and np.allclose(high, policy.high)):
+        raise ValueError(f"init_policy={spec_name!r} acts in other bounds than the env's")
+    return policy
 
 
 class TD3:
@@ -118,7 +157,16 @@ class TD3:
         action_dim = len(self.low)
         self.spec, self.action_dim, self.cfg, self.env_id = spec, action_dim, config, env_id
         self.device = torch.device(device)
-        self.actor = build_actor(spec, action_dim, config.network).to(self.device)
+        self.anchor = None  # the frozen starting policy of a fine-tuning (TD3+BC's behaviour)
+        if config.init_policy:
+            start = load_start_policy(config.init_policy, spec, action_space)
+            self.actor = start.actor.to(self.device).train()
+            self.actor_network = start.network
+            if config.bc_alpha > 0:
+                self.anchor = make_target(self.actor)
+        else:
+            self.actor = build_actor(spec, action_dim, config.network).to(self.device)
+            self.actor_network = config.network
         self.critic = TwinCritic(spec, action_dim, config.network, config.asymmetric_critic).to(self.device)
         self.actor_target = make_target(self.actor)
         self.critic_target = make_target(self.critic)
@@ -159,7 +207,7 @@ class TD3:
         return run_updates(self.gradient_step, self.buffer, self.cfg.batch_size, self.schedule.due())
 
     def policy(self) -> Policy:
-        return Policy(self.actor, self.spec, self.low, self.high, self.cfg.network, "td3", self.env_id,
+        return Policy(self.actor, self.spec, self.low, self.high, self.actor_network, "td3", self.env_id,
                       device=self.device)
 
     # --- the algorithm ----------------------------------------------------------------------
@@ -191,12 +239,21 @@ class TD3:
         self.critic_opt.step()
         self.n_updates += 1
         metrics = {"critic_loss": critic_loss.detach(), "q_mean": q1.detach().mean()}
-        if self.n_updates % self.cfg.policy_delay:
+        if self.n_updates % self.cfg.policy_delay or self.n_updates <= self.cfg.actor_delay_updates:
             return metrics
 
         # 4. delayed: the actor up Q1's action gradient (Q2 only guards the target), then the targets
         with frozen(self.critic.q1):
-            actor_loss = -self.critic.q1(batch.obs, self.actor(batch.obs)).mean()
+            mu = self.actor(batch.obs)
+            q = self.critic.q1(batch.obs, mu)
+        if self.anchor is None:
+            actor_loss = -q.mean()
+        else:  # TD3+BC around the starting policy
+            with torch.no_grad():
+                anchor_action = self.anchor(batch.obs)
+            bc_loss = F.mse_loss(mu, anchor_action)
+            actor_loss = -self.cfg.bc_alpha * q.mean() / q.abs().mean().detach().clamp_min(1e-6) + bc_loss
+            metrics["bc_loss"] = bc_loss.detach()
         self.actor_opt.zero_grad(set_to_none=True)
         actor_loss.backward()
         self.actor_opt.step()
@@ -205,6 +262,7 @@ class TD3:
         return metrics | {"actor_loss": actor_loss.detach()}
 
     # --- checkpoints ------------------------------------------------------------------------
+    # The anchor is not saved: it is the starting policy, loaded again from init_policy.
     def state_dict(self) -> dict[str, Any]:
         """Networks, targets, optimisers, replay, noise, RNGs and counters."""
         return {
