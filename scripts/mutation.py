@@ -44,12 +44,30 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     "evaluation": ("src/flipper_rl/evaluation.py",
                    ("tests/test_evaluation.py", "tests/test_cli_eval.py", "tests/agents/test_run.py",
                     "tests/test_controllers.py")),
+    # ddpg: the tests that call the agent directly. The training runs of test_resume.py and
+    # test_run.py (seconds each) would run for every mutant of the agent; test_ddpg_mutants.py checks
+    # the same parts directly (one gradient step against Algorithm 1 written out, the schedule, the
+    # checkpoint round trip) in well under a second each.
     "ddpg": ("src/flipper_rl/agents/ddpg.py",
-             ("tests/agents/test_update_direction.py", "tests/agents/test_targets.py",
-              "tests/agents/test_resume.py", "tests/agents/test_run.py")),
+             ("tests/test_ddpg_mutants.py", "tests/agents/test_update_direction.py", "tests/agents/test_targets.py",
+              "tests/agents/test_run.py::test_ddpg_warm_up_acts_uniformly_until_learning_starts_then_follows_the_policy",
+              "tests/agents/test_run.py::test_ddpg_without_random_warm_up_follows_the_policy_from_the_first_step",
+              "tests/agents/test_run.py::test_ddpg_exploring_action_is_the_policy_plus_noise_clipped",
+              "tests/agents/test_run.py::test_ddpg_updates_once_the_buffer_holds_a_batch_and_averages_the_step_metrics")),
     "sensors": ("src/flipper_rl/sensors.py", ("tests/test_sensors.py",)),
-    "imitation": ("src/flipper_rl/agents/imitation.py", ("tests/test_imitation.py",)),
-    "dagger": ("src/flipper_rl/agents/dagger.py", ("tests/test_imitation.py",)),
+    # imitation and dagger: the fast tests only. The three whole-run tests of test_imitation.py (a
+    # DAgger run, its resume, the CLI; ~7 s each) would run for every mutant of a function they reach,
+    # ~20 s a mutant; the *_mutants.py files check the same code directly (ring, checkpoint round trip,
+    # rounds, labels) in well under a second each.
+    "imitation": ("src/flipper_rl/agents/imitation.py",
+                  ("tests/test_imitation_mutants.py",
+                   "tests/test_imitation.py::test_dataset_round_trip_is_the_quantized_observation",
+                   "tests/test_imitation.py::test_bc_epochs_fit_a_fixed_target")),
+    "dagger": ("src/flipper_rl/agents/dagger.py",
+               ("tests/test_dagger_mutants.py",
+                "tests/test_imitation.py::test_bad_dagger_config",
+                "tests/test_imitation.py::test_dagger_stores_the_experts_label_not_the_executed_action",
+                "tests/test_imitation.py::test_beta_mixing_follows_beta_decay_per_round")),
 }
 
 # mutmut's verdicts that count as "the tests noticed": a timeout is a mutant that made a test hang
@@ -92,7 +110,8 @@ def _snapshot(workdir: Path, source: str, tests: tuple[str, ...], fresh: bool) -
     for sub in ("src", "tests"):
         shutil.rmtree(workdir / sub, ignore_errors=True)
         shutil.copytree(ROOT / sub, workdir / sub, ignore=_SNAPSHOT_IGNORE)
-    missing = [t for t in tests if not (workdir / t).exists()]
+    # entries are test files or pytest node ids (``file::test``); the file part must exist
+    missing = [t for t in tests if not (workdir / t.split("::")[0]).exists()]
     if missing:
         raise SystemExit(f"tests listed for {source} do not exist: {missing}")
     text = (ROOT / "pyproject.toml").read_text()
