@@ -27,8 +27,7 @@ def _terrain(terrain: str, rise_m, tread_m, num_steps, friction) -> tuple[str, d
     A flight up runs on ``FlipperStairs-v0`` (150 steps, the published figures), every other
     kind on ``FlipperTerrain-v0`` (400 steps: a mixed course is several flights long).
     """
-    from flipper_rl import ENV_ID, TERRAIN_ENV_ID
-    from flipper_rl.terrains import TERRAINS, with_overrides
+    from flipper_rl.terrains import TERRAINS, env_id_for, with_overrides
 
     if terrain not in TERRAINS:
         _fail(f"--terrain {terrain!r} is not known; allowed: {', '.join(TERRAINS)} (flipper-rl terrains lists them)")
@@ -37,8 +36,7 @@ def _terrain(terrain: str, rise_m, tread_m, num_steps, friction) -> tuple[str, d
     except ValueError as exc:
         _fail(str(exc).replace("rise_m", "--rise-m").replace("tread_m", "--tread-m")
               .replace("num_steps", "--num-steps").replace("friction", "--friction"))
-    env_id = ENV_ID if TERRAINS[terrain].kind == "stairs-up" else TERRAIN_ENV_ID
-    return env_id, {"terrain": spec}
+    return env_id_for(terrain), {"terrain": spec}
 
 
 def _controller_factory(policy: str, env_id: str | None = None):
