@@ -4,6 +4,9 @@ Each test drives the real stairs env for a few steps at most."""
 
 from __future__ import annotations
 
+import copy
+import re
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -43,6 +46,11 @@ def test_only_the_stairs_env_is_accepted(env):
     with pytest.raises(ValueError, match=r"env_id='Pendulum-v1': dagger needs " + flipper_rl.ENV_ID):
         DAgger(DAggerConfig(), ObsSpec.from_space(env.observation_space), env.action_space,
                np.random.SeedSequence(0), env_id="Pendulum-v1")
+
+
+def test_a_network_that_is_not_a_net_config_is_refused_by_name():
+    with pytest.raises(ValueError, match=re.escape("network={'hidden': 3} is not a NetConfig")):
+        DAggerConfig(network={"hidden": 3})
 
 
 def test_a_new_agent_starts_at_round_zero_with_an_eval_mode_student(env):
@@ -157,3 +165,20 @@ def test_checkpoint_round_trip_restores_every_part(env, iterations):
     assert other.rng.random() == agent.rng.random()
     assert other.iteration == 1 and other.episodes_in_round == 5
     assert other.finished is (iterations == 1)  # a resume may raise iterations
+
+
+def test_loading_a_checkpoint_copies_the_optimiser_state_it_is_given(env):
+    """Training after a load must not write into the checkpoint it was loaded from (Adam's moments)."""
+    agent = _agent(env, episodes_per_iteration=1, epochs_per_iteration=1, iterations=3, batch_size=4)
+    _steps(env, agent, 4, end_episode=True)
+    agent.update()
+    state = copy.deepcopy(agent.state_dict())
+    saved = copy.deepcopy(state["optimizer"])
+    other = _agent(env, seed=9, episodes_per_iteration=1, epochs_per_iteration=1, iterations=3, batch_size=4)
+    other.load_state_dict(state)
+    _steps(env, other, 4, end_episode=True)
+    assert other.update()["round"] == 2.0  # a second round trained the restored student
+    assert saved["state"], "Adam has moments to compare"
+    for k, v in saved["state"].items():
+        for name, t in v.items():
+            assert torch.equal(t, state["optimizer"]["state"][k][name]), name
