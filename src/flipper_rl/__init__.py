@@ -21,6 +21,15 @@ TERRAIN_ENV_ID = "flipper_rl/FlipperTerrain-v0"
 """The same env for the multi-terrain courses: a mixed course is several flights long."""
 TERRAIN_MAX_EPISODE_STEPS = 400
 
+DISCRETE_ENV_ID = "flipper_rl/FlipperStairsDiscrete-v0"
+"""The stairs env with the paper's future-work discrete actions: 9 moves of the two flipper targets."""
+
+register(
+    id=DISCRETE_ENV_ID,
+    entry_point="flipper_rl.wrappers:make_discrete_env",
+    max_episode_steps=MAX_EPISODE_STEPS,
+)
+
 register(
     id=TERRAIN_ENV_ID,
     entry_point="flipper_rl.env:FlipperStairsEnv",

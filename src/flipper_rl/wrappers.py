@@ -25,6 +25,13 @@ MAX_STEP_DEG = 90.0
 """Largest step: the servos' whole half range in one control step."""
 
 
+def make_discrete_env(step_deg: float = 10.0, **env_kwargs) -> DiscreteFlipperActions:
+    """``flipper_rl/FlipperStairsDiscrete-v0``: the flipper env (any of its keywords) with discrete moves."""
+    from flipper_rl.env import FlipperStairsEnv
+
+    return DiscreteFlipperActions(FlipperStairsEnv(**env_kwargs), step_deg=step_deg)
+
+
 class DiscreteFlipperActions(gym.Wrapper):
     """``Discrete(9)`` actions that move each flipper pair's target by -step, 0 or +step.
 

@@ -6,13 +6,16 @@ A trained policy is stored in a checkpoint as one ``policy`` entry::
      "action_low": [...], "action_high": [...], "env_id": "...", "env_kwargs": {...},
      "state_dict": actor weights}
 
-so that it loads without the training code, the agent or an env. Checkpoints of
+so that it loads without the training code, the agent or an env. A discrete-action agent's
+policy has kind ``"q"`` (a Q network and its greedy action: :class:`~flipper_rl.agents.qnet.DiscretePolicy`).
+Checkpoints of
 format version 1 (the first DDPG / DAgger code, e.g. the shipped ``climb.pt``
 before it was re-exported, or old run directories) are read too.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -22,15 +25,30 @@ from gymnasium import spaces
 
 from flipper_rl.agents.networks import Actor, NetConfig, build_actor
 from flipper_rl.agents.obs import PRIVILEGED_KEY, ObsSpec, obs_to_tensors
+from flipper_rl.agents.qnet import DiscretePolicy, discrete_actions
 from flipper_rl.storage import CheckpointError, find_checkpoint, load_checkpoint
 
-POLICY_KINDS = ("actor",)
+POLICY_KINDS = ("actor", "q")
 """Kinds of deployable policy this loader builds (an algorithm with another kind adds it here)."""
 
 
 def scale_action(action: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
     """Map the agent's [-1, 1] action onto the env's Box bounds."""
     return (low + (np.asarray(action, np.float32) + 1.0) * 0.5 * (high - low)).astype(np.float32)
+
+
+def env_action_fn(space: spaces.Space) -> Callable[[np.ndarray], Any]:
+    """How an agent's action becomes the env's: a Box agent acts in [-1, 1] (scaled to the
+    bounds), a Discrete one gives its action index as a one-element array.
+
+    Raises:
+        ValueError: Another action space.
+    """
+    if isinstance(space, spaces.Discrete):
+        discrete_actions(space)
+        return lambda action: int(np.asarray(action).reshape(-1)[0])
+    low, high = action_bounds(space)
+    return lambda action: scale_action(action, low, high)
 
 
 def action_bounds(space: spaces.Space) -> tuple[np.ndarray, np.ndarray]:
@@ -122,6 +140,8 @@ class Policy:
                      "env_kwargs": cfg.get("env_kwargs", {}), "state_dict": payload["actor"]}
         else:
             entry = payload["policy"]
+        if entry.get("kind") == DiscretePolicy.kind:
+            return DiscretePolicy.from_payload(entry)
         if entry["kind"] not in POLICY_KINDS:
             raise ValueError(f"policy kind {entry['kind']!r} is not known; known: {POLICY_KINDS}")
         network = NetConfig.from_json(entry["network"])

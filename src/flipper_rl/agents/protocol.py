@@ -80,7 +80,9 @@ class Agent(Protocol):
         """Called before each training reset; returns ``reset`` options (or None)."""
 
     def act(self, obs: Any, env: gym.Env) -> np.ndarray:
-        """Exploring action in [-1, 1] for ``obs``; ``env`` is the unwrapped training env."""
+        """Exploring action for ``obs``: in [-1, 1] for a Box env (the skeleton scales it to the
+        bounds), the action index as a one-element array for a Discrete env; ``env`` is the
+        unwrapped training env."""
 
     def observe(self, transition: Transition) -> None:
         """Record a step."""

@@ -16,6 +16,7 @@ ALGORITHMS: dict[str, tuple[str, str, str]] = {
     "dagger": ("flipper_rl.agents.dagger", "DAggerConfig", "DAgger"),
     "td3": ("flipper_rl.agents.td3", "TD3Config", "TD3"),
     "sac": ("flipper_rl.agents.sac", "SACConfig", "SAC"),
+    "dqn": ("flipper_rl.agents.dqn", "DQNConfig", "DQN"),
 }
 """name -> (module, config class, agent class)."""
 

@@ -26,7 +26,6 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from flipper_rl.agents.policy import scale_action
 from flipper_rl.agents.protocol import Transition
 
 Learn = Callable[[int], None]
@@ -37,8 +36,8 @@ class SingleEnv:
 
     num_envs = 1
 
-    def __init__(self, env: gym.Env, rng: np.random.Generator, low: np.ndarray, high: np.ndarray) -> None:
-        self.env, self.rng, self.low, self.high = env, rng, low, high
+    def __init__(self, env: gym.Env, rng: np.random.Generator, to_env: Callable[[np.ndarray], Any]) -> None:
+        self.env, self.rng, self.to_env = env, rng, to_env
         self.obs: Any = None
 
     def step(self, agent, learn: Learn) -> list[tuple[int, Transition]]:
@@ -46,7 +45,7 @@ class SingleEnv:
             options = agent.begin_episode()
             self.obs, _ = self.env.reset(seed=int(self.rng.integers(2**31)), options=options)
         action = agent.act(self.obs, self.env.unwrapped)
-        next_obs, reward, terminated, truncated, info = self.env.step(scale_action(action, self.low, self.high))
+        next_obs, reward, terminated, truncated, info = self.env.step(self.to_env(action))
         t = Transition(self.obs, action, float(reward), next_obs, bool(terminated), bool(truncated), info)
         agent.observe(t)
         learn(1)
@@ -65,11 +64,11 @@ class VectorEnvs:
     """
 
     def __init__(self, make: Callable[[], gym.Env], num_envs: int, rng: np.random.Generator,
-                 low: np.ndarray, high: np.ndarray, agent) -> None:
+                 to_env: Callable[[np.ndarray], Any], agent) -> None:
         if getattr(agent, "needs_env", False):
             raise ValueError(f"num_envs={num_envs}: {type(agent).__name__} reads the env's true state or "
                              "chooses its flights, which only works with num_envs=1")
-        self.num_envs, self.low, self.high = num_envs, low, high
+        self.num_envs, self.to_env = num_envs, to_env
         self.envs = gym.vector.AsyncVectorEnv([make for _ in range(num_envs)],
                                               autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
         obs, _ = self.envs.reset(seed=[int(s) for s in rng.integers(2**31, size=num_envs)])
@@ -92,7 +91,7 @@ class VectorEnvs:
 
     def step(self, agent, learn: Learn) -> list[tuple[int, Transition]]:
         actions = np.stack([agent.act(o, None) for o in self.obs])
-        self.envs.step_async(np.stack([scale_action(a, self.low, self.high) for a in actions]))
+        self.envs.step_async(np.stack([self.to_env(a) for a in actions]))
         learn(self.num_envs)  # the workers simulate meanwhile
         next_obs, rewards, terms, truncs, info = self.envs.step_wait()
         out = []

@@ -6,7 +6,7 @@ import importlib
 
 import gymnasium as gym
 
-from flipper_rl.training.config import FLIPPER_ENV_ID, EnvConfig
+from flipper_rl.training.config import EnvConfig
 
 
 def make_env(cfg: EnvConfig, evaluation: bool = False) -> gym.Env:
@@ -25,7 +25,7 @@ def make_env(cfg: EnvConfig, evaluation: bool = False) -> gym.Env:
         importlib.import_module("flipper_rl")  # registers the package's envs
     if cfg.env_id not in gym.registry:
         raise ValueError(f"env_id={cfg.env_id!r} is not a registered Gymnasium env")
-    if cfg.env_id == FLIPPER_ENV_ID and cfg.reward is not None:
+    if cfg.env_id.startswith("flipper_rl/") and cfg.reward is not None:
         kwargs.setdefault("reward", cfg.reward)
     if cfg.max_episode_steps is not None:
         kwargs["max_episode_steps"] = cfg.max_episode_steps

@@ -31,7 +31,7 @@ from tqdm import tqdm
 
 from flipper_rl.agents.common import set_torch_threads
 from flipper_rl.agents.obs import ObsSpec
-from flipper_rl.agents.policy import PolicyController, action_bounds
+from flipper_rl.agents.policy import PolicyController, env_action_fn
 from flipper_rl.agents.protocol import Agent
 from flipper_rl.agents.registry import algorithm
 from flipper_rl.evaluation import FLIP_KEYS, SUCCESS_KEYS, evaluate_env, info_flag
@@ -144,7 +144,7 @@ class Run:
         torch_ss, env_ss, agent_ss = np.random.SeedSequence(cfg.loop.seed).spawn(3)
         self.env, self.eval_env, self.collector = make_env(cfg.env), None, None
         self.spec = ObsSpec.from_space(self.env.observation_space)
-        self.low, self.high = action_bounds(self.env.action_space)
+        self.to_env = env_action_fn(self.env.action_space)
         # auto = 1 thread: a 2nd thread speeds conv updates 1.6x on an idle 2-core machine but
         # slows them ~30x once another process (parallel run, evaluation) holds a core
         set_torch_threads(cfg.loop.torch_threads or 1)
@@ -194,11 +194,11 @@ class Run:
                    dynamic_ncols=True, smoothing=0.05, desc=cfg.algo)
         try:
             if cfg.loop.num_envs == 1:
-                self.collector = SingleEnv(self.env, self.rng, self.low, self.high)
+                self.collector = SingleEnv(self.env, self.rng, self.to_env)
             else:
                 self.env.close()  # the workers make their own
-                self.collector = VectorEnvs(lambda: make_env(cfg.env), cfg.loop.num_envs, self.rng, self.low,
-                                            self.high, self.agent)
+                self.collector = VectorEnvs(lambda: make_env(cfg.env), cfg.loop.num_envs, self.rng, self.to_env,
+                                            self.agent)
             returns = np.zeros(self.collector.num_envs)
             lengths = np.zeros(self.collector.num_envs, int)
             while not self.done():
