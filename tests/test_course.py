@@ -283,3 +283,12 @@ def test_eval_cli_runs_a_course_with_its_overrides():
     assert summary["success_rate"] == 1.0
     bad = CliRunner().invoke(app, ["eval", "--terrain", "ramp-up", "--num-steps", "3"])
     assert bad.exit_code == 2 and "--num-steps" in bad.output
+
+
+def test_a_piece_lower_than_the_edge_rounding_still_compiles():
+    """A flat a few mm high (up a 0.05 m curb, then down a ramp) once failed to compile: its
+    rounded end had a negative height."""
+    spec = CourseSpec((Flat(0.6), curb(0.05), Flat(1.0), Ramp(2.6, 1.0, down=True), Flat(1.5)))
+    assert 0 < spec.goal_height_m < 0.01
+    model = build_model(spec)
+    assert surface_by_ray(model, spec.goal_x) == pytest.approx(spec.goal_height_m, abs=2e-5)  # MJCF: 5 decimals

@@ -279,9 +279,11 @@ class CourseSpec:
                 h = p.z0
                 if h <= 0.0:
                     continue
-                # A convex edge where the neighbour is lower (or absent): round it.
-                lo_edge = before is None or before.z1 < h - 1e-9
-                hi_edge = after is None or after.z0 < h - 1e-9
+                # A convex edge where the neighbour is lower (or absent): round it, unless the piece
+                # is too low for the rounding (a platform a few mm high between a curb down and a ramp up).
+                roundable = h > 2 * r
+                lo_edge = roundable and (before is None or before.z1 < h - 1e-9)
+                hi_edge = roundable and (after is None or after.z0 < h - 1e-9)
                 x0 = p.x0 + (r if lo_edge else 0.0)
                 x1 = p.x1 - (r if hi_edge else 0.0)
                 lines.append(f'<geom name="level_{i}" type="box" pos="{(x0 + x1) / 2:.5f} 0 {h / 2:.5f}" '
