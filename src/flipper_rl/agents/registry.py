@@ -17,6 +17,7 @@ ALGORITHMS: dict[str, tuple[str, str, str]] = {
     "td3": ("flipper_rl.agents.td3", "TD3Config", "TD3"),
     "sac": ("flipper_rl.agents.sac", "SACConfig", "SAC"),
     "dqn": ("flipper_rl.agents.dqn", "DQNConfig", "DQN"),
+    "naf": ("flipper_rl.agents.naf", "NAFConfig", "NAF"),
 }
 """name -> (module, config class, agent class)."""
 
