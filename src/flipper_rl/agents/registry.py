@@ -52,11 +52,11 @@ PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
     "finetune": ("td3", dict(env_kwargs={"terrain": "train", "proprioception": True, "privileged": True,
                                          "gyro_weight": (20.0, 20.0, 20.0)},
                              eval_env_kwargs={"terrain": "standard"}, reward="paper", init_policy="pretrained-dagger",
-                             bc_alpha=2.5, actor_delay_updates=2000, asymmetric_critic=True, critic_depth=False,
+                             bc_alpha=1.0, actor_delay_updates=2000, asymmetric_critic=True, critic_depth=False,
                              vector_dim=32, hidden=(256, 256), exploration_std=0.05, random_warmup=False,
-                             batch_size=64, buffer_size=100_000, learning_starts=1000, updates_per_step=1.0,
-                             total_steps=60_000, eval_every=5000, eval_episodes=10, checkpoint_every=None,
-                             checkpoint_every_s=600, log_every=500, num_envs=2, torch_threads=1)),
+                             batch_size=64, buffer_size=100_000, learning_starts=1000, updates_per_step=0.5,
+                             total_steps=40_000, eval_every=5000, eval_episodes=10, checkpoint_every=None,
+                             checkpoint_every_s=600, log_every=500, num_envs=1, torch_threads=1)),
     # RL from scratch on the stairs (no demonstrations, no scripted controller): SAC with an
     # asymmetric, camera-free critic on the privileged state, a light actor encoder sized for
     # 34x34 depth on a CPU, two envs stepping while it learns, the shaped reward (paper + height).
