@@ -87,18 +87,18 @@ def _toml_value(value: object) -> str:
     return json.dumps(value)
 
 
-def _module_pyproject(text: str, source: str, tests: tuple[str, ...]) -> str:
+def _module_pyproject(text: str, source: str, tests: tuple[str, ...], deselect: tuple[str, ...] = ()) -> str:
     """``pyproject.toml`` text with ``[tool.mutmut]`` narrowed to one module and its tests."""
     cfg = dict(tomllib.loads(text).get("tool", {}).get("mutmut", {}))
     cfg["only_mutate"] = [source]
-    cfg["pytest_add_cli_args_test_selection"] = list(tests)
+    cfg["pytest_add_cli_args_test_selection"] = [*tests, *(a for node in deselect for a in ("--deselect", node))]
     # drop the original table (header up to the next table header) and append the narrowed one
     without = re.sub(r"(?ms)^\[tool\.mutmut\]\n.*?(?=^\[|\Z)", "", text)
     table = "\n".join(f"{k} = {_toml_value(v)}" for k, v in cfg.items())
     return f"{without.rstrip()}\n\n[tool.mutmut]\n{table}\n"
 
 
-def _snapshot(workdir: Path, source: str, tests: tuple[str, ...], fresh: bool) -> None:
+def _snapshot(workdir: Path, source: str, tests: tuple[str, ...], fresh: bool, deselect: tuple[str, ...] = ()) -> None:
     """Copy the working tree's sources, tests and config into ``workdir``.
 
     Raises:
@@ -115,7 +115,7 @@ def _snapshot(workdir: Path, source: str, tests: tuple[str, ...], fresh: bool) -
     if missing:
         raise SystemExit(f"tests listed for {source} do not exist: {missing}")
     text = (ROOT / "pyproject.toml").read_text()
-    (workdir / "pyproject.toml").write_text(_module_pyproject(text, source, tests))
+    (workdir / "pyproject.toml").write_text(_module_pyproject(text, source, tests, deselect))
 
 
 def _mutmut(workdir: Path, *args: str, capture: bool = False) -> subprocess.CompletedProcess:
@@ -132,11 +132,11 @@ def _results(workdir: Path) -> dict[str, str]:
     return dict(m.groups() for m in re.finditer(r"^\s*(\S+): (.+)$", out, re.M))
 
 
-def run_module(name: str, workdir: Path, max_children: int, fresh: bool) -> dict:
+def run_module(name: str, workdir: Path, max_children: int, fresh: bool, deselect: tuple[str, ...] = ()) -> dict:
     """Mutation-test one module; returns its counts and writes its survivors' diffs."""
     source, tests = MODULES[name]
     wd = workdir / name
-    _snapshot(wd, source, tests, fresh)
+    _snapshot(wd, source, tests, fresh, tuple(d for d in deselect if d.split("::")[0] in tests))
     start = time.monotonic()
     proc = _mutmut(wd, "run", "--max-children", str(max_children))
     wall = time.monotonic() - start
@@ -162,6 +162,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--max-children", type=int, default=1, help="parallel mutant workers (default 1)")
     parser.add_argument("--keep", action="store_true",
                         help="keep earlier verdicts of unchanged functions (default: test every mutant again)")
+    parser.add_argument("--deselect", action="append", default=[], metavar="NODEID",
+                        help="leave this test out (pytest --deselect), e.g. one that fails for reasons unrelated "
+                             "to the module (mutmut needs a passing clean run); repeatable; say so with the score")
     parser.add_argument("--list", action="store_true", help="print the modules and their tests, then exit")
     args = parser.parse_args(argv)
     unknown = sorted(set(args.modules) - set(MODULES))
@@ -174,7 +177,8 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     for name in args.modules or list(MODULES):
         print(f"=== mutation testing {name} ===", flush=True)
-        rows.append(run_module(name, args.workdir, args.max_children, fresh=not args.keep))
+        rows.append(run_module(name, args.workdir, args.max_children, fresh=not args.keep,
+                               deselect=tuple(args.deselect)))
         r = rows[-1]
         print(f"=== {name}: {r['killed']}/{r['total']} killed ({r['score']:.1f} %) in {r['wall_s']} s; "
               f"not killed: {len(r['not_killed'])} (diffs in {args.workdir / name / 'survivors.txt'})", flush=True)

@@ -17,7 +17,7 @@ from gymnasium import spaces
 from flipper_rl.agents.ddpg import DDPG, DDPGConfig
 from flipper_rl.agents.networks import NetConfig, input_memory_format
 from flipper_rl.agents.noise import GaussianNoise, OUNoise
-from flipper_rl.agents.obs import BOX_KEY, ObsSpec
+from flipper_rl.agents.obs import BOX_KEY, PRIVILEGED_KEY, ObsSpec
 from flipper_rl.agents.protocol import Transition
 from flipper_rl.agents.replay import Batch
 
@@ -26,10 +26,11 @@ ACTION_SPACE = spaces.Box(np.array([-2.0, 0.0], np.float32), np.array([2.0, 1.0]
 NET = NetConfig(hidden=(16, 16), vector_dim=8)
 
 
-def _agent(seed: int = 0, **overrides) -> DDPG:
+def _agent(seed: int = 0, device: str = "cpu", space: spaces.Space = OBS_SPACE, **overrides) -> DDPG:
     torch.manual_seed(seed)
     cfg = DDPGConfig(**{"network": NET, "batch_size": 8, "buffer_size": 64, **overrides})
-    return DDPG(cfg, ObsSpec.from_space(OBS_SPACE), ACTION_SPACE, np.random.SeedSequence(seed), env_id="Env-v0")
+    return DDPG(cfg, ObsSpec.from_space(space), ACTION_SPACE, np.random.SeedSequence(seed), env_id="Env-v0",
+                device=device)
 
 
 def _batch(n: int = 16, seed: int = 1) -> Batch:
@@ -92,13 +93,39 @@ def test_constructor_wires_networks_optimisers_replay_and_noise_from_the_config(
     assert isinstance(gauss.noise, GaussianNoise) and (gauss.noise.sigma, gauss.noise.mu) == (0.7, -0.2)
 
 
+def test_the_device_argument_reaches_networks_targets_replay_and_policy():
+    """On torch's data-less "meta" device (there on every machine): nothing may stay on the CPU."""
+    agent = _agent(device="meta")
+    for name in ("actor", "critic", "actor_target", "critic_target"):
+        assert {p.device.type for p in getattr(agent, name).parameters()} == {"meta"}, name
+    assert agent.buffer.device == torch.device("meta") and agent.policy().device == torch.device("meta")
+
+
+def test_asymmetric_critic_reads_the_privileged_state_and_the_actor_never_does():
+    space = spaces.Dict({"imu": spaces.Box(-1.0, 1.0, (3,), np.float32),
+                         PRIVILEGED_KEY: spaces.Box(-1.0, 1.0, (4,), np.float32)})
+    obs = {"imu": torch.rand(5, 3), PRIVILEGED_KEY: torch.rand(5, 4)}
+    other = {**obs, PRIVILEGED_KEY: obs[PRIVILEGED_KEY] + 0.5}
+    action = torch.rand(5, 2)
+    with torch.no_grad():
+        for asymmetric in (True, False):
+            agent = _agent(space=space, asymmetric_critic=asymmetric)
+            moved = not torch.equal(agent.critic(obs, action), agent.critic(other, action))
+            assert moved is asymmetric
+            target_moved = not torch.equal(agent.critic_target(obs, action), agent.critic_target(other, action))
+            assert target_moved is asymmetric
+            assert torch.equal(agent.actor(obs), agent.actor(other))
+    with pytest.raises(ValueError, match="asymmetric_critic=True needs the 'privileged' observation"):
+        _agent(asymmetric_critic=True)
+
+
 def test_seed_streams_are_separate_and_reproducible():
     a, b, c = _agent(seed=0), _agent(seed=0), _agent(seed=1)
     for agent in (a, b, c):
         for i in range(10):
             agent.observe(_transition(i))
-    assert torch.equal(a.buffer.sample(8).rewards, b.buffer.sample(8).rewards)
-    assert not torch.equal(a.buffer.sample(8).rewards, c.buffer.sample(8).rewards)
+    ra, rb, rc = (agent.buffer.sample(8).rewards.clone() for agent in (a, b, c))  # each one's first draw
+    assert torch.equal(ra, rb) and not torch.equal(ra, rc)
     assert np.array_equal(a.noise.sample(), b.noise.sample())
     assert a.rng.random() == b.rng.random() != c.rng.random()
     # the three streams are distinct children of the seed: warm-up draws are not the noise's draws
