@@ -111,6 +111,42 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         except (FileNotFoundError, ValueError) as exc:
             _fail(str(exc))
 
+    @app.command("sweep")
+    def sweep_cmd(
+        spec: Annotated[Path, typer.Argument(help="Sweep spec (TOML): [sweep] settings and [[runs]].")],
+        out: Annotated[Path, typer.Option(help="Sweep directory (one run directory per run).")],
+        address: Annotated[str | None, typer.Option(help="Ray cluster address (default: a local Ray).")] = None,
+        progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
+    ) -> None:
+        """Run a grid of training runs as Ray tasks; restarted, it skips done runs and resumes the rest."""
+        from flipper_rl.training.sweep import load_sweep, run_sweep
+
+        try:
+            sweep = load_sweep(spec, out)
+        except (FileNotFoundError, ValueError) as exc:
+            _fail(str(exc))
+        out.mkdir(parents=True, exist_ok=True)
+        for status in run_sweep(sweep, address, progress):
+            typer.echo(f"{status['run']}: {status['status']}")
+
+    @app.command("report")
+    def report_cmd(
+        sweep_dir: Annotated[Path, typer.Argument(help="A sweep directory (finished or not).")],
+        out: Annotated[Path | None, typer.Option(help="Also write the Markdown table here.")] = None,
+        figure: Annotated[Path | None, typer.Option(help="Learning-curve figure (PNG).")] = None,
+    ) -> None:
+        """A sweep's Markdown table (final evaluations, steps and wall-clock to 0.95) and its curves."""
+        from flipper_rl.training.report import report
+
+        try:
+            table = report(sweep_dir, figure)
+        except (FileNotFoundError, ValueError) as exc:
+            _fail(str(exc))
+        typer.echo(table)
+        if out is not None:
+            out.parent.mkdir(parents=True, exist_ok=True)
+            out.write_text(table + "\n")
+
     @bench_app.command("update")
     def bench_update_cmd(
         json_out: Annotated[bool, typer.Option("--json", help="Print JSON last.")] = False,

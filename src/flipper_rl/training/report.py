@@ -1,0 +1,93 @@
+"""``flipper-rl report SWEEP_DIR``: a finished (or partly finished) sweep as a Markdown table and a figure.
+
+One row per run setting (the run directories ``NAME_sSEED`` grouped by name): how many seeds
+are done, the final evaluation of each terrain it was scored on (mean over seeds, and the
+lowest-highest seed), and the env steps and wall-clock at which its training evaluations
+first reached a success rate of 0.95 (per seed; "-" if never). The figure is the learning
+curves of every group (:func:`~flipper_rl.training.curves.plot_curves`).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from flipper_rl.training.curves import group_name, plot_curves
+from flipper_rl.training.logger import read_metrics
+from flipper_rl.training.sweep import FINAL_EVAL
+
+TARGET = 0.95
+"""Success rate whose first crossing the table reports."""
+
+
+def first_reach(run: Path, target: float = TARGET) -> tuple[float, float] | None:
+    """(env steps, wall-clock s) of the first training evaluation at ``target`` success, or None."""
+    metrics = read_metrics(run)
+    if "eval/success_rate" not in metrics:
+        return None
+    steps, values = metrics["eval/success_rate"]
+    hit = np.flatnonzero(values >= target)
+    if not len(hit):
+        return None
+    step = float(steps[hit[0]])
+    wall_steps, wall = metrics.get("perf/wall_s", (np.array([]), np.array([])))
+    return step, float(np.interp(step, wall_steps, wall)) if len(wall) else float("nan")
+
+
+def _spread(values: list[float], fmt: str) -> str:
+    if not values:
+        return "-"
+    if len(values) == 1:
+        return fmt.format(values[0])
+    return f"{fmt.format(np.mean(values))} ({fmt.format(min(values))}-{fmt.format(max(values))})"
+
+
+def collect(sweep_dir: Path) -> dict[str, list[dict[str, Any]]]:
+    """Every run directory of the sweep, grouped by setting, with its final evaluation (or None)."""
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for run in sorted(p for p in Path(sweep_dir).iterdir() if (p / "config.json").is_file()):
+        final = json.loads((run / FINAL_EVAL).read_text()) if (run / FINAL_EVAL).is_file() else None
+        reach = first_reach(run) if (run / "metrics.csv").is_file() else None
+        groups.setdefault(group_name(run), []).append({"dir": run, "final": final, "reach": reach})
+    return groups
+
+
+def report(sweep_dir: Path | str, figure: Path | str | None = None) -> str:
+    """The Markdown table (and the figure, if asked) of a sweep directory.
+
+    Raises:
+        ValueError: A directory with no run in it.
+    """
+    groups = collect(Path(sweep_dir))
+    if not groups:
+        raise ValueError(f"{sweep_dir} holds no run directory (none has a config.json)")
+    terrains = sorted({t for runs in groups.values() for r in runs if r["final"] for t in r["final"]["eval"]})
+    head = ["setting", "seeds done"]
+    for t in terrains:
+        head += [f"{t} success", f"{t} flips", f"{t} return", f"{t} sq gyro"]
+    head += [f"steps to {TARGET}", f"wall-clock to {TARGET} (min)"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for name, runs in groups.items():
+        done = [r for r in runs if r["final"]]
+        row = [name, f"{len(done)} / {len(runs)}"]
+        for t in terrains:
+            evals = [r["final"]["eval"][t] for r in done if t in r["final"]["eval"]]
+            for key, fmt in (("success_rate", "{:.2f}"), ("flip_rate", "{:.2f}"), ("mean_return", "{:.1f}"),
+                             ("mean_sq_gyro", "{:.4f}")):
+                row.append(_spread([e[key] for e in evals if e.get(key) is not None], fmt))
+        reached = [r["reach"] for r in runs if r["reach"]]
+        steps = ", ".join(f"{int(s)}" for s, _ in reached) if reached else "-"
+        walls = ", ".join(f"{w / 60:.1f}" for _, w in reached) if reached else "-"
+        row += [f"{steps} ({len(reached)}/{len(runs)} seeds)", walls]
+        lines.append("| " + " | ".join(row) + " |")
+    if figure is not None:
+        runs = [r["dir"] for rs in groups.values() for r in rs if (r["dir"] / "metrics.csv").is_file()]
+        if runs:  # the evaluation metrics every run logs (a Pendulum run has no success rate)
+            logged = set.intersection(*(set(read_metrics(run)) for run in runs))
+            metrics = [m for m in ("eval/success_rate", "eval/return") if m in logged]
+            if metrics:
+                plot_curves(runs, figure, metrics)
+    return "\n".join(lines)
