@@ -79,3 +79,22 @@ def test_cli_reports_an_unwritable_output_in_one_line(tmp_path, no_env):
     result = CliRunner().invoke(app, ["video", "--out", str(a_file / "x.mp4")])
     assert result.exit_code == 2, result.output
     assert "cannot write video to" in result.output and "Traceback" not in result.output
+
+
+def test_speedup_keeps_every_nth_frame_of_any_terrain(tmp_path):
+    import imageio.v2 as imageio
+
+    import flipper_rl
+    from flipper_rl.controllers import ScriptedController
+
+    counts = {}
+    for speedup in (1, 4):
+        out = tmp_path / f"x{speedup}.gif"
+        result = record_episode(ScriptedController(), out, seed=0, env_kwargs={"terrain": "curb-down"},
+                                width=64, height=48, env_id=flipper_rl.TERRAIN_ENV_ID, speedup=speedup)
+        assert result.success and result.terrain_kind == "curb"
+        counts[speedup] = len(imageio.mimread(out, memtest=False))
+    samples = result.steps * 4  # IMU samples (frames grabbed) in the episode
+    assert counts[1] == len(range(0, samples, 2)) and counts[4] == len(range(0, samples, 8))
+    with pytest.raises(ValueError, match="speedup"):
+        record_episode(None, tmp_path / "y.gif", speedup=0)

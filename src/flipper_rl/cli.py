@@ -137,6 +137,7 @@ def video(
     friction: Annotated[float | None, typer.Option()] = None,
     width: Annotated[int, typer.Option(min=64, max=1920, help="Chase-camera width (px).")] = 640,
     height: Annotated[int, typer.Option(min=48, max=1080, help="Chase-camera height (px).")] = 480,
+    speedup: Annotated[int, typer.Option(min=1, max=64, help="Play N times faster (every N-th frame).")] = 1,
 ) -> None:
     """Write a video of one episode: chase camera with both depth images beside it."""
     os.environ.setdefault("MUJOCO_GL", "egl")
@@ -148,7 +149,7 @@ def video(
     controller = factory(seed)
     try:
         result = record_episode(controller, out, seed=seed, env_kwargs=env_kwargs, width=width, height=height,
-                                env_id=env_id)
+                                env_id=env_id, speedup=speedup)
     except (ValueError, OSError) as exc:
         _fail(str(exc))
     outcome = "reached the goal" if result.success else "flipped over" if result.flipped else "did not finish"

@@ -14,11 +14,12 @@ from flipper_rl.validation import check_number
 
 
 def record_episode(controller, out_path: str | Path, seed: int = 0, env_kwargs: dict | None = None,
-                   width: int = 640, height: int = 480, env_id: str = ENV_ID) -> EpisodeResult:
+                   width: int = 640, height: int = 480, env_id: str = ENV_ID, speedup: int = 1) -> EpisodeResult:
     """Run one episode and write it to ``out_path`` (.mp4 or .gif).
 
     Frames are taken at every IMU sample inside a control step (16 per
-    simulated second by default), so the video plays in real time.
+    simulated second by default), so the video plays in real time; ``speedup`` N keeps every
+    N-th frame, so it plays N times faster (a short GIF of a long course).
 
     Raises:
         ValueError: Before any simulation, when ``out_path`` has another suffix or cannot be
@@ -34,6 +35,7 @@ def record_episode(controller, out_path: str | Path, seed: int = 0, env_kwargs: 
     # The depth panel beside the chase image stacks the two depth images in its height; each
     # must fit at least once (they overlap below twice their height plus margins).
     check_number("height", height, ge=base.camera_spec.height_px + 8, integer=True)
+    speedup = check_number("speedup", speedup, ge=1, le=64, integer=True)
     fps = base.imu_samples_per_step / base.control_dt_s
     frames: list[np.ndarray] = []
 
@@ -46,10 +48,10 @@ def record_episode(controller, out_path: str | Path, seed: int = 0, env_kwargs: 
     result = run_episode(env, controller, seed)
     env.close()
     if out_path.suffix.lower() == ".gif":
-        imageio.mimsave(out_path, frames[::2], duration=2 / fps, loop=0)
+        imageio.mimsave(out_path, frames[:: 2 * speedup], duration=2 / fps, loop=0)
     else:
         # Width and height must be even for H.264; 640 + panel width is made even here.
-        frames = [f[: f.shape[0] // 2 * 2, : f.shape[1] // 2 * 2] for f in frames]
+        frames = [f[: f.shape[0] // 2 * 2, : f.shape[1] // 2 * 2] for f in frames[::speedup]]
         imageio.mimsave(out_path, frames, fps=fps, codec="libx264", quality=7, macro_block_size=1)
     return result
 

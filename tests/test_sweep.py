@@ -1,0 +1,116 @@
+"""The Ray sweep and its report: spec checking, a killed sweep restarted, the table."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flipper_rl.training.logger import read_metrics
+from flipper_rl.training.report import report
+from flipper_rl.training.sweep import FINAL_EVAL, load_sweep
+
+RUN = '{env_id = "Pendulum-v1", total_steps = 600, eval_every = 300, eval_episodes = 1, learning_starts = 100, '\
+      'checkpoint_every = 150, hidden = [16, 16]}'
+
+
+def _spec(tmp_path: Path, body: str = "") -> Path:
+    path = tmp_path / "spec.toml"
+    path.write_text(body or f"""
+[sweep]
+seeds = [0, 1]
+cpus_per_run = 1
+threads_per_run = 1
+eval_episodes = 2
+
+[[runs]]
+name = "ddpg"
+preset = "fast"
+set = {RUN}
+""")
+    return path
+
+
+def test_the_spec_becomes_one_run_per_setting_seed_and_terrain(tmp_path):
+    spec = _spec(tmp_path, """
+[sweep]
+seeds = [0, 3]
+terrains = ["train", "heldout"]
+[[runs]]
+name = "a"
+preset = "fast"
+set = {total_steps = 100}
+[[runs]]
+name = "b"
+algo = "td3"
+""")
+    sweep = load_sweep(spec, tmp_path / "out")
+    names = sorted(r.out.name for r in sweep.runs)
+    assert names == sorted(f"{n}_{t}_s{s}" for n in "ab" for t in ("train", "heldout") for s in (0, 3))
+    run = next(r for r in sweep.runs if r.out.name == "a_heldout_s3")
+    cfg = run.config()
+    assert cfg.loop.seed == 3 and cfg.env.env_kwargs["terrain"] == "heldout" and cfg.loop.total_steps == 100
+    assert cfg.loop.torch_threads == 1
+
+
+@pytest.mark.parametrize("body, message", [
+    ("[sweep]\nseeds = []\n[[runs]]\nname = 'a'\npreset = 'fast'", "seeds"),
+    ("[sweep]\ncpus = 2\n[[runs]]\nname = 'a'\npreset = 'fast'", "unknown key.*cpus"),
+    ("[[runs]]\nname = 'a'\npreset = 'fast'\n[[runs]]\nname = 'a'\npreset = 'fast'", "name='a'"),
+    ("[[runs]]\nname = 'a'\npreset = 'fast'\nset = {actor_lr = -1}", "actor_lr"),
+    ("[[runs]]\nname = 'a'\npreset = 'nope'", "'a'.*nope"),
+    ("[sweep]\nthreads_per_run = 0\n[[runs]]\nname = 'a'\npreset = 'fast'", "threads_per_run"),
+    ("[sweep]\nseeds = [0]", "no \\[\\[runs\\]\\]"),
+    ("not toml [", "not valid TOML"),
+])
+def test_a_bad_spec_is_refused_by_name_before_any_run(tmp_path, body, message):
+    with pytest.raises(ValueError, match=message):
+        load_sweep(_spec(tmp_path, body), tmp_path / "out")
+    assert not (tmp_path / "out").exists()
+
+
+def _sweep_cmd(spec: Path, out: Path) -> list[str]:
+    return [sys.executable, "-m", "flipper_rl.cli", "sweep", str(spec), "--out", str(out), "--no-progress"]
+
+
+@pytest.mark.slow
+def test_a_killed_sweep_restarted_finishes_every_run_once(tmp_path):
+    spec, out = _spec(tmp_path), tmp_path / "sweep"
+    env = {**os.environ, "RAY_AUTH_MODE": "disabled", "OMP_NUM_THREADS": "1"}
+    proc = subprocess.Popen(_sweep_cmd(spec, out), env=env, start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    runs = [out / "ddpg_s0", out / "ddpg_s1"]
+    try:
+        deadline = time.monotonic() + 600
+        while time.monotonic() < deadline:  # kill once some run has a checkpoint and not all are done
+            if any((r / "last.pt").is_file() for r in runs) and not all((r / FINAL_EVAL).is_file() for r in runs):
+                break
+            assert proc.poll() is None, "the sweep ended before it could be killed"
+            time.sleep(0.2)
+        else:
+            pytest.fail("no checkpoint within 600 s")
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+        # the killed driver's local Ray (GCS, raylet, workers) must not outlive it
+        subprocess.run([str(Path(sys.executable).parent / "ray"), "stop", "--force"], env=env, capture_output=True)
+    finished_before = {r.name: (r / FINAL_EVAL).stat().st_mtime_ns for r in runs if (r / FINAL_EVAL).is_file()}
+    done = subprocess.run(_sweep_cmd(spec, out), env=env, capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr[-2000:]
+    for r in runs:
+        final = json.loads((r / FINAL_EVAL).read_text())
+        assert final["steps"] == 600 and "Pendulum-v1" in final["eval"]
+        steps, _ = read_metrics(r)["eval/return"]
+        assert np.all(np.diff(steps) > 0), f"{r.name}: evaluation rows repeated or out of order: {steps}"
+    for name, mtime in finished_before.items():  # a done run is not run again
+        assert (out / name / FINAL_EVAL).stat().st_mtime_ns == mtime
+        assert f"{name}: skipped (done)" in done.stdout
+    table = report(out)
+    assert "| ddpg | 2 / 2 |" in table
