@@ -48,7 +48,8 @@ def _spread(values: list[float], fmt: str) -> str:
 def collect(sweep_dir: Path) -> dict[str, list[dict[str, Any]]]:
     """Every run directory of the sweep, grouped by setting, with its final evaluation (or None)."""
     groups: dict[str, list[dict[str, Any]]] = {}
-    for run in sorted(p for p in Path(sweep_dir).iterdir() if (p / "config.json").is_file()):
+    for run in sorted(p for p in Path(sweep_dir).iterdir()
+                      if (p / "config.json").is_file() or (p / "sb3_config.json").is_file()):
         final = json.loads((run / FINAL_EVAL).read_text()) if (run / FINAL_EVAL).is_file() else None
         reach = first_reach(run) if (run / "metrics.csv").is_file() else None
         groups.setdefault(group_name(run), []).append({"dir": run, "final": final, "reach": reach})

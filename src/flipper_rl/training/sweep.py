@@ -15,6 +15,11 @@ A spec is a TOML file::
     preset = "fast"             # a preset, or algo = "td3"
     set = {total_steps = 20000} # any config field, as --set
 
+    [[runs]]
+    name = "sb3-ppo"
+    sb3 = "PPO"                 # a Stable-Baselines3 baseline (PPO, SAC, TD3)
+    set = {total_steps = 20000} # SB3Config fields (flipper_rl.training.sb3_baseline)
+
 Each run is an ordinary run directory under the sweep directory, trained by the same
 :func:`~flipper_rl.training.run.train` as ``flipper-rl train``; at its end it is evaluated and
 ``final_eval.json`` written (atomically): a run that has it is done. A killed sweep restarted with
@@ -38,7 +43,7 @@ from flipper_rl.training.config import RunConfig, make_config, replace_fields
 FINAL_EVAL = "final_eval.json"
 """Written last by a sweep run: its final evaluation (the run is done)."""
 SWEEP_KEYS = {"seeds", "terrains", "cpus_per_run", "threads_per_run", "eval_episodes", "eval_terrains"}
-RUN_KEYS = {"name", "preset", "algo", "set"}
+RUN_KEYS = {"name", "preset", "algo", "sb3", "set"}
 
 
 @dataclass(frozen=True)
@@ -55,9 +60,21 @@ class SweepRun:
     threads: int
     eval_episodes: int
     eval_terrains: tuple[str, ...]
+    sb3: str | None = None
 
-    def config(self) -> RunConfig:
-        """The run's config: its saved ``config.json`` once started, else built from the spec."""
+    def config(self):
+        """The run's config (a RunConfig, or an SB3Config for a baseline): its saved one once
+        started, else built from the spec."""
+        if self.sb3 is not None:
+            from flipper_rl.training.sb3_baseline import SB3_CONFIG, sb3_config_from
+
+            if (self.out / SB3_CONFIG).is_file():
+                return sb3_config_from(json.loads((self.out / SB3_CONFIG).read_text()))
+            cfg = sb3_config_from({**self.overrides, "algo": self.sb3, "seed": self.seed,
+                                   "torch_threads": self.threads})
+            if self.terrain is not None:
+                cfg.env_kwargs = {**cfg.env_kwargs, "terrain": self.terrain}
+            return cfg
         if (self.out / CONFIG).is_file():
             return RunConfig.from_json(json.loads((self.out / CONFIG).read_text()))
         cfg = make_config(self.preset, self.algo, overrides={**self.overrides, "seed": self.seed,
@@ -129,7 +146,7 @@ def load_sweep(spec_path: Path | str, out_dir: Path | str) -> Sweep:
             for seed in seeds:
                 label = name if terrain is None else f"{name}_{terrain}"
                 run = SweepRun(name, entry.get("preset"), entry.get("algo"), dict(entry.get("set", {})), seed,
-                               terrain, out / f"{label}_s{seed}", threads, episodes, eval_terrains)
+                               terrain, out / f"{label}_s{seed}", threads, episodes, eval_terrains, entry.get("sb3"))
                 try:
                     run.config()
                 except (ValueError, TypeError) as exc:
@@ -144,16 +161,26 @@ def run_one(run: SweepRun) -> dict[str, Any]:
         return {"run": run.out.name, "status": "skipped (done)"}
     from flipper_rl.evaluation import evaluate
     from flipper_rl.policies import controller_factory
-    from flipper_rl.training.run import train
 
     cfg = run.config()
-    summary = train(cfg, run.out, resume=(run.out / CONFIG).is_file(), progress=False)
-    result: dict[str, Any] = {"run": run.out.name, "algo": cfg.algo, "seed": cfg.loop.seed,
+    if run.sb3 is not None:
+        from flipper_rl.training.sb3_baseline import train_sb3
+
+        summary = train_sb3(cfg, run.out)
+        env_id, seed, algo = cfg.env_id, cfg.seed, summary["algo"]
+        controller = summary["model"]
+        factory = lambda s: controller  # noqa: E731
+        needs = {k: v for k, v in cfg.env_kwargs.items() if k != "terrain"}  # the observation it was trained on
+    else:
+        from flipper_rl.training.run import train
+
+        summary = train(cfg, run.out, resume=(run.out / CONFIG).is_file(), progress=False)
+        env_id, seed, algo = cfg.env.env_id, cfg.loop.seed, cfg.algo
+        factory, needs = (controller_factory(str(run.out / LAST), env_id) if run.eval_episodes else (None, {}))
+    result: dict[str, Any] = {"run": run.out.name, "algo": algo, "seed": seed,
                               "steps": summary["steps"], "wall_s": summary["wall_s"], "eval": {}}
     if run.eval_episodes:
-        env_id = cfg.env.env_id
         flipper = env_id.startswith("flipper_rl/")
-        factory, needs = controller_factory(str(run.out / LAST), env_id)
         for terrain in run.eval_terrains if flipper else (None,):
             kwargs = {**needs, **({"terrain": terrain} if terrain else {})}
             s, _ = evaluate(factory, run.eval_episodes, 0, kwargs, progress=False, env_id=env_id)
