@@ -49,13 +49,16 @@ PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
     # stays near it), a cheap asymmetric critic on the privileged state, a critic warm-up, small
     # exploration noise, the paper's reward with the gyro term weighted up (at the paper's weight
     # 1 it is ~0.3 % of an episode's return: no gradient towards smoothness would survive Q's noise).
+    # A small actor learning rate: with actor_lr 3e-4 and bc_alpha 1, ten actor steps (Adam moves every
+    # weight by ~lr per step, whatever the BC term says) took `standard` success from 1.00 to 0.00.
     "finetune": ("td3", dict(env_kwargs={"terrain": "train", "proprioception": True, "privileged": True,
                                          "gyro_weight": (20.0, 20.0, 20.0)},
                              eval_env_kwargs={"terrain": "standard"}, reward="paper", init_policy="pretrained-dagger",
-                             bc_alpha=1.0, actor_delay_updates=2000, asymmetric_critic=True, critic_depth=False,
+                             bc_alpha=0.2, actor_lr=1e-5, actor_delay_updates=2000, asymmetric_critic=True,
+                             critic_depth=False,
                              vector_dim=32, hidden=(256, 256), exploration_std=0.05, random_warmup=False,
                              batch_size=64, buffer_size=100_000, learning_starts=1000, updates_per_step=0.5,
-                             total_steps=40_000, eval_every=5000, eval_episodes=10, checkpoint_every=None,
+                             total_steps=30_000, eval_every=5000, eval_episodes=10, checkpoint_every=None,
                              checkpoint_every_s=600, log_every=500, num_envs=1, torch_threads=1)),
     # RL from scratch on the stairs (no demonstrations, no scripted controller): SAC with an
     # asymmetric, camera-free critic on the privileged state, a light actor encoder sized for
