@@ -224,8 +224,9 @@ STAIR_OVERRIDES = ("rise_m", "tread_m", "num_steps", "friction")
 """Overrides of a preset (``--rise-m``, ...)."""
 
 
-def with_overrides(name: str, **overrides) -> StairSpec | CourseSpec:
-    """The preset ``name`` with some of ``STAIR_OVERRIDES`` changed (None values are ignored).
+def with_overrides(name: str, **overrides) -> StairSpec | CourseSpec | str:
+    """The preset ``name`` with some of ``STAIR_OVERRIDES`` changed (None values are ignored): what the
+    env's ``terrain`` takes. Without overrides: the preset's spec, or ``name`` itself for a random terrain.
 
     On a flight (``standard``, ``stairs-down``) all four apply; on a curb ``rise_m`` is its height;
     ``friction`` applies to every preset.
