@@ -52,9 +52,24 @@ def tables(results: dict) -> str:
     return "\n".join(out)
 
 
+def overview(results: dict) -> str:
+    """One table: a row per terrain, a column per controller (success / flip rate / sq gyro)."""
+    names = list(results)
+    terrains = [t for t in DEFAULT_TERRAINS if any(t in r["cells"] for r in results.values())]
+    out = ["| terrain | kind | " + " | ".join(names) + " |", "|---|---|" + "---|" * len(names)]
+    for t in terrains:
+        cells = []
+        for name in names:
+            s = results[name]["cells"].get(t)
+            cells.append("-" if s is None else
+                         f"{s['success_rate']:.2f} / {s['flip_rate']:.2f} / {s['mean_sq_gyro']:.4f} ({s['episodes']})")
+        out.append(f"| {t} | {TERRAINS[t].kind} | " + " | ".join(cells) + " |")
+    return "\n".join(out)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("policies", nargs="+", help="NAME=POLICY pairs")
+    parser.add_argument("policies", nargs="*", help="NAME=POLICY pairs (none: print the tables of --out)")
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--terrains", default=",".join(DEFAULT_TERRAINS))
     parser.add_argument("--out", type=Path)
@@ -80,8 +95,14 @@ def main() -> None:
             summary["env"], summary["wall_s"] = env_id, round(time.perf_counter() - start, 1)
             entry["policy"], entry["cells"][terrain] = policy, summary
             print(f"{name} on {terrain}: {_cell(summary)}", flush=True)
-            if args.out:
-                args.out.write_text(json.dumps(results, indent=2) + "\n")
+            if args.out:  # merge into the file as it is now: another run of this script may share it
+                current = json.loads(args.out.read_text()) if args.out.exists() else {}
+                merged = current.setdefault(name, {"policy": policy, "cells": {}})
+                merged["policy"], merged["cells"][terrain] = policy, summary
+                args.out.write_text(json.dumps(current, indent=2) + "\n")
+                results = current
+    print("success / flip rate / sq gyro (episodes)\n")
+    print(overview(results))
     print(tables(results))
 
 
