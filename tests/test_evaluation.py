@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -120,6 +122,20 @@ def test_run_episode_on_an_env_without_stairs_fields():
                                    time_to_goal_s=9.0)
     result = run_episode(gym.make(SCRIPTED_ID, script=[(5.0, True, False, {})]), Recorder(), 4)
     assert (result.success, result.flipped, result.episode_return, result.steps) == (None, None, 5.0, 1)
+
+
+def test_run_episode_reads_the_terrain_and_the_flip_direction_of_the_last_step():
+    """A terrain that is not a flight up (info ``terrain``, no ``stairs``): its kind and friction, no
+    flight fields; the flip direction the env reports."""
+    ramp = SimpleNamespace(kind="ramp", friction=0.8)
+    last = {"flipped": True, "goal_reached": False, "flip_direction": "nose", "terrain": ramp}
+    result = run_episode(gym.make(SCRIPTED_ID, script=[(-1000.0, True, False, last)]), Recorder(), 0)
+    assert (result.terrain_kind, result.friction, result.flip_direction) == ("ramp", 0.8, "nose")
+    assert (result.rise_m, result.tread_m, result.num_steps) == (None, None, None)
+    # "terrain" wins over the older "stairs" key when an env reports both
+    both = {**last, "stairs": FLIGHT}
+    result = run_episode(gym.make(SCRIPTED_ID, script=[(-1000.0, True, False, both)]), Recorder(), 0)
+    assert (result.terrain_kind, result.friction) == ("ramp", 0.8)
 
 
 def test_steps_without_a_gyro_reading_add_nothing_to_the_mean():
