@@ -55,7 +55,7 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
               "tests/agents/test_run.py::test_ddpg_without_random_warm_up_follows_the_policy_from_the_first_step",
               "tests/agents/test_run.py::test_ddpg_exploring_action_is_the_policy_plus_noise_clipped",
               "tests/agents/test_run.py::test_ddpg_updates_once_the_buffer_holds_a_batch_and_averages_the_step_metrics")),
-    "sensors": ("src/flipper_rl/sensors.py", ("tests/test_sensors.py",)),
+    "sensors": ("src/flipper_rl/sensors.py", ("tests/test_sensors.py", "tests/test_sensors_mutants.py")),
     # imitation and dagger: the fast tests only. The three whole-run tests of test_imitation.py (a
     # DAgger run, its resume, the CLI; ~7 s each) would run for every mutant of a function they reach,
     # ~20 s a mutant; the *_mutants.py files check the same code directly (ring, checkpoint round trip,
