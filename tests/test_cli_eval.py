@@ -56,7 +56,7 @@ def test_eval_terrain_overrides_reach_the_env():
 
 @pytest.mark.parametrize("args, message", [
     (["--policy", "teleport"], "teleport"),
-    (["--rise-m", "-0.1"], "rise_m"),
+    (["--rise-m", "-0.1"], "--rise-m=-0.1"),
     (["--terrain", "moon"], "moon"),
     (["--terrain", "random", "--friction", "0.7"], "cannot be used"),
 ])

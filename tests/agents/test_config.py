@@ -27,7 +27,13 @@ def test_presets():
     scratch = make_config("scratch")
     assert scratch.algo == "sac" and scratch.agent.asymmetric_critic and not scratch.agent.network.critic_depth
     assert scratch.env.reward == "shaped" and scratch.env.env_kwargs["privileged"] is True
-    assert set(PRESETS) == {"paper", "fast", "climb", "scratch"}
+    multi = make_config("climb-multi")
+    assert multi.algo == "dagger" and multi.env.env_id == "flipper_rl/FlipperTerrain-v0"
+    assert multi.env.env_kwargs["terrain"] == "multi-train" and multi.env.eval_env_kwargs == {"terrain": "mixed"}
+    finetune = make_config("finetune")
+    assert finetune.algo == "td3" and finetune.agent.init_policy == "pretrained-dagger" and finetune.agent.bc_alpha > 0
+    assert finetune.env.reward == "paper" and finetune.agent.asymmetric_critic
+    assert set(PRESETS) == {"paper", "fast", "climb", "scratch", "climb-multi", "finetune"}
     assert make_config() == fast  # no preset and no algo: fast
     assert make_config(algo="ddpg").agent.actor_lr == 1e-4
 

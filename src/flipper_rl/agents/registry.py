@@ -52,7 +52,7 @@ PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
     # A small actor learning rate: with actor_lr 3e-4 and bc_alpha 1, ten actor steps (Adam moves every
     # weight by ~lr per step, whatever the BC term says) took `standard` success from 1.00 to 0.00.
     "finetune": ("td3", dict(env_kwargs={"terrain": "train", "proprioception": True, "privileged": True,
-                                         "gyro_weight": (20.0, 20.0, 20.0)},
+                                         "gyro_weight": [20.0, 20.0, 20.0]},
                              eval_env_kwargs={"terrain": "standard"}, reward="paper", init_policy="pretrained-dagger",
                              bc_alpha=0.2, actor_lr=1e-5, actor_delay_updates=2000, asymmetric_critic=True,
                              critic_depth=False,
