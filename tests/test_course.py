@@ -180,6 +180,11 @@ def test_every_random_terrain_is_valid_and_seeded(seed, name):
     assert (entry.kind == "multi") or a.kind == entry.kind
     xml = a.mjcf()
     assert xml.count('name="goal"') == 1
+    model = build_model(a)  # compiles (a 5 mm platform once did not)
+    data = mujoco.MjData(model)
+    mujoco.mj_step(model, data, nstep=20)
+    assert not any(w.number for w in data.warning)
+    assert surface_by_ray(model, a.goal_x) == pytest.approx(a.floor_height(a.goal_x), abs=2e-3)
 
 
 # --- episodes -----------------------------------------------------------------------------------
