@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from functools import cached_property
 
 from flipper_rl.robot import TRACK_HALF_LENGTH_M
 from flipper_rl.terrain import LIMITS, MAX_SLOPE_DEG, NOSING_RADIUS_M, Feature
@@ -173,8 +174,12 @@ class CourseSpec:
             raise ValueError(f"kind={show(self.kind)}; allowed: a non-empty label")
 
     # --- geometry ----------------------------------------------------------------------
-    def _profile(self) -> tuple[list[_Piece], list[Feature]]:
-        """The surface as straight pieces, and the obstacles as features, lowest surface at z = 0."""
+    @cached_property
+    def _shape(self) -> tuple[list[_Piece], list[Feature]]:
+        """The surface as straight pieces, and the obstacles as features, lowest surface at z = 0.
+
+        Computed once per course (the spec is frozen): the scripted controller and the privileged
+        state read it every control step."""
         pieces: list[_Piece] = []
         features: list[Feature] = []
         x, z = TRACK_HALF_LENGTH_M, 0.0
@@ -218,32 +223,32 @@ class CourseSpec:
 
     def floor_height(self, x_m: float) -> float:
         """Height of the surface under course position ``x_m`` (the start platform extends behind)."""
-        return self._height(self._profile()[0], x_m)
+        return self._height(self._shape[0], x_m)
 
     def features(self) -> tuple[Feature, ...]:
         """The obstacles in driving order."""
-        return tuple(self._profile()[1])
+        return tuple(self._shape[1])
 
     @property
     def start_height_m(self) -> float:
-        return self._profile()[0][0].z0
+        return self._shape[0][0].z0
 
     @property
     def goal_x(self) -> float:
-        return self._profile()[0][-1].x0 + self.goal_distance_m
+        return self._shape[0][-1].x0 + self.goal_distance_m
 
     @property
     def goal_height_m(self) -> float:
-        return self._profile()[0][-1].z0
+        return self._shape[0][-1].z0
 
     @property
     def end_x(self) -> float:
-        return self._profile()[0][-1].x1
+        return self._shape[0][-1].x1
 
     @property
     def height_m(self) -> float:
         """Highest surface of the course above the floor (m)."""
-        return max(max(p.z0, p.z1) for p in self._profile()[0])
+        return max(max(p.z0, p.z1) for p in self._shape[0])
 
     def progress(self, x_m: float) -> float:
         """Share of the way from the start to the goal line at course position ``x_m``, 0..1."""
@@ -262,7 +267,7 @@ class CourseSpec:
         ``NOSING_RADIUS_M``, geom group 2, which the depth rays skip): against a sharp box edge
         the belt's surface velocity turns partly into a push along the contact normal.
         """
-        pieces, _ = self._profile()
+        pieces, _ = self._shape
         fr = f"{self.friction:.4f} 0.005 0.0001"
         hw = self.width_m / 2
         r = NOSING_RADIUS_M

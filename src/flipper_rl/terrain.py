@@ -160,6 +160,12 @@ class StairSpec:
 SPLITS = ("all", "train", "heldout")
 
 
+def checker_cell(value: float, lo_hi: tuple[float, float]) -> int:
+    """Which quarter (0-3) of the range ``lo_hi`` holds ``value``: one axis of a split's checkerboard."""
+    lo, hi = lo_hi
+    return min(int((value - lo) / (hi - lo) * 4), 3)
+
+
 def _range_bounds(name: str) -> dict:
     """Field metadata of a StairDistribution range: a (low, high) pair within ``LIMITS[name]``."""
     lo, hi = LIMITS[name]
@@ -234,12 +240,8 @@ class StairDistribution:
 
     def cell_parity(self, rise_m: float, tread_m: float, friction_ratio: float) -> int:
         """0 for held-out cells, 1 for training cells of the 4 x 4 x 4 checkerboard."""
-        def cell(value: float, lo_hi: tuple[float, float]) -> int:
-            lo, hi = lo_hi
-            return min(int((value - lo) / (hi - lo) * 4), 3)
-
-        return (cell(rise_m, self.rise_m) + cell(tread_m, self.tread_m)
-                + cell(friction_ratio, self.friction_ratio)) % 2
+        return (checker_cell(rise_m, self.rise_m) + checker_cell(tread_m, self.tread_m)
+                + checker_cell(friction_ratio, self.friction_ratio)) % 2
 
     def sample(self, rng: np.random.Generator, base: StairSpec | None = None) -> StairSpec:
         """Draw one flight; every draw comes from ``rng``. Other fields come from ``base``."""

@@ -20,7 +20,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from flipper_rl.course import CURB_LIMITS_M, CourseSpec, Flat, Flight, Ramp, curb
-from flipper_rl.terrain import LIMITS, PRESETS, StairDistribution, StairSpec
+from flipper_rl.terrain import LIMITS, PRESETS, StairDistribution, StairSpec, checker_cell
 
 KINDS = ("stairs-up", "stairs-down", "curb", "ramp", "mixed")
 """Terrain kinds (``multi`` mixes them per episode)."""
@@ -40,11 +40,6 @@ MIXED_STEPS = (3, 6)
 """Steps of a flight in a random mixed course (shorter than a lone flight: the course is long)."""
 MIXED_LANDING_M = (1.0, 2.0)
 """Flat between the obstacles of a random mixed course."""
-
-
-def _cell(value: float, lo_hi: tuple[float, float]) -> int:
-    lo, hi = lo_hi
-    return min(int((value - lo) / (hi - lo) * 4), 3)
 
 
 def _in_split(split: str, *cells: int) -> bool:
@@ -67,7 +62,7 @@ def _curb_draw(rng: np.random.Generator, split: str) -> tuple[float, bool, float
         height = float(rng.uniform(*CURB_LIMITS_M))
         friction = float(rng.uniform(*CURB_FRICTION))
         down = bool(rng.random() < 0.5)
-        if _in_split(split, _cell(height, CURB_LIMITS_M), _cell(friction, CURB_FRICTION)):
+        if _in_split(split, checker_cell(height, CURB_LIMITS_M), checker_cell(friction, CURB_FRICTION)):
             return height, down, friction
 
 
@@ -76,7 +71,7 @@ def _ramp_draw(rng: np.random.Generator, split: str) -> tuple[Ramp, float]:
         slope = float(rng.uniform(*RAMP_SLOPE_DEG))
         ratio = float(rng.uniform(*RAMP_FRICTION_RATIO))
         ramp = Ramp(slope, float(rng.uniform(*RAMP_LENGTH_M)), down=bool(rng.random() < 0.5))
-        if _in_split(split, _cell(slope, RAMP_SLOPE_DEG), _cell(ratio, RAMP_FRICTION_RATIO)):
+        if _in_split(split, checker_cell(slope, RAMP_SLOPE_DEG), checker_cell(ratio, RAMP_FRICTION_RATIO)):
             friction = float(np.clip(ratio * math.tan(math.radians(slope)), *LIMITS["friction"]))
             return ramp, friction
 
