@@ -59,6 +59,16 @@ def frozen(net: nn.Module) -> Iterator[nn.Module]:
             p.requires_grad_(True)
 
 
+def check_batch_fits(cfg) -> None:
+    """Refuse a replay config whose minibatch is larger than its memory (every replay-based agent).
+
+    Raises:
+        ValueError: Naming both fields.
+    """
+    if cfg.batch_size > cfg.buffer_size:
+        raise ValueError(f"batch_size={cfg.batch_size} exceeds buffer_size={cfg.buffer_size}")
+
+
 def make_adam(params, lr: float) -> torch.optim.Adam:
     """Adam, fused into one kernel where this torch supports it (+10-20 % on CPU)."""
     params = list(params)

@@ -30,7 +30,7 @@ import torch
 import torch.nn.functional as F
 from gymnasium import spaces
 
-from flipper_rl.agents.common import frozen, make_adam, make_target, soft_update, td_target  # noqa: F401
+from flipper_rl.agents.common import check_batch_fits, frozen, make_adam, make_target, soft_update, td_target  # noqa: F401
 from flipper_rl.agents.networks import NetConfig, build_actor, build_critic, input_memory_format
 from flipper_rl.agents.noise import make_noise
 from flipper_rl.agents.obs import ObsSpec, obs_to_tensors
@@ -84,8 +84,7 @@ class DDPGConfig:
         validate_fields(self)
         if not isinstance(self.network, NetConfig):
             raise ValueError(f"network={self.network!r} is not a NetConfig")
-        if self.batch_size > self.buffer_size:
-            raise ValueError(f"batch_size={self.batch_size} exceeds buffer_size={self.buffer_size}")
+        check_batch_fits(self)
         if self.noise_theta * self.noise_dt > 1:
             raise ValueError(f"noise_theta={self.noise_theta} with noise_dt={self.noise_dt}: their product "
                              "must be at most 1 (the OU step overshoots its mean beyond that)")

@@ -29,7 +29,7 @@ import torch
 import torch.nn.functional as F
 from gymnasium import spaces
 
-from flipper_rl.agents.common import make_adam, make_target, soft_update, td_target
+from flipper_rl.agents.common import check_batch_fits, make_adam, make_target, soft_update, td_target
 from flipper_rl.agents.heads import UpdateSchedule, run_updates
 from flipper_rl.agents.networks import NetConfig, input_memory_format
 from flipper_rl.agents.obs import ObsSpec, obs_to_tensors
@@ -75,11 +75,8 @@ class DQNConfig:
     """Gradient norm clip of each update."""
 
     def __post_init__(self) -> None:
-        validate_fields(self)
-        if not isinstance(self.network, NetConfig):
-            raise ValueError(f"network={self.network!r} is not a NetConfig")
-        if self.batch_size > self.buffer_size:
-            raise ValueError(f"batch_size={self.batch_size} exceeds buffer_size={self.buffer_size}")
+        validate_fields(self)  # a network that is not a NetConfig is refused here, by name
+        check_batch_fits(self)
 
 
 class DQN:

@@ -28,7 +28,7 @@ import torch.nn.functional as F
 from gymnasium import spaces
 from torch import nn
 
-from flipper_rl.agents.common import make_adam, make_target, soft_update, td_target
+from flipper_rl.agents.common import check_batch_fits, make_adam, make_target, soft_update, td_target
 from flipper_rl.agents.heads import UpdateSchedule, run_updates
 from flipper_rl.agents.networks import NetConfig, build_actor, build_encoder, input_memory_format, mlp
 from flipper_rl.agents.noise import GaussianNoise
@@ -67,11 +67,8 @@ class NAFConfig:
     """Gradient norm clip of each update."""
 
     def __post_init__(self) -> None:
-        validate_fields(self)
-        if not isinstance(self.network, NetConfig):
-            raise ValueError(f"network={self.network!r} is not a NetConfig")
-        if self.batch_size > self.buffer_size:
-            raise ValueError(f"batch_size={self.batch_size} exceeds buffer_size={self.buffer_size}")
+        validate_fields(self)  # a network that is not a NetConfig is refused here, by name
+        check_batch_fits(self)
 
 
 class ValueHead(nn.Module):

@@ -40,7 +40,7 @@ import torch.nn.functional as F
 from gymnasium import spaces
 
 from flipper_rl.agents.augment import augment_batch
-from flipper_rl.agents.common import frozen, make_adam, make_target, soft_update, td_target
+from flipper_rl.agents.common import check_batch_fits, frozen, make_adam, make_target, soft_update, td_target
 from flipper_rl.agents.heads import SquashedGaussianActor, TwinCritic, UpdateSchedule, run_updates
 from flipper_rl.agents.networks import NetConfig, input_memory_format
 from flipper_rl.agents.obs import ObsSpec, obs_to_tensors
@@ -90,8 +90,7 @@ class SACConfig:
         validate_fields(self)
         if not isinstance(self.network, NetConfig):
             raise ValueError(f"network={self.network!r} is not a NetConfig")
-        if self.batch_size > self.buffer_size:
-            raise ValueError(f"batch_size={self.batch_size} exceeds buffer_size={self.buffer_size}")
+        check_batch_fits(self)
 
 
 class SAC:

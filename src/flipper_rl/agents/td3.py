@@ -42,7 +42,7 @@ import torch.nn.functional as F
 from gymnasium import spaces
 
 from flipper_rl.agents.augment import augment_batch
-from flipper_rl.agents.common import frozen, make_adam, make_target, soft_update, td_target
+from flipper_rl.agents.common import check_batch_fits, frozen, make_adam, make_target, soft_update, td_target
 from flipper_rl.agents.heads import TwinCritic, UpdateSchedule, run_updates
 from flipper_rl.agents.networks import NetConfig, build_actor, input_memory_format
 from flipper_rl.agents.noise import GaussianNoise
@@ -110,8 +110,7 @@ class TD3Config:
             raise ValueError(f"network={self.network!r} is not a NetConfig")
         if self.bc_alpha > 0 and not self.init_policy:
             raise ValueError(f"bc_alpha={self.bc_alpha} needs init_policy (the policy to stay near)")
-        if self.batch_size > self.buffer_size:
-            raise ValueError(f"batch_size={self.batch_size} exceeds buffer_size={self.buffer_size}")
+        check_batch_fits(self)
 
 
 def load_start_policy(spec_name: str, spec: ObsSpec, action_space: spaces.Box) -> Policy:
