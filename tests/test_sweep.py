@@ -52,8 +52,9 @@ name = "b"
 algo = "td3"
 """)
     sweep = load_sweep(spec, tmp_path / "out")
-    names = sorted(r.out.name for r in sweep.runs)
-    assert names == sorted(f"{n}_{t}_s{s}" for n in "ab" for t in ("train", "heldout") for s in (0, 3))
+    names = [r.out.name for r in sweep.runs]
+    # seed-major: a sweep stopped part way has every setting of its first seed
+    assert names == [f"{n}_{t}_s{s}" for s in (0, 3) for t in ("train", "heldout") for n in "ab"]
     run = next(r for r in sweep.runs if r.out.name == "a_heldout_s3")
     cfg = run.config()
     assert cfg.loop.seed == 3 and cfg.env.env_kwargs["terrain"] == "heldout" and cfg.loop.total_steps == 100

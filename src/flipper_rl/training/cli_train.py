@@ -126,8 +126,12 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         except (FileNotFoundError, ValueError) as exc:
             _fail(str(exc))
         out.mkdir(parents=True, exist_ok=True)
-        for status in run_sweep(sweep, address, progress):
+        statuses = run_sweep(sweep, address, progress)
+        for status in statuses:
             typer.echo(f"{status['run']}: {status['status']}")
+        failed = [s["run"] for s in statuses if s["status"].startswith("failed")]
+        if failed:
+            _fail(f"{len(failed)} run(s) failed: {', '.join(failed)}; the same command retries them")
 
     @app.command("report")
     def report_cmd(

@@ -135,15 +135,20 @@ def load_sweep(spec_path: Path | str, out_dir: Path | str) -> Sweep:
     entries = data.get("runs", [])
     if not entries:
         raise ValueError(f"sweep spec {path}: no [[runs]]")
-    runs, names = [], set()
+    names: set[str] = set()
     for i, entry in enumerate(entries):
         _check_keys(f"[[runs]] #{i + 1}", entry, RUN_KEYS)
         name = entry.get("name")
         if not (isinstance(name, str) and name.replace("-", "").replace("_", "").isalnum()) or name in names:
             raise ValueError(f"[[runs]] #{i + 1}: name={name!r}; allowed: a new name of letters, digits, - and _")
         names.add(name)
+    # Seed-major order (every setting's first seed, then every setting's second, ...): Ray starts
+    # tasks in submission order, so a sweep stopped part way holds a whole table of one seed.
+    runs = []
+    for seed in seeds:
         for terrain in terrains:
-            for seed in seeds:
+            for entry in entries:
+                name = entry["name"]
                 label = name if terrain is None else f"{name}_{terrain}"
                 run = SweepRun(name, entry.get("preset"), entry.get("algo"), dict(entry.get("set", {})), seed,
                                terrain, out / f"{label}_s{seed}", threads, episodes, eval_terrains, entry.get("sb3"))
@@ -204,11 +209,18 @@ def run_sweep(sweep: Sweep, address: str | None = None, progress: bool = True) -
         ray.init(num_cpus=os.cpu_count(), include_dashboard=False, log_to_driver=False)
     try:
         task = ray.remote(num_cpus=sweep.cpus_per_run, max_retries=0)(run_one)
-        pending = [task.remote(r) for r in todo]
+        refs = [task.remote(r) for r in todo]
+        pending = list(refs)
         with tqdm(total=len(pending), unit="run", disable=not progress, desc="sweep") as bar:
             while pending:
                 ready, pending = ray.wait(pending, num_returns=1)
-                statuses.append(ray.get(ready[0]))
+                try:
+                    statuses.append(ray.get(ready[0]))
+                except ray.exceptions.RayTaskError as exc:  # one broken run must not stop the others
+                    run = todo[refs.index(ready[0])]
+                    statuses.append({"run": run.out.name, "status": f"failed: {exc.cause!r}"})
+                    bar.write(f"sweep: run {run.out.name} failed ({exc.cause!r}); its directory is kept, "
+                              "and restarting the sweep retries it")
                 bar.update(1)
                 bar.set_postfix(last=statuses[-1]["run"])
     finally:
