@@ -33,6 +33,10 @@ SMOKE = {  # a small run per algorithm: (preset or None, typed overrides by dott
     "dagger": ("climb", {"env.max_episode_steps": 8, "agent.episodes_per_iteration": 1, "agent.iterations": 1,
                          "agent.epochs_per_iteration": 1, "agent.batch_size": 8, "agent.network.hidden": (8,),
                          "agent.network.conv_filters": (2,), "agent.network.vector_dim": 4}),
+    "rsac": (None, {"env.env_id": SYNTH_ID, "env.env_kwargs": {"episode_len": 10, "privileged": True},
+                    "agent.learning_starts": 5, "agent.batch_size": 4, "agent.buffer_size": 64,
+                    "agent.burn_in": 2, "agent.train_len": 3, "agent.lstm_hidden": 4, "agent.network.hidden": (8,),
+                    "agent.network.conv_filters": (2,), "agent.network.vector_dim": 4}),
     "dqn": (None, {"env.env_id": "CartPole-v1", "agent.learning_starts": 5, "agent.batch_size": 4,
                    "agent.buffer_size": 64, "agent.network.hidden": (8,), "agent.network.vector_dim": 4}),
 }

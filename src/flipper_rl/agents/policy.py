@@ -7,7 +7,9 @@ A trained policy is stored in a checkpoint as one ``policy`` entry::
      "state_dict": actor weights}
 
 so that it loads without the training code, the agent or an env. A discrete-action agent's
-policy has kind ``"q"`` (a Q network and its greedy action: :class:`~flipper_rl.agents.qnet.DiscretePolicy`).
+policy has kind ``"q"`` (a Q network and its greedy action: :class:`~flipper_rl.agents.qnet.DiscretePolicy`),
+a recurrent agent's kind ``"recurrent"`` (an LSTM actor that keeps its memory between calls:
+:class:`~flipper_rl.agents.rpolicy.RecurrentPolicy`).
 Checkpoints of
 format version 1 (the first DDPG / DAgger code, e.g. the shipped ``climb.pt``
 before it was re-exported, or old run directories) are read too.
@@ -28,7 +30,7 @@ from flipper_rl.agents.obs import PRIVILEGED_KEY, ObsSpec, obs_to_tensors
 from flipper_rl.agents.qnet import DiscretePolicy, discrete_actions
 from flipper_rl.storage import CheckpointError, find_checkpoint, load_checkpoint
 
-POLICY_KINDS = ("actor", "q")
+POLICY_KINDS = ("actor", "q", "recurrent")
 """Kinds of deployable policy this loader builds (an algorithm with another kind adds it here)."""
 
 
@@ -142,6 +144,10 @@ class Policy:
             entry = payload["policy"]
         if entry.get("kind") == DiscretePolicy.kind:
             return DiscretePolicy.from_payload(entry)
+        if entry.get("kind") == "recurrent":
+            from flipper_rl.agents.rpolicy import RecurrentPolicy  # it imports this module
+
+            return RecurrentPolicy.from_payload(entry)
         if entry["kind"] not in POLICY_KINDS:
             raise ValueError(f"policy kind {entry['kind']!r} is not known; known: {POLICY_KINDS}")
         network = NetConfig.from_json(entry["network"])

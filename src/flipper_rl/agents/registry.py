@@ -18,6 +18,7 @@ ALGORITHMS: dict[str, tuple[str, str, str]] = {
     "sac": ("flipper_rl.agents.sac", "SACConfig", "SAC"),
     "dqn": ("flipper_rl.agents.dqn", "DQNConfig", "DQN"),
     "naf": ("flipper_rl.agents.naf", "NAFConfig", "NAF"),
+    "rsac": ("flipper_rl.agents.rsac", "RSACConfig", "RSAC"),
 }
 """name -> (module, config class, agent class)."""
 
@@ -69,6 +70,15 @@ PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
                             batch_size=64, buffer_size=100_000, learning_starts=2000, total_steps=400_000,
                             eval_every=5000, eval_episodes=5, checkpoint_every=None, checkpoint_every_s=600,
                             log_every=500, num_envs=2, torch_threads=1)),
+    # The recurrent counterpart of `scratch`: recurrent SAC, whose actor sees one depth frame per camera per
+    # step and keeps an LSTM memory, with the same camera-free asymmetric critic; one env (the memory
+    # belongs to the episode in progress). Built and tested; not yet benchmarked.
+    "recurrent": ("rsac", dict(env_kwargs={"terrain": "train", "proprioception": True, "privileged": True},
+                               eval_env_kwargs={"terrain": "standard"}, reward="shaped", critic_depth=False,
+                               conv_filters=(8, 16), vector_dim=32, hidden=(128, 128), buffer_size=100_000,
+                               learning_starts=2000, total_steps=400_000, eval_every=5000, eval_episodes=5,
+                               checkpoint_every=None, checkpoint_every_s=600, log_every=500, num_envs=1,
+                               torch_threads=1)),
 }
 """name -> (algorithm, field overrides by field name); applied on the algorithm's defaults."""
 

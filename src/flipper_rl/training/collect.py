@@ -13,7 +13,8 @@ that the skeleton does its bookkeeping (logs, evaluations, checkpoints) once for
   updates due for the transitions observed so far, then receive and observe. On a 2-core
   machine the physics and the gradient updates then use both cores. Episodes restart inside
   the workers (seeded once, then from each env's own generator), so agents that need reset
-  options or the env's true state (DAgger) are refused, and a resumed run restarts every
+  options or the env's true state (DAgger, ``needs_env``) or carry the memory of one episode in
+  progress (recurrent agents, ``one_episode_at_a_time``) are refused, and a resumed run restarts every
   episode that was in flight (its stored transitions are kept): resume is exact for the
   agent, not for the episodes.
 """
@@ -60,7 +61,8 @@ class VectorEnvs:
     """``num_envs`` envs in subprocesses, stepping while the agent learns.
 
     Raises:
-        ValueError: An agent that needs the env's true state or reset options.
+        ValueError: An agent that needs the env's true state or reset options (``needs_env``), or
+            that acts on one episode at a time (``one_episode_at_a_time``: a recurrent memory).
     """
 
     def __init__(self, make: Callable[[], gym.Env], num_envs: int, rng: np.random.Generator,
@@ -68,6 +70,9 @@ class VectorEnvs:
         if getattr(agent, "needs_env", False):
             raise ValueError(f"num_envs={num_envs}: {type(agent).__name__} reads the env's true state or "
                              "chooses its flights, which only works with num_envs=1")
+        if getattr(agent, "one_episode_at_a_time", False):
+            raise ValueError(f"num_envs={num_envs}: {type(agent).__name__} keeps the memory of the episode in "
+                             "progress and is not told which env it acts for, which only works with num_envs=1")
         self.num_envs, self.to_env = num_envs, to_env
         self.envs = gym.vector.AsyncVectorEnv([make for _ in range(num_envs)],
                                               autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
