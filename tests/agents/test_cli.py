@@ -72,6 +72,13 @@ def test_bench_update_json(cli, algo):
     assert {"updates_per_s", "sb3_updates_per_s", "ratio", "replay_bytes_per_transition",
             "replay_mb_45000"} <= set(result)
     assert result["replay_mb_45000"] <= 128
+    if algo != "ddpg":  # SB3's twin critics share one encoder: by default ours do too, on request not
+        assert result["twin_shared_encoder"] is True
+        res = cli("bench", "update", "--json", "--repeats", 1, "--block-updates", 1, "--buffer-size", 300,
+                  "--algo", algo, "--no-shared-twin-encoder", "--no-sb3")
+        separate = json.loads(res.output.strip().splitlines()[-1])
+        assert separate["twin_shared_encoder"] is False
+        assert separate["params_critic"] > result["params_critic"]
 
 
 @pytest.mark.parametrize(("args", "expected"), [

@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import gymnasium as gym
+import numpy as np
 import pytest
 import torch
+from gymnasium import spaces
 from torch import nn
 
 from flipper_rl.agents.networks import ConvBranch, NetConfig, ObsEncoder, build_actor, build_critic
@@ -101,3 +105,34 @@ def test_too_many_conv_layers_for_the_input_is_a_clear_error():
 def test_the_architecture_is_validated_once_in_netconfig(field, value):
     with pytest.raises(ValueError, match=field):
         NetConfig(**{field: value})
+
+
+def test_twin_critics_with_a_shared_encoder_encode_once_and_keep_sharing_through_copies():
+    import copy
+
+    from flipper_rl.agents.common import soft_update
+    from flipper_rl.agents.heads import TwinCritic
+
+    spec = ObsSpec.from_space(spaces.Dict({
+        "front_depth": spaces.Box(0.0, 5.0, (4, 34, 34), np.float32),
+        "imu": spaces.Box(-10.0, 10.0, (6,), np.float32)}))
+    cfg = NetConfig(conv_filters=(8, 16), vector_dim=16, hidden=(32, 32))
+    torch.manual_seed(0)
+    separate = TwinCritic(spec, 2, cfg)
+    shared = TwinCritic(spec, 2, dataclasses.replace(cfg, twin_shared_encoder=True))
+    n_enc = sum(p.numel() for p in shared.q1.encoder.parameters())
+    n_sep, n_shared = (sum(p.numel() for p in m.parameters()) for m in (separate, shared))
+    assert n_shared == n_sep - n_enc and shared.q1.encoder is shared.q2.encoder
+    calls = []
+    shared.q1.encoder.register_forward_hook(lambda *a: calls.append(1))
+    obs = {"front_depth": torch.rand(5, 4, 34, 34) * 5, "imu": torch.randn(5, 6)}
+    q1, q2 = shared(obs, torch.zeros(5, 2))
+    assert len(calls) == 1 and q1.shape == q2.shape == (5, 1) and not torch.equal(q1, q2)
+    # a target copy and a reload keep one encoder, so soft updates and Adam see one parameter set
+    target = copy.deepcopy(shared)
+    assert target.q1.encoder is target.q2.encoder
+    soft_update(target, shared, 0.5)
+    fresh = TwinCritic(spec, 2, dataclasses.replace(cfg, twin_shared_encoder=True))
+    fresh.load_state_dict(shared.state_dict())
+    assert fresh.q1.encoder is fresh.q2.encoder
+    assert all(torch.equal(a, b) for a, b in zip(fresh.parameters(), shared.parameters(), strict=True))

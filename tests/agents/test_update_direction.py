@@ -29,10 +29,14 @@ from flipper_rl.agents.td3 import TD3, TD3Config
 OBS_SPACE = spaces.Box(-1.0, 1.0, (3,), np.float32)
 ACTION_SPACE = spaces.Box(-1.0, 1.0, (2,), np.float32)
 NET = NetConfig(hidden=(32, 32), vector_dim=16)
+SHARED = NetConfig(hidden=(32, 32), vector_dim=16, twin_shared_encoder=True)
 AGENTS = {
     "ddpg": lambda **kw: DDPG(DDPGConfig(network=NET, **kw), *_args()),
     "td3": lambda **kw: TD3(TD3Config(network=NET, **kw), *_args()),
     "sac": lambda **kw: SAC(SACConfig(network=NET, **kw), *_args()),
+    # twin critics on one shared encoder (SB3's layout)
+    "td3-shared": lambda **kw: TD3(TD3Config(network=SHARED, **kw), *_args()),
+    "sac-shared": lambda **kw: SAC(SACConfig(network=SHARED, **kw), *_args()),
 }
 
 
@@ -75,22 +79,23 @@ def test_critic_loss_falls_on_a_fixed_batch(algo):
     assert losses[-1] < 0.5 * losses[0], losses[::10]
 
 
-@pytest.mark.parametrize("algo", ["ddpg", "td3"])
+@pytest.mark.parametrize("algo", ["ddpg", "td3", "td3-shared"])
 def test_one_actor_step_raises_q(algo):
-    agent = AGENTS[algo](gamma=0.5, **({"policy_delay": 1} if algo == "td3" else {}))
+    agent = AGENTS[algo](gamma=0.5, **({"policy_delay": 1} if algo.startswith("td3") else {}))
     batch = _batch()
     _fit_critic(agent, batch)
     old = copy.deepcopy(agent.actor)
     agent.gradient_step(batch)
-    q = agent.critic.q1 if algo == "td3" else agent.critic  # what the actor maximises, post-step
+    q = agent.critic.q1 if algo.startswith("td3") else agent.critic  # what the actor maximises, post-step
     with torch.no_grad():
         before = q(batch.obs, old(batch.obs)).mean()
         after = q(batch.obs, agent.actor(batch.obs)).mean()
     assert after > before, (float(before), float(after))
 
 
-def test_one_sac_actor_step_raises_the_soft_objective():
-    agent = AGENTS["sac"](gamma=0.5)
+@pytest.mark.parametrize("algo", ["sac", "sac-shared"])
+def test_one_sac_actor_step_raises_the_soft_objective(algo):
+    agent = AGENTS[algo](gamma=0.5)
     batch = _batch()
     _fit_critic(agent, batch)
     old, alpha = copy.deepcopy(agent.actor), agent.alpha  # (before the patch below, which a copy would share)

@@ -31,9 +31,11 @@ _LOG_2 = math.log(2.0)
 
 
 class TwinCritic(nn.Module):
-    """Q1(s, a) and Q2(s, a): two independent critics (:class:`~flipper_rl.agents.networks.Critic`).
+    """Q1(s, a) and Q2(s, a): two critics (:class:`~flipper_rl.agents.networks.Critic`).
 
-    Each has its own encoder; held as one module so one target copy, one Adam and one soft update cover both.
+    Each has its own encoder, or with ``cfg.twin_shared_encoder`` both use Q1's (one module, so
+    its weights are one parameter set that both losses train, and each batch is encoded once).
+    Held as one module so one target copy, one Adam and one soft update cover both.
 
     Args:
         spec: Observation layout.
@@ -44,11 +46,17 @@ class TwinCritic(nn.Module):
 
     def __init__(self, spec: ObsSpec, action_dim: int, cfg: NetConfig, privileged: bool = False) -> None:
         super().__init__()
+        self.shared = cfg.twin_shared_encoder
         self.q1 = build_critic(spec, action_dim, cfg, privileged)
         self.q2 = build_critic(spec, action_dim, cfg, privileged)
+        if self.shared:
+            self.q2.encoder = self.q1.encoder
 
     def forward(self, obs: dict[str, torch.Tensor], action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """``(Q1, Q2)``, each ``(B, 1)``."""
+        if self.shared:
+            features = self.q1.encoder(obs)
+            return self.q1.from_features(features, action), self.q2.from_features(features, action)
         return self.q1(obs, action), self.q2(obs, action)
 
     def min_q(self, obs: dict[str, torch.Tensor], action: torch.Tensor) -> torch.Tensor:

@@ -72,6 +72,11 @@ class NetConfig:
     critic the privileged state (which holds the flight's geometry) then stands in for the cameras,
     and the critic is a small MLP (much cheaper to train on a CPU)."""
 
+    twin_shared_encoder: bool = False
+    """Twin critics (TD3, SAC) share one encoder, trained by both critics' losses, and encode each
+    batch once (Stable-Baselines3's and DrQ-v2's layout). False: each critic has its own encoder,
+    as in the TD3 paper (twice the encoder work per update)."""
+
     def __post_init__(self) -> None:
         validate_fields(self)
 
@@ -275,7 +280,11 @@ class Critic(nn.Module):
 
     def forward(self, obs: dict[str, torch.Tensor], action: torch.Tensor) -> torch.Tensor:
         """``(B, 1)`` Q values."""
-        x = self.obs_in(self.encoder(obs)) + self.action_in(self.action_branch(action))
+        return self.from_features(self.encoder(obs), action)
+
+    def from_features(self, features: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """``(B, 1)`` Q values from already encoded observations (``self.encoder(obs)``)."""
+        x = self.obs_in(features) + self.action_in(self.action_branch(action))
         return self.out(self.trunk(self.act(x)))
 
 

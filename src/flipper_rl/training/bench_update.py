@@ -22,6 +22,7 @@ import torch
 from gymnasium import spaces
 
 from flipper_rl.agents.common import set_torch_threads
+from flipper_rl.agents.networks import NetConfig
 from flipper_rl.agents.obs import ObsSpec
 from flipper_rl.agents.registry import algorithm
 from flipper_rl.agents.replay import ReplayBuffer
@@ -75,6 +76,7 @@ class _SpaceEnv(gym.Env):
 
 SB3_NAMES = {"ddpg": "DDPG", "td3": "TD3", "sac": "SAC"}
 """Algorithms timed against SB3's class of the same name."""
+TWIN_CRITICS = ("td3", "sac")
 
 
 def _sb3_model(algo: str, cfg, buffer_size: int, batch_size: int, rng: np.random.Generator):
@@ -108,7 +110,8 @@ def _sb3_model(algo: str, cfg, buffer_size: int, batch_size: int, rng: np.random
 
 def bench_update(repeats: int = 12, block_updates: int = 15, warmup_updates: int = 10,
                  batch_size: int = 64, buffer_size: int = 45000, threads: int = 0,
-                 amp_bf16: bool = False, include_sb3: bool = True, seed: int = 0, algo: str = "ddpg") -> dict[str, Any]:
+                 amp_bf16: bool = False, include_sb3: bool = True, seed: int = 0, algo: str = "ddpg",
+                 shared_twin_encoder: bool = True) -> dict[str, Any]:
     """Measure gradient updates per second (ours and SB3's, interleaved).
 
     Args:
@@ -123,6 +126,10 @@ def bench_update(repeats: int = 12, block_updates: int = 15, warmup_updates: int
         amp_bf16: Time our update under bfloat16 autocast.
         include_sb3: Also time SB3 (needs stable-baselines3).
         seed: Seed of the synthetic data and networks.
+        shared_twin_encoder: TD3 / SAC: our two critics share one encoder (``twin_shared_encoder``),
+            which is SB3's layout (its ``ContinuousCritic`` has one features extractor for all its
+            Q networks), so both sides run the same networks. False: ours has one encoder per
+            critic (the TD3 paper's layout, twice SB3's critic encoder work).
 
     Returns:
         ``updates_per_s``, ``sb3_updates_per_s``, ``ratio`` (medians; the ratio
@@ -140,6 +147,8 @@ def bench_update(repeats: int = 12, block_updates: int = 15, warmup_updates: int
     if amp_bf16 and "amp_bf16" not in names:
         raise ValueError(f"--bf16: {algo} has no bfloat16 autocast (only ddpg)")
     extra = {"amp_bf16": amp_bf16} if amp_bf16 else {}
+    if algo in TWIN_CRITICS:
+        extra["network"] = NetConfig(twin_shared_encoder=shared_twin_encoder)
     cfg = config_cls(batch_size=batch_size, buffer_size=buffer_size, **extra)
     spec = ObsSpec.from_space(flipper_space())
     agent = agent_cls(cfg, spec, spaces.Box(-1.0, 1.0, (2,), np.float32), np.random.SeedSequence(seed))
@@ -174,5 +183,6 @@ def bench_update(repeats: int = 12, block_updates: int = 15, warmup_updates: int
     out.update(replay_bytes_per_transition=round(bpt, 1), replay_mb_45000=round(bpt * 45000 / 1e6, 1),
                params_actor=sum(p.numel() for p in agent.actor.parameters()),
                params_critic=sum(p.numel() for p in agent.critic.parameters()),
-               threads=threads, batch_size=batch_size, amp_bf16=amp_bf16)
+               threads=threads, batch_size=batch_size, amp_bf16=amp_bf16,
+               twin_shared_encoder=shared_twin_encoder if algo in TWIN_CRITICS else None)
     return out

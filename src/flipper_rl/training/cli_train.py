@@ -161,13 +161,16 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         sb3: Annotated[bool, typer.Option(help="Compare with Stable-Baselines3.")] = True,
         buffer_size: Annotated[int, typer.Option(hidden=True)] = 45000,
         algo: Annotated[str, typer.Option(help="ddpg, td3 or sac (against SB3's same algorithm).")] = "ddpg",
+        shared_twin_encoder: Annotated[bool, typer.Option(
+            help="TD3/SAC: our twin critics share one encoder, as SB3's do (--no-...: one each).")] = True,
     ) -> None:
-        """Gradient updates/s of our DDPG vs SB3 on flipper-shaped data (batch 64)."""
+        """Gradient updates/s of our DDPG / TD3 / SAC vs SB3's on flipper-shaped data (batch 64)."""
         from flipper_rl.training.bench_update import bench_update
 
         try:
             result = bench_update(repeats=repeats, block_updates=block_updates, threads=threads,
-                                  amp_bf16=bf16, include_sb3=sb3, buffer_size=buffer_size, algo=algo)
+                                  amp_bf16=bf16, include_sb3=sb3, buffer_size=buffer_size, algo=algo,
+                                  shared_twin_encoder=shared_twin_encoder)
         except ValueError as exc:
             _fail(str(exc))
         if not json_out:
