@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
@@ -11,41 +10,29 @@ import numpy as np
 from gymnasium import spaces
 
 from flipper_rl.course import CourseSpec
-from flipper_rl.depth_codec import DEPTH_MAX_M
-from flipper_rl.privileged import PRIVILEGED_BOUND, PRIVILEGED_FIELDS, privileged_state
+from flipper_rl.env_options import (  # noqa: F401  (names re-exported: the env's documented constants)
+    FRAMES,
+    MAX_START_X_JITTER_M,
+    MAX_START_Y_JITTER_M,
+    MAX_START_YAW_JITTER_DEG,
+    MAX_SUBSTEPS,
+    RANDOM_TERRAINS,
+    RENDER_PX_LIMITS,
+    RESET_OPTIONS,
+    TERRAIN_NAMES,
+    TERRAIN_TYPES,
+    check_timing,
+    episode_terrain,
+    observation_space,
+)
+from flipper_rl.privileged import privileged_state
 from flipper_rl.rendering import SceneRenderer
 from flipper_rl.rewards import TERMS, RewardWeights
-from flipper_rl.robot import FLIPPER_LIMIT_RAD, ROBOT_WIDTH_M, RobotHandles
+from flipper_rl.robot import FLIPPER_LIMIT_RAD, RobotHandles
 from flipper_rl.scene import build_model
 from flipper_rl.sensors import DepthCamera, DepthCameraSpec, Imu, ImuSpec
-from flipper_rl.terrain import LIMITS, StairDistribution, StairSpec
-from flipper_rl.terrains import TERRAINS
+from flipper_rl.terrain import StairDistribution, StairSpec
 from flipper_rl.validation import check_bool, check_choice, check_instance, check_number, check_typed, show
-
-RANDOM_TERRAINS = {name: e.split for name, e in TERRAINS.items() if e.random and e.kind == "stairs-up"}
-"""Terrain names that draw a flight up per episode, and the distribution split each draws from."""
-TERRAIN_NAMES = tuple(TERRAINS)
-"""Every accepted ``terrain`` name (:data:`flipper_rl.terrains.TERRAINS`)."""
-TERRAIN_TYPES = (StairSpec, CourseSpec)
-"""Terrain objects ``terrain`` and ``reset(options={"terrain": ...})`` accept."""
-RESET_OPTIONS = ("terrain", "stairs")
-"""Keys ``reset(options=...)`` accepts."""
-MAX_SUBSTEPS = 1000
-"""Most physics steps per control step (the default has 100): keeps a step under ~50 ms."""
-MAX_START_X_JITTER_M = LIMITS["approach_m"][0]
-"""Largest start-position jitter along x: the shortest approach allowed, so the front of the tracks
-never starts on or past the first riser."""
-MAX_START_Y_JITTER_M = round((LIMITS["width_m"][0] - ROBOT_WIDTH_M) / 2, 9)  # unrounded: 0.049999...
-"""Largest start-position jitter along y: on the narrowest flight allowed, the robot still starts
-wholly in front of it."""
-MAX_START_YAW_JITTER_DEG = 30.0
-"""Largest start-heading jitter. The belts cannot steer, so a heading error carries the robot
-sideways by tan(yaw) per metre forward: at 30 deg, driving from the centre line of the standard flight,
-it meets the first riser 0.35 m off-centre, still within that flight's 0.40 m of lateral room."""
-RENDER_PX_LIMITS = {"ge": 16, "le": 4096}
-"""Accepted ``render_width`` / ``render_height`` (px)."""
-FRAMES = 4
-"""Frames per camera in an observation, and IMU samples averaged (the paper's 4 x 0.25 s)."""
 
 
 class FlipperStairsEnv(gym.Env):
@@ -162,23 +149,8 @@ class FlipperStairsEnv(gym.Env):
         control_dt_s = check_number("control_dt_s", control_dt_s, ge=0.01, le=2.0)
         physics_dt_s = check_number("physics_dt_s", physics_dt_s, ge=1e-4, le=0.01)
         flip_tilt_deg = check_number("flip_tilt_deg", flip_tilt_deg, ge=30.0, le=180.0)
-        substeps = control_dt_s / physics_dt_s
-        if abs(substeps - round(substeps)) > 1e-6:
-            raise ValueError(
-                f"control_dt_s={control_dt_s} must be a whole multiple of physics_dt_s={physics_dt_s}"
-            )
-        self.n_substeps = int(round(substeps))
-        if self.n_substeps > MAX_SUBSTEPS:
-            raise ValueError(
-                f"control_dt_s={control_dt_s} / physics_dt_s={physics_dt_s} = {self.n_substeps} physics steps "
-                f"per control step; allowed: at most {MAX_SUBSTEPS} (lengthen physics_dt_s or shorten control_dt_s)"
-            )
-        imu_samples_per_step = check_typed("imu_samples_per_step", int, imu_samples_per_step, {"ge": 1})
-        if imu_samples_per_step > self.n_substeps:
-            raise ValueError(
-                f"imu_samples_per_step={imu_samples_per_step!r}; allowed: 1 to {self.n_substeps}, the physics "
-                f"steps of a control step (control_dt_s={control_dt_s} / physics_dt_s={physics_dt_s})"
-            )
+        self.n_substeps, self._chunks = check_timing(control_dt_s, physics_dt_s, imu_samples_per_step)
+        imu_samples_per_step = len(self._chunks)
         start_x_jitter_m = check_number("start_x_jitter_m", start_x_jitter_m, ge=0.0, le=MAX_START_X_JITTER_M)
         start_y_jitter_m = check_number("start_y_jitter_m", start_y_jitter_m, ge=0.0, le=MAX_START_Y_JITTER_M)
         start_yaw_jitter_deg = check_number("start_yaw_jitter_deg", start_yaw_jitter_deg, ge=0.0,
@@ -189,9 +161,6 @@ class FlipperStairsEnv(gym.Env):
         privileged = check_bool("privileged", privileged)
         render_width = check_typed("render_width", int, render_width, RENDER_PX_LIMITS)
         render_height = check_typed("render_height", int, render_height, RENDER_PX_LIMITS)
-        # Physics steps between IMU samples; as even as the division allows.
-        base, extra = divmod(self.n_substeps, imu_samples_per_step)
-        self._chunks = [base + (i < extra) for i in range(imu_samples_per_step)]
         self.terrain = terrain
         if distribution is None:
             distribution = StairDistribution(split=RANDOM_TERRAINS.get(terrain, "all")
@@ -217,19 +186,8 @@ class FlipperStairsEnv(gym.Env):
         self.render_mode = render_mode
         self._renderer = SceneRenderer(render_width, render_height)
 
-        h, w = self.camera_spec.height_px, self.camera_spec.width_px
-        depth_box = spaces.Box(0.0, DEPTH_MAX_M, (FRAMES, h, w), np.float32)
-        imu_bound = self.imu.spec.bounds
-        obs = {
-            "front_depth": depth_box,
-            "back_depth": depth_box,
-            "imu": spaces.Box(-imu_bound, imu_bound, (6,), np.float32),
-        }
-        if self.proprioception:
-            obs["proprio"] = spaces.Box(-1.0, 1.0, (4,), np.float32)
-        if self.privileged:
-            obs["privileged"] = spaces.Box(-PRIVILEGED_BOUND, PRIVILEGED_BOUND, (len(PRIVILEGED_FIELDS),), np.float32)
-        self.observation_space = spaces.Dict(obs)
+        self.observation_space = observation_space(self.camera_spec, self.imu.spec.bounds, self.proprioception,
+                                                   self.privileged)
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
 
         self.stairs: StairSpec | None = None
@@ -240,28 +198,7 @@ class FlipperStairsEnv(gym.Env):
     # --- episode ---------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        if options is None:
-            options = {}
-        if not isinstance(options, Mapping):
-            raise ValueError(f"options={show(options)} is a {type(options).__name__}; allowed: None or a dict "
-                             f"with keys {', '.join(map(repr, RESET_OPTIONS))}")
-        unknown = [key for key in options if key not in RESET_OPTIONS]
-        if unknown:
-            raise ValueError(f"options has unknown keys {', '.join(map(show, unknown))}; allowed: "
-                             f"{', '.join(map(repr, RESET_OPTIONS))}")
-        if "terrain" in options and "stairs" in options:
-            raise ValueError("options has both 'terrain' and 'stairs' (the same option); give one")
-        key = "stairs" if "stairs" in options else "terrain"
-        spec = options.get(key)
-        if spec is None:
-            if isinstance(self.terrain, TERRAIN_TYPES):
-                spec = self.terrain
-            elif self.terrain in RANDOM_TERRAINS:
-                spec = self.distribution.sample(self.np_random)
-            else:
-                spec = TERRAINS[self.terrain].sample(self.np_random)
-        if not isinstance(spec, TERRAIN_TYPES):
-            raise ValueError(f"options[{key!r}]={show(spec)} must be a StairSpec or a CourseSpec")
+        spec = episode_terrain(options, self.terrain, self.distribution, self.np_random)
         self._load(spec)
         jx, jy, jyaw = self.start_jitter
         rng = self.np_random
