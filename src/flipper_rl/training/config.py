@@ -21,10 +21,15 @@ from typing import Any, Literal
 import torch
 
 from flipper_rl.agents.registry import PRESETS, algorithm
+from flipper_rl.curriculum import CurriculumParams
 from flipper_rl.validation import bounds, describe_type, optional_inner, validate_fields
 
 FLIPPER_ENV_ID = "flipper_rl/FlipperStairs-v0"
 """Gymnasium id of the stairs environment."""
+CURRICULUM_ENV_IDS = (FLIPPER_ENV_ID, "flipper_rl/FlipperStairsDiscrete-v0")
+"""The stairs envs a stair-difficulty curriculum (``curriculum=True``) applies to."""
+CURRICULUM_TERRAINS = (None, "train")
+"""``env_kwargs["terrain"]`` values a curriculum accepts: it draws from the training split itself."""
 
 
 @dataclass
@@ -41,9 +46,31 @@ class EnvConfig:
     """Reward variant passed as ``reward=`` to the flipper env only (None: env default)."""
     max_episode_steps: int | None = field(default=None, metadata=bounds(ge=1, le=1_000_000))
     """Episode length limit (truncation; bootstrapped). None keeps the env's own limit."""
+    curriculum: bool = False
+    """Train on a curriculum over stair difficulty (:class:`~flipper_rl.curriculum.StairCurriculum`):
+    training flights from the easiest of the ``train`` split up to all of it, a level up each time
+    the recent success rate is high enough. Training env only: evaluation is unchanged."""
+    curriculum_kwargs: dict[str, Any] = field(default_factory=dict)
+    """Parameters of the curriculum (:class:`~flipper_rl.curriculum.CurriculumParams`: ``levels``,
+    ``window``, ``promote_at``, ``demote_at``, ``start_level``); only with ``curriculum``."""
 
     def __post_init__(self) -> None:
         validate_fields(self)
+        if self.curriculum_kwargs and not self.curriculum:
+            raise ValueError(f"curriculum_kwargs={self.curriculum_kwargs!r} given with curriculum=False; "
+                             "allowed: set curriculum=true too, or give no curriculum_kwargs")
+        if self.curriculum:
+            if self.env_id not in CURRICULUM_ENV_IDS:
+                raise ValueError(f"curriculum=True with env_id={self.env_id!r}; allowed: a stairs env "
+                                 f"({', '.join(CURRICULUM_ENV_IDS)})")
+            terrain = self.env_kwargs.get("terrain")
+            if not any(terrain == t and type(terrain) is type(t) for t in CURRICULUM_TERRAINS):
+                raise ValueError(f"curriculum=True draws training flights from the 'train' split, not "
+                                 f"env_kwargs terrain={terrain!r}; allowed: terrain 'train' or none")
+            try:
+                CurriculumParams.from_kwargs(self.curriculum_kwargs)
+            except ValueError as exc:
+                raise ValueError(f"curriculum_kwargs: {exc}") from None
 
 
 @dataclass

@@ -6,6 +6,7 @@ import importlib
 
 import gymnasium as gym
 
+from flipper_rl.curriculum import StairCurriculum
 from flipper_rl.training.config import EnvConfig
 
 
@@ -13,7 +14,9 @@ def make_env(cfg: EnvConfig, evaluation: bool = False) -> gym.Env:
     """``gymnasium.make`` for ``cfg.env_id`` with the config's env options.
 
     ``reward`` goes to the flipper env only; ``max_episode_steps`` (if set) to any env;
-    ``evaluation`` applies ``eval_env_kwargs`` on top of ``env_kwargs``.
+    ``evaluation`` applies ``eval_env_kwargs`` on top of ``env_kwargs``. ``curriculum`` wraps the
+    training env (never the evaluation env: every result is scored the same way) in a
+    :class:`~flipper_rl.curriculum.StairCurriculum` with ``curriculum_kwargs``, outside its time limit.
 
     Raises:
         ValueError: An env id that is not registered, or env arguments the env refuses.
@@ -30,6 +33,9 @@ def make_env(cfg: EnvConfig, evaluation: bool = False) -> gym.Env:
     if cfg.max_episode_steps is not None:
         kwargs["max_episode_steps"] = cfg.max_episode_steps
     try:
-        return gym.make(cfg.env_id, **kwargs)
+        env = gym.make(cfg.env_id, **kwargs)
     except TypeError as exc:  # an argument the env's constructor does not take
         raise ValueError(f"env_kwargs={kwargs!r} do not fit env_id={cfg.env_id!r}: {exc}") from None
+    if cfg.curriculum and not evaluation:
+        env = StairCurriculum(env, **cfg.curriculum_kwargs)
+    return env

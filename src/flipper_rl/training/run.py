@@ -10,7 +10,7 @@ atomically, and resume. The algorithm is an :class:`~flipper_rl.agents.protocol.
 Checkpoints (``last.pt``) are written at episode ends when ``checkpoint_every``
 steps or ``checkpoint_every_s`` seconds have passed or the agent reached a
 milestone, and at the end; they hold
-the agent's full state and every RNG, so a resumed run continues exactly as
+the agent's full state, every RNG and a curriculum's levels, so a resumed run continues exactly as
 the uninterrupted one would. A run killed before its first checkpoint resumes
 from its ``config.json`` (from step 0). A run continued past its ``total_steps``
 starts a new episode.
@@ -159,6 +159,7 @@ class Run:
             self.rng.bit_generator.state = ckpt["rng"]
             torch.set_rng_state(ckpt["torch_rng"])
         self.resumed = ckpt is not None
+        self._curriculum_ckpt = ckpt.get("curriculum") if ckpt is not None else None
         self.logger: RunLogger | None = None
         self.session_t0, self.wall_at_start = time.monotonic(), self.state.wall_s
         self.last_save_t = time.monotonic()
@@ -199,6 +200,8 @@ class Run:
                 self.env.close()  # the workers make their own
                 self.collector = VectorEnvs(lambda: make_env(cfg.env), cfg.loop.num_envs, self.rng, self.to_env,
                                             self.agent)
+            if self._curriculum_ckpt is not None:
+                self.curriculum_states(self._curriculum_ckpt)
             returns = np.zeros(self.collector.num_envs)
             lengths = np.zeros(self.collector.num_envs, int)
             while not self.done():
@@ -238,6 +241,8 @@ class Run:
             flag = info_flag(t.info, keys)
             if flag is not None:
                 row[name] = float(flag)
+        if "curriculum_level" in t.info:  # a StairCurriculum: the level this episode was played at
+            row["train/curriculum_level"] = float(t.info["curriculum_level"])
         self.logger.log(state.step, row)
         state.episode += 1
         due = state.next_eval is not None and state.step >= state.next_eval
@@ -284,8 +289,25 @@ class Run:
         save_checkpoint(self.out / LAST, {
             "kind": "last", "config": self.cfg.to_json(), "policy": self.policy().to_payload(),
             "agent": self.agent.state_dict(), "run": dataclasses.asdict(self.state),
-            "rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state()})
+            "rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
+            "curriculum": self.curriculum_states()})
         self.last_save_t = time.monotonic()
+
+    def curriculum_states(self, states: list[dict[str, Any]] | None = None) -> list[dict[str, Any]] | None:
+        """Each training env's curriculum level and window (None without a curriculum); with
+        ``states``, set them (a resume: with ``num_envs`` > 1 the episodes in flight, drawn before,
+        do not count)."""
+        if not self.cfg.env.curriculum or self.collector is None:
+            return None
+        if isinstance(self.collector, VectorEnvs):
+            if states is None:
+                return list(self.collector.envs.get_attr("curriculum_state"))
+            self.collector.envs.set_attr("curriculum_state", list(states))
+        elif states is None:
+            return [self.env.get_wrapper_attr("curriculum_state")]
+        else:
+            self.env.set_wrapper_attr("curriculum_state", states[0])
+        return states
 
     def close(self) -> None:
         if self.logger is not None:
