@@ -8,6 +8,8 @@ Vectors (IMU, proprioception, privileged state) are untouched. Off (``pad = 0``)
 
 from __future__ import annotations
 
+import dataclasses
+
 import torch
 import torch.nn.functional as F
 
@@ -38,4 +40,4 @@ def augment_batch(batch: Batch, spec: ObsSpec, pad: int, generator: torch.Genera
     def shifted(obs: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         return {k: random_shift(v, pad, generator) if k in names else v for k, v in obs.items()}
 
-    return Batch(shifted(batch.obs), batch.actions, batch.rewards, shifted(batch.next_obs), batch.terminated)
+    return dataclasses.replace(batch, obs=shifted(batch.obs), next_obs=shifted(batch.next_obs))

@@ -25,11 +25,14 @@ def soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:
 
 
 def td_target(rewards: torch.Tensor, terminated: torch.Tensor, next_q: torch.Tensor,
-              gamma: float) -> torch.Tensor:
-    """One-step TD target y = r + gamma (1 - terminated) Q'(s', a').
+              gamma: float | torch.Tensor) -> torch.Tensor:
+    """TD target y = r + gamma (1 - terminated) Q'(s', a').
 
     Only true terminations (flip, goal) stop bootstrapping; a truncation at the
-    time limit has ``terminated = 0`` and bootstraps from Q'.
+    time limit has ``terminated = 0`` and bootstraps from Q'. For an n-step batch
+    ``gamma`` is the per-sample ``(B, 1)`` discount gamma^m and ``rewards`` the
+    discounted m-step sums (pass ``batch.discounts(gamma)``: the float where the
+    batch is one-step).
     """
     return rewards + gamma * (1.0 - terminated) * next_q
 

@@ -54,6 +54,8 @@ class DDPGConfig:
     """Target-network soft-update rate: theta' <- tau theta + (1 - tau) theta'."""
     gamma: float = field(default=0.99, metadata=bounds(ge=0, le=1))
     """Discount factor."""
+    n_step: int = field(default=1, metadata=bounds(ge=1, le=100))
+    """Steps per TD target: r_t + ... + gamma^(m-1) r_(t+m-1) + gamma^m Q', m = n or fewer at an episode end."""
     batch_size: int = field(default=64, metadata=bounds(ge=1, le=65_536))
     """Minibatch size of each gradient update."""
     buffer_size: int = field(default=45000, metadata=bounds(ge=1, le=2_000_000))
@@ -123,7 +125,8 @@ class DDPG:
         replay_ss, noise_ss, warmup_ss = seeds.spawn(3)
         self.buffer = ReplayBuffer(spec, action_dim, config.buffer_size,
                                    seed=int(replay_ss.generate_state(1)[0]),
-                                   memory_format=self.memory_format, device=self.device)
+                                   memory_format=self.memory_format, device=self.device,
+                                   n_step=config.n_step, gamma=config.gamma)
         self.noise = make_noise(config.noise, action_dim, np.random.default_rng(noise_ss),
                                 sigma=config.noise_sigma, theta=config.noise_theta, dt=config.noise_dt,
                                 mu=config.noise_mu)
@@ -188,7 +191,7 @@ class DDPG:
         # 1. critic towards the TD target of the target networks
         with torch.no_grad(), self._autocast():
             next_q = self.critic_target(batch.next_obs, self.actor_target(batch.next_obs))
-        y = td_target(batch.rewards, batch.terminated, next_q.float(), self.cfg.gamma)
+        y = td_target(batch.rewards, batch.terminated, next_q.float(), batch.discounts(self.cfg.gamma))
         with self._autocast():
             q = self.critic(batch.obs, batch.actions).float()
         critic_loss = F.mse_loss(q, y)

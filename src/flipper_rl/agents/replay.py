@@ -18,6 +18,12 @@ metres, optionally channels_last) and returns ``terminated`` (never
 ``truncated``) as the bootstrapping mask. Batch tensors are overwritten by the
 next :meth:`ReplayBuffer.sample` call.
 
+n-step returns (``n_step > 1``): each step also records whether it ended its episode
+(terminated or truncated), and a sample of transition t reads its window t..t+m-1 forward
+(:mod:`flipper_rl.agents.nstep`: the discounted reward sum, step t+m-1's ``next_obs`` and
+``terminated``, and the per-sample discount gamma^m); at the buffer head a window takes the
+steps stored so far. ``n_step = 1`` samples and stores exactly what it always did.
+
 Memory: ``frame_capacity`` defaults to ``capacity * 17/16`` (+ a few), so
 episodes of >= 16 steps never shorten the transition capacity; shorter
 episodes evict the oldest transitions early rather than overflow. For the
@@ -33,6 +39,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from flipper_rl.agents.nstep import nstep_window
 from flipper_rl.agents.obs import ObsSpec, decode_codes
 from flipper_rl.depth_codec import encode_depth
 
@@ -48,6 +55,8 @@ class Batch:
         next_obs: Next-observation dict, same layout as ``obs``.
         terminated: ``(B, 1)`` 1.0 where the episode ended in a terminal state
             (no bootstrapping); truncated transitions carry 0.0.
+        discount: ``(B, 1)`` bootstrap discount of each sample (gamma^m of an n-step batch), or
+            None: one step, the agent's gamma.
     """
 
     obs: dict[str, torch.Tensor]
@@ -55,6 +64,11 @@ class Batch:
     rewards: torch.Tensor
     next_obs: dict[str, torch.Tensor]
     terminated: torch.Tensor
+    discount: torch.Tensor | None = None
+
+    def discounts(self, gamma: float) -> float | torch.Tensor:
+        """What multiplies the bootstrapped value: ``discount`` where set, else ``gamma``."""
+        return gamma if self.discount is None else self.discount
 
 
 class ReplayBuffer:
@@ -68,13 +82,19 @@ class ReplayBuffer:
         memory_format: Layout of sampled depth batches (channels_last for 2-D nets).
         frame_capacity: Frames kept per camera (default ``capacity * 17/16 + 2T + 2``).
         device: Device the batches are returned on.
+        n_step: Steps per sampled return (1: one-step transitions).
+        gamma: Discount of the n-step reward sums (only read when ``n_step > 1``).
     """
 
     def __init__(self, spec: ObsSpec, action_dim: int, capacity: int, seed: int = 0,
                  memory_format: torch.memory_format = torch.contiguous_format,
-                 frame_capacity: int | None = None, device: str | torch.device = "cpu") -> None:
+                 frame_capacity: int | None = None, device: str | torch.device = "cpu",
+                 n_step: int = 1, gamma: float = 0.99) -> None:
         if capacity < 1:
             raise ValueError(f"replay capacity must be >= 1, got {capacity}")
+        if n_step < 1:
+            raise ValueError(f"replay n_step must be >= 1, got {n_step}")
+        self.n_step, self.gamma = int(n_step), float(gamma)
         stacks = spec.stack_keys
         lengths = {k.shape[0] for k in stacks}
         if len(lengths) > 1:
@@ -96,6 +116,8 @@ class ReplayBuffer:
         self._actions = np.zeros((n, action_dim), np.float32)
         self._rewards = np.zeros((n, 1), np.float32)
         self._terminated = np.zeros((n, 1), np.float32)
+        # episode ends (terminated or truncated): only n-step windows need them (n_step = 1 keeps the old layout)
+        self._ended = np.zeros((n, 1), np.uint8) if self.n_step > 1 else None
         self._count = 0  # transitions ever added
         self._start = 0  # id of the oldest live transition
         self._fcount = 0  # frames ever stored (frame id = position in that sequence)
@@ -120,6 +142,8 @@ class ReplayBuffer:
         out.update({f"next_vec/{k}": v for k, v in self._next_vec.items()})
         for name in ("obs_ix", "next_ix", "first_uid", "actions", "rewards", "terminated"):
             out[name] = getattr(self, "_" + name)
+        if self._ended is not None:
+            out["ended"] = self._ended
         return out
 
     @property
@@ -158,6 +182,8 @@ class ReplayBuffer:
         self._actions[i] = action
         self._rewards[i, 0] = reward
         self._terminated[i, 0] = float(terminated)
+        if self._ended is not None:
+            self._ended[i, 0] = bool(terminated or truncated)
         self._count += 1
 
     def _codes(self, obs: dict[str, Any]) -> dict[str, np.ndarray]:
@@ -206,9 +232,10 @@ class ReplayBuffer:
                 return out
 
             batch = Batch(obs_bufs(), torch.empty(b, self.action_dim), torch.empty(b, 1),
-                          obs_bufs(), torch.empty(b, 1))
+                          obs_bufs(), torch.empty(b, 1), torch.empty(b, 1) if self.n_step > 1 else None)
             scratch = {
                 "idx": torch.empty(b, dtype=torch.int64),
+                "last": torch.empty(b, dtype=torch.int64),  # slot of each n-step window's last step
                 "ix": torch.empty((b, self.T), dtype=torch.int32),
                 "u8": {k: torch.empty((b * self.T, *v.shape[1:]), dtype=torch.uint8)
                        for k, v in self._frames.items()},
@@ -219,7 +246,7 @@ class ReplayBuffer:
         return self._batches[b]
 
     def sample(self, batch_size: int) -> Batch:
-        """Uniformly sample ``batch_size`` transitions (with replacement).
+        """Uniformly sample ``batch_size`` transitions (with replacement), as n-step windows if set.
 
         Returns:
             A :class:`Batch`; its tensors are reused by the next call.
@@ -229,11 +256,20 @@ class ReplayBuffer:
         batch, s = self._buffers(batch_size)
         idx = s["idx"]
         torch.randint(self.size, (batch_size,), generator=self._gen, out=idx)
-        idx.add_(self._start).remainder_(self.capacity)
+        idx.add_(self._start)  # transition ids
+        last = idx  # the step whose next_obs and terminated the sample bootstraps from
+        if self.n_step > 1:
+            slots, reward, discount = nstep_window(idx.numpy(), self._count, self.n_step, self.gamma,
+                                                   self._rewards, self._ended)
+            last = s["last"]
+            last.copy_(torch.from_numpy(slots))
+            batch.rewards.copy_(torch.from_numpy(reward)[:, None])
+            batch.discount.copy_(torch.from_numpy(discount)[:, None])
+        idx.remainder_(self.capacity)
         tv = self._tv
-        for table, dst in (("obs_ix", batch.obs), ("next_ix", batch.next_obs)):
+        for table, rows, dst in (("obs_ix", idx, batch.obs), ("next_ix", last, batch.next_obs)):
             if self.T:
-                torch.index_select(tv[table], 0, idx, out=s["ix"])
+                torch.index_select(tv[table], 0, rows, out=s["ix"])
                 flat = s["ix"].view(-1)
                 for k in self._frames:
                     torch.index_select(tv[f"frames/{k}"], 0, flat, out=s["u8"][k])
@@ -244,10 +280,11 @@ class ReplayBuffer:
                         dst[k].copy_(decode_codes(codes, out=s["f32"][k]))
         for k in self._vec:
             torch.index_select(tv[f"vec/{k}"], 0, idx, out=batch.obs[k])
-            torch.index_select(tv[f"next_vec/{k}"], 0, idx, out=batch.next_obs[k])
+            torch.index_select(tv[f"next_vec/{k}"], 0, last, out=batch.next_obs[k])
         torch.index_select(tv["actions"], 0, idx, out=batch.actions)
-        torch.index_select(tv["rewards"], 0, idx, out=batch.rewards)
-        torch.index_select(tv["terminated"], 0, idx, out=batch.terminated)
+        if self.n_step == 1:
+            torch.index_select(tv["rewards"], 0, idx, out=batch.rewards)
+        torch.index_select(tv["terminated"], 0, last, out=batch.terminated)
         if self.device.type != "cpu":
             return _batch_to(batch, self.device)
         return batch
@@ -295,4 +332,4 @@ class ReplayBuffer:
 def _batch_to(batch: Batch, device: torch.device) -> Batch:
     return Batch({k: v.to(device) for k, v in batch.obs.items()}, batch.actions.to(device),
                  batch.rewards.to(device), {k: v.to(device) for k, v in batch.next_obs.items()},
-                 batch.terminated.to(device))
+                 batch.terminated.to(device), None if batch.discount is None else batch.discount.to(device))

@@ -70,6 +70,8 @@ class SACConfig:
     """Target-network soft-update rate: theta' <- tau theta + (1 - tau) theta'."""
     gamma: float = field(default=0.99, metadata=bounds(ge=0, le=1))
     """Discount factor."""
+    n_step: int = field(default=1, metadata=bounds(ge=1, le=100))
+    """Steps per TD target: r_t + ... + gamma^(m-1) r_(t+m-1) + gamma^m Q', m = n or fewer at an episode end."""
     batch_size: int = field(default=64, metadata=bounds(ge=1, le=65_536))
     """Minibatch size of each gradient update."""
     buffer_size: int = field(default=45000, metadata=bounds(ge=1, le=2_000_000))
@@ -128,7 +130,8 @@ class SAC:
         replay_ss, sample_ss, warmup_ss = seeds.spawn(3)
         self.buffer = ReplayBuffer(spec, action_dim, config.buffer_size,
                                    seed=int(replay_ss.generate_state(1)[0]),
-                                   memory_format=input_memory_format(config.network.net), device=self.device)
+                                   memory_format=input_memory_format(config.network.net), device=self.device,
+                                   n_step=config.n_step, gamma=config.gamma)
         # every Gaussian draw of the policy (acting and updates) comes from here: reproducible and saved
         self.gen = torch.Generator(self.device).manual_seed(int(sample_ss.generate_state(1)[0]))
         self.rng = np.random.default_rng(warmup_ss)
@@ -182,7 +185,7 @@ class SAC:
         with torch.no_grad():
             next_a, next_logp = self.actor.sample(batch.next_obs, self.gen)
             next_v = self.critic_target.min_q(batch.next_obs, next_a) - alpha * next_logp
-        y = td_target(batch.rewards, batch.terminated, next_v, self.cfg.gamma)
+        y = td_target(batch.rewards, batch.terminated, next_v, batch.discounts(self.cfg.gamma))
         # 2. both critics towards the one target
         q1, q2 = self.critic(batch.obs, batch.actions)
         critic_loss = F.mse_loss(q1, y) + F.mse_loss(q2, y)

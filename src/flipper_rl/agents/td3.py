@@ -72,6 +72,8 @@ class TD3Config:
     """Target-network soft-update rate: theta' <- tau theta + (1 - tau) theta'."""
     gamma: float = field(default=0.99, metadata=bounds(ge=0, le=1))
     """Discount factor."""
+    n_step: int = field(default=1, metadata=bounds(ge=1, le=100))
+    """Steps per TD target: r_t + ... + gamma^(m-1) r_(t+m-1) + gamma^m Q', m = n or fewer at an episode end."""
     batch_size: int = field(default=64, metadata=bounds(ge=1, le=65_536))
     """Minibatch size of each gradient update."""
     buffer_size: int = field(default=45000, metadata=bounds(ge=1, le=2_000_000))
@@ -174,7 +176,8 @@ class TD3:
         replay_ss, noise_ss, warmup_ss, smooth_ss = seeds.spawn(4)
         self.buffer = ReplayBuffer(spec, action_dim, config.buffer_size,
                                    seed=int(replay_ss.generate_state(1)[0]),
-                                   memory_format=input_memory_format(config.network.net), device=self.device)
+                                   memory_format=input_memory_format(config.network.net), device=self.device,
+                                   n_step=config.n_step, gamma=config.gamma)
         self.noise = GaussianNoise(action_dim, np.random.default_rng(noise_ss), sigma=config.exploration_std)
         self.rng = np.random.default_rng(warmup_ss)
         # the smoothing noise has its own generator: reproducible, saved, and independent of torch's global RNG
@@ -229,7 +232,7 @@ class TD3:
         # 1.-2. clipped double-Q target on smoothed target actions
         with torch.no_grad():
             next_q = self.critic_target.min_q(batch.next_obs, self.target_actions(batch.next_obs))
-        y = td_target(batch.rewards, batch.terminated, next_q, self.cfg.gamma)
+        y = td_target(batch.rewards, batch.terminated, next_q, batch.discounts(self.cfg.gamma))
         # 3. both critics towards the one target
         q1, q2 = self.critic(batch.obs, batch.actions)
         critic_loss = F.mse_loss(q1, y) + F.mse_loss(q2, y)
