@@ -15,6 +15,7 @@ import torch
 from gymnasium import spaces
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from state_compare import assert_state_equal
 
 from flipper_rl.agents import ddpg as ddpg_module
 from flipper_rl.agents import sac as sac_module
@@ -314,21 +315,6 @@ def test_a_three_step_pendulum_run_ends_with_finite_metrics(tmp_path, algo):
         assert np.all(np.isfinite(metrics[key][1])), key
 
 
-def _assert_equal(a, b, path=""):
-    if isinstance(a, torch.Tensor):
-        assert torch.equal(a, b), f"{path} differs"
-    elif isinstance(a, dict):
-        assert a.keys() == b.keys(), f"{path}: keys differ"
-        for k in a:
-            _assert_equal(a[k], b[k], f"{path}.{k}")
-    elif isinstance(a, list | tuple):
-        assert len(a) == len(b), f"{path}: lengths differ"
-        for i, (x, y) in enumerate(zip(a, b, strict=True)):
-            _assert_equal(x, y, f"{path}[{i}]")
-    else:
-        assert a == b, f"{path}: {a!r} != {b!r}"
-
-
 def test_a_three_step_run_resumes_bit_exactly(tmp_path):
     """The episode-end flags travel in the checkpoint: a resumed n-step run equals an uninterrupted one."""
     from flipper_rl.storage import load_checkpoint
@@ -347,4 +333,4 @@ def test_a_three_step_run_resumes_bit_exactly(tmp_path):
     train(cfg(160), split, resume=True, progress=False)
     a, b = (load_checkpoint(run / "last.pt", require=("agent",)) for run in (split, straight))
     assert "ended" in a["agent"]["replay"]["arrays"]
-    _assert_equal(a["agent"], b["agent"], "agent")
+    assert_state_equal(a["agent"], b["agent"], "agent")

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 import torch
 from gymnasium import spaces
+from state_compare import assert_state_equal
 
 from flipper_rl.agents import rsac as rsac_module
 from flipper_rl.agents.networks import NetConfig
@@ -301,29 +302,13 @@ def _rows(run) -> list[tuple[int, str, str]]:
         return [(int(r[0]), r[1], r[2]) for r in list(csv.reader(f))[1:] if not r[1].startswith("perf/")]
 
 
-def _assert_equal(a, b, path: str = "") -> None:
-    """Recursive bit-exact equality of checkpoint entries."""
-    if isinstance(a, torch.Tensor):
-        assert torch.equal(a, b), f"{path} differs"
-    elif isinstance(a, dict):
-        assert a.keys() == b.keys(), f"{path}: keys differ"
-        for k in a:
-            _assert_equal(a[k], b[k], f"{path}.{k}")
-    elif isinstance(a, list | tuple):
-        assert len(a) == len(b), f"{path}: lengths differ"
-        for i, (x, y) in enumerate(zip(a, b, strict=True)):
-            _assert_equal(x, y, f"{path}[{i}]")
-    else:
-        assert a == b, f"{path}: {a!r} != {b!r}"
-
-
 def test_resume_equals_uninterrupted(tmp_path):
     straight, split = tmp_path / "straight", tmp_path / "split"
     train(_synth(), straight, progress=False)
     train(_synth(total_steps=80), split, progress=False)
     train(_synth(), split, resume=True, progress=False)
     a, b = (load_checkpoint(run / "last.pt", require=("agent",)) for run in (split, straight))
-    _assert_equal(a["agent"], b["agent"], "agent")  # networks, target, optimisers, alpha, replay, RNGs
+    assert_state_equal(a["agent"], b["agent"], "agent")  # networks, target, optimisers, alpha, replay, RNGs
     for key in ("step", "episode", "updates", "best_key", "next_eval", "next_checkpoint"):
         assert a["run"][key] == b["run"][key], key
     assert a["rng"] == b["rng"] and torch.equal(a["torch_rng"], b["torch_rng"])

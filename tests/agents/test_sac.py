@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import torch
 from gymnasium import spaces
+from state_compare import assert_state_equal
 from torch.distributions import Normal, TanhTransform, TransformedDistribution
 
 from flipper_rl.agents.heads import LOG_STD_MAX, LOG_STD_MIN, SquashedGaussianActor
@@ -41,22 +42,6 @@ def _synth(**overrides):
                   learning_starts=40, batch_size=16, eval_every=60, eval_episodes=1, checkpoint_every=30,
                   log_every=20, conv_filters=(4, 8), hidden=(32,), vector_dim=8, buffer_size=300, torch_threads=1)
     return make_config(algo="sac", overrides={**values, **overrides})
-
-
-def _assert_equal(a, b, path: str = "") -> None:
-    """Recursive bit-exact equality of checkpoint entries (tensors, dicts, lists, numbers)."""
-    if isinstance(a, torch.Tensor):
-        assert torch.equal(a, b), f"{path} differs"
-    elif isinstance(a, dict):
-        assert a.keys() == b.keys(), f"{path}: keys differ"
-        for k in a:
-            _assert_equal(a[k], b[k], f"{path}.{k}")
-    elif isinstance(a, list | tuple):
-        assert len(a) == len(b), f"{path}: lengths differ"
-        for i, (x, y) in enumerate(zip(a, b, strict=True)):
-            _assert_equal(x, y, f"{path}[{i}]")
-    else:
-        assert a == b, f"{path}: {a!r} != {b!r}"
 
 
 def _rows(run) -> list[tuple[int, str, str]]:
@@ -114,7 +99,7 @@ def test_resume_equals_uninterrupted_pendulum(tmp_path):
     assert load_checkpoint(split / "last.pt", require=("agent",))["run"]["step"] == 400
     train(_pendulum(total_steps=600), split, resume=True, progress=False)
     a, b = (load_checkpoint(run / "last.pt", require=("agent",)) for run in (split, straight))
-    _assert_equal(a["agent"], b["agent"], "agent")  # networks, target, optimisers, alpha, replay, RNGs
+    assert_state_equal(a["agent"], b["agent"], "agent")  # networks, target, optimisers, alpha, replay, RNGs
     for key in ("step", "episode", "updates", "best_key", "next_eval", "next_checkpoint"):
         assert a["run"][key] == b["run"][key], key
     assert a["rng"] == b["rng"] and torch.equal(a["torch_rng"], b["torch_rng"])

@@ -9,6 +9,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+from state_compare import assert_state_equal
 
 from flipper_rl.agents.networks import Actor
 from flipper_rl.agents.obs import PRIVILEGED_KEY
@@ -36,22 +37,6 @@ def _synth(**overrides):
     return make_config(algo="td3", overrides={**values, **overrides})
 
 
-def _assert_equal(a, b, path: str = "") -> None:
-    """Recursive bit-exact equality of checkpoint entries (tensors, dicts, lists, numbers)."""
-    if isinstance(a, torch.Tensor):
-        assert torch.equal(a, b), f"{path} differs"
-    elif isinstance(a, dict):
-        assert a.keys() == b.keys(), f"{path}: keys differ"
-        for k in a:
-            _assert_equal(a[k], b[k], f"{path}.{k}")
-    elif isinstance(a, list | tuple):
-        assert len(a) == len(b), f"{path}: lengths differ"
-        for i, (x, y) in enumerate(zip(a, b, strict=True)):
-            _assert_equal(x, y, f"{path}[{i}]")
-    else:
-        assert a == b, f"{path}: {a!r} != {b!r}"
-
-
 def _rows(run) -> list[tuple[int, str, str]]:
     with open(run / "metrics.csv", newline="") as f:
         return [(int(r[0]), r[1], r[2]) for r in list(csv.reader(f))[1:] if not r[1].startswith("perf/")]
@@ -64,7 +49,7 @@ def test_resume_equals_uninterrupted_pendulum(tmp_path):
     assert load_checkpoint(split / "last.pt", require=("agent",))["run"]["step"] == 400
     train(_pendulum(total_steps=600), split, resume=True, progress=False)
     a, b = (load_checkpoint(run / "last.pt", require=("agent",)) for run in (split, straight))
-    _assert_equal(a["agent"], b["agent"], "agent")  # networks, targets, optimisers, replay, RNGs, counters
+    assert_state_equal(a["agent"], b["agent"], "agent")  # networks, targets, optimisers, replay, RNGs, counters
     for key in ("step", "episode", "updates", "best_key", "next_eval", "next_checkpoint"):
         assert a["run"][key] == b["run"][key], key
     assert a["rng"] == b["rng"] and torch.equal(a["torch_rng"], b["torch_rng"])
