@@ -17,6 +17,7 @@ before it was re-exported, or old run directories) are read too.
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -27,11 +28,17 @@ from gymnasium import spaces
 
 from flipper_rl.agents.networks import Actor, NetConfig, build_actor
 from flipper_rl.agents.obs import PRIVILEGED_KEY, ObsSpec, obs_to_tensors
-from flipper_rl.agents.qnet import DiscretePolicy, discrete_actions
+from flipper_rl.agents.qnet import discrete_actions
 from flipper_rl.storage import CheckpointError, find_checkpoint, load_checkpoint
 
-POLICY_KINDS = ("actor", "q", "recurrent")
-"""Kinds of deployable policy this loader builds (an algorithm with another kind adds it here)."""
+POLICY_KINDS: dict[str, tuple[str, str]] = {
+    "actor": ("flipper_rl.agents.policy", "Policy"),
+    "q": ("flipper_rl.agents.qnet", "DiscretePolicy"),
+    "recurrent": ("flipper_rl.agents.rpolicy", "RecurrentPolicy"),
+}
+"""Kinds of deployable policy -> (module, class with ``from_payload``); an algorithm whose policy is of
+another kind adds one line here. Imported when a checkpoint of that kind is loaded (a kind's module
+may build on this one)."""
 
 
 def scale_action(action: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
@@ -142,14 +149,12 @@ class Policy:
                      "env_kwargs": cfg.get("env_kwargs", {}), "state_dict": payload["actor"]}
         else:
             entry = payload["policy"]
-        if entry.get("kind") == DiscretePolicy.kind:
-            return DiscretePolicy.from_payload(entry)
-        if entry.get("kind") == "recurrent":
-            from flipper_rl.agents.rpolicy import RecurrentPolicy  # it imports this module
-
-            return RecurrentPolicy.from_payload(entry)
-        if entry["kind"] not in POLICY_KINDS:
-            raise ValueError(f"policy kind {entry['kind']!r} is not known; known: {POLICY_KINDS}")
+        kind = entry.get("kind")
+        if kind not in POLICY_KINDS:
+            raise ValueError(f"policy kind {kind!r} is not known; known: {', '.join(POLICY_KINDS)}")
+        if kind != "actor":
+            module, name = POLICY_KINDS[kind]
+            return getattr(importlib.import_module(module), name).from_payload(entry)
         network = NetConfig.from_json(entry["network"])
         spec = ObsSpec.from_json(entry["obs_spec"])
         low, high = np.asarray(entry["action_low"]), np.asarray(entry["action_high"])
