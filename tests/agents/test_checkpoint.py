@@ -153,3 +153,11 @@ def test_corrupt_checkpoint_in_run_dir(pendulum_run, tmp_path):
     broken.write_bytes((pendulum_run / "best.pt").read_bytes()[:1000])
     with pytest.raises(CheckpointError, match="unreadable"):
         load_policy(tmp_path)
+
+
+def test_a_policy_of_an_unknown_kind_is_refused_by_name(pendulum_run, tmp_path):
+    payload = load_checkpoint(pendulum_run / "best.pt", require=("policy",))
+    payload["policy"]["kind"] = "hopfield"
+    save_checkpoint(tmp_path / "odd.pt", payload)
+    with pytest.raises(CheckpointError, match="'hopfield' is not known; known: actor, q, recurrent"):
+        load_policy(tmp_path / "odd.pt")
