@@ -81,6 +81,18 @@ def _sweep_cmd(spec: Path, out: Path) -> list[str]:
     return [sys.executable, "-m", "flipper_rl.cli", "sweep", str(spec), "--out", str(out), "--no-progress"]
 
 
+def _kill_session(sid: int) -> None:
+    """SIGKILL every process of session ``sid`` (the driver was started with ``start_new_session``)."""
+    ps = subprocess.run(["ps", "-eo", "pid=,sid="], capture_output=True, text=True, check=True).stdout
+    for line in ps.splitlines():
+        pid, session = (int(x) for x in line.split())
+        if session == sid and pid != os.getpid():
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+
+
 @pytest.mark.slow
 def test_a_killed_sweep_restarted_finishes_every_run_once(tmp_path):
     spec, out = _spec(tmp_path), tmp_path / "sweep"
@@ -100,8 +112,10 @@ def test_a_killed_sweep_restarted_finishes_every_run_once(tmp_path):
     finally:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
-        # the killed driver's local Ray (GCS, raylet, workers) must not outlive it
-        subprocess.run([str(Path(sys.executable).parent / "ray"), "stop", "--force"], env=env, capture_output=True)
+        # The killed driver's local Ray (GCS, raylet, workers in process groups of their own) must not
+        # outlive it: kill its session, not every Ray on the machine (`ray stop --force` would also
+        # kill a user's sweep running beside the tests).
+        _kill_session(proc.pid)
     finished_before = {r.name: (r / FINAL_EVAL).stat().st_mtime_ns for r in runs if (r / FINAL_EVAL).is_file()}
     done = subprocess.run(_sweep_cmd(spec, out), env=env, capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr[-2000:]
