@@ -3,7 +3,9 @@
 One row per run setting (the run directories ``NAME_sSEED`` grouped by name): how many seeds
 are done, the final evaluation of each terrain it was scored on (mean over seeds, and the
 lowest-highest seed), and the env steps and wall-clock at which its training evaluations
-first reached a success rate of 0.95 (per seed; "-" if never). The figure is the learning
+first reached a success rate of 0.95 (per seed; "-" if never), and each run's env steps and
+wall-clock (mean over seeds, and the lowest-highest seed; time to goal over the episodes that
+reached it, "-" if none did). The figure is the learning
 curves of every group (:func:`~flipper_rl.training.curves.plot_curves`).
 """
 
@@ -68,21 +70,23 @@ def report(sweep_dir: Path | str, figure: Path | str | None = None) -> str:
     terrains = sorted({t for runs in groups.values() for r in runs if r["final"] for t in r["final"]["eval"]})
     head = ["setting", "seeds done"]
     for t in terrains:
-        head += [f"{t} success", f"{t} flips", f"{t} return", f"{t} sq gyro"]
-    head += [f"steps to {TARGET}", f"wall-clock to {TARGET} (min)"]
+        head += [f"{t} success", f"{t} flips", f"{t} time (s)", f"{t} return", f"{t} sq gyro"]
+    head += [f"steps to {TARGET}", f"wall-clock to {TARGET} (min)", "env steps", "run wall-clock (min)"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for name, runs in groups.items():
         done = [r for r in runs if r["final"]]
         row = [name, f"{len(done)} / {len(runs)}"]
         for t in terrains:
             evals = [r["final"]["eval"][t] for r in done if t in r["final"]["eval"]]
-            for key, fmt in (("success_rate", "{:.2f}"), ("flip_rate", "{:.2f}"), ("mean_return", "{:.1f}"),
-                             ("mean_sq_gyro", "{:.4f}")):
+            for key, fmt in (("success_rate", "{:.2f}"), ("flip_rate", "{:.2f}"), ("mean_time_to_goal_s", "{:.1f}"),
+                             ("mean_return", "{:.1f}"), ("mean_sq_gyro", "{:.4f}")):
                 row.append(_spread([e[key] for e in evals if e.get(key) is not None], fmt))
         reached = [r["reach"] for r in runs if r["reach"]]
         steps = ", ".join(f"{int(s)}" for s, _ in reached) if reached else "-"
         walls = ", ".join(f"{w / 60:.1f}" for _, w in reached) if reached else "-"
-        row += [f"{steps} ({len(reached)}/{len(runs)} seeds)", walls]
+        row += [f"{steps} ({len(reached)}/{len(runs)} seeds)", walls,
+                _spread([r["final"]["steps"] for r in done], "{:.0f}"),
+                _spread([r["final"]["wall_s"] / 60 for r in done], "{:.0f}")]
         lines.append("| " + " | ".join(row) + " |")
     if figure is not None:
         runs = [r["dir"] for rs in groups.values() for r in rs if (r["dir"] / "metrics.csv").is_file()]
