@@ -68,7 +68,7 @@ def check_env_for(policy, env_id: str, env_kwargs: dict) -> None:
         import flipper_rl  # noqa: F401  (registers the package's envs)
     if env_id not in gym.registry:
         raise ValueError(f"--env {env_id!r} is not a registered Gymnasium env")
-    env = gym.make(env_id, **(env_kwargs if env_id in (ENV_ID, TERRAIN_ENV_ID) else {}))
+    env = gym.make(env_id, **(env_kwargs if env_id.startswith("flipper_rl/") else {}))
     try:
         policy.check_spaces(env.observation_space, env.action_space, env_id)
     finally:

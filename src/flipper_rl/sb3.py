@@ -36,12 +36,14 @@ class FlipperFeaturesExtractor(BaseFeaturesExtractor):
 
     Args:
         observation_space: The env's Dict (or Box) observation space.
-        channels_last: Conv layout (True is faster on CPUs; SB3 is indifferent).
+        channels_last: Conv weights and inputs in channels_last layout: faster on CPUs, but PPO's and
+            A2C's orthogonal initialisation (``ortho_init``) cannot write such weights, so the
+            default is SB3's usual layout; SAC and TD3 may pass True.
         **network: :class:`~flipper_rl.agents.networks.NetConfig` fields (``net``, ``conv_filters``,
             ``vector_dim``, ...); the trunk after the extractor is SB3's ``net_arch``.
     """
 
-    def __init__(self, observation_space: spaces.Space, channels_last: bool = True, **network: Any) -> None:
+    def __init__(self, observation_space: spaces.Space, channels_last: bool = False, **network: Any) -> None:
         cfg = NetConfig(**network)
         spec = ObsSpec.from_space(_float_images(observation_space)).without(PRIVILEGED_KEY)
         encoder = build_encoder(spec, cfg, channels_last)

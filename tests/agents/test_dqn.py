@@ -125,3 +125,21 @@ def test_dqn_learns_cartpole(tmp_path):
     controller = PolicyController(load_policy(tmp_path))
     result, _ = evaluate(lambda s: controller, 10, 777, progress=False, env_id="CartPole-v1")
     assert result["mean_return"] > 150, result
+
+
+def test_a_policy_of_the_discrete_stairs_env_is_checked_with_its_env_arguments():
+    """The sweep's final evaluation refused a DQN trained with proprioception: the env check dropped
+    the env arguments of every flipper env but the two continuous ones."""
+    import gymnasium as gym
+
+    import flipper_rl  # noqa: F401  (registers the envs)
+    from flipper_rl.policies import check_env_for
+
+    env_id = "flipper_rl/FlipperStairsDiscrete-v0"
+    env = gym.make(env_id, proprioception=True)
+    agent = DQN(DQNConfig(network=NetConfig(conv_filters=(4, 8), hidden=(16,), vector_dim=8)),
+                ObsSpec.from_space(env.observation_space), env.action_space, np.random.SeedSequence(0), env_id)
+    env.close()
+    check_env_for(agent.policy(), env_id, {"proprioception": True})
+    with pytest.raises(ValueError, match="observations"):
+        check_env_for(agent.policy(), env_id, {})

@@ -29,3 +29,17 @@ def test_sb3_sac_with_the_extractor_builds_a_small_cnn_and_trains():
                                                                                 strict=True))
     action, _ = ours.predict(env.reset(seed=0)[0], deterministic=True)
     assert action.shape == (2,) and np.all(np.abs(action) <= 1)
+
+
+def test_sb3_ppo_builds_with_the_extractor_defaults():
+    """PPO's orthogonal initialisation writes the conv weights through a view: the extractor's default
+    layout must allow it (a channels_last default crashed PPO at construction)."""
+    from flipper_rl.sb3 import FlipperFeaturesExtractor
+
+    env = gym.make(flipper_rl.ENV_ID, max_episode_steps=20)
+    model = sb3.PPO("MultiInputPolicy", env, n_steps=16, batch_size=8, n_epochs=1, device="cpu", seed=0,
+                    policy_kwargs={"features_extractor_class": FlipperFeaturesExtractor,
+                                   "features_extractor_kwargs": {"conv_filters": (8, 16)}, "net_arch": [32]})
+    model.learn(16)
+    action, _ = model.predict(env.reset(seed=0)[0], deterministic=True)
+    assert action.shape == (2,)

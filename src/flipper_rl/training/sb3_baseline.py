@@ -87,7 +87,9 @@ def _model(cfg: SB3Config, env: gym.Env, out: Path):
             model.load_replay_buffer(out / REPLAY)
         return model
     policy_kwargs = {"features_extractor_class": FlipperFeaturesExtractor, "net_arch": list(cfg.net_arch),
-                     "features_extractor_kwargs": {"conv_filters": cfg.conv_filters, "vector_dim": cfg.vector_dim}}
+                     "features_extractor_kwargs": {"conv_filters": cfg.conv_filters, "vector_dim": cfg.vector_dim,
+                                                   # faster; PPO's orthogonal init needs the plain layout
+                                                   "channels_last": cfg.algo != "PPO"}}
     extra = {} if cfg.algo == "PPO" else {"buffer_size": cfg.buffer_size, "learning_starts": cfg.learning_starts}
     policy = "MultiInputPolicy" if isinstance(env.observation_space, gym.spaces.Dict) else "MlpPolicy"
     return cls(policy, env, seed=cfg.seed, policy_kwargs=policy_kwargs, device="cpu", verbose=0, **extra)
