@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from flipper_rl.training.curves import group_name, plot_curves
+from flipper_rl.training.curves import group_name, group_style, plot_curves
 from flipper_rl.training.logger import RunLogger
 
 
@@ -26,3 +26,10 @@ def test_seeds_group_and_plot(tmp_path):
         plot_curves(runs, tmp_path / "d.png", metrics=("eval/bogus",))
     with pytest.raises(ValueError, match="at least one"):
         plot_curves([], tmp_path / "e.png")
+
+
+def test_group_styles_stay_distinct_past_the_colour_cycle():
+    # The benchmark figure draws 12 settings: with colours alone the 11th repeated the 1st.
+    styles = [group_style(i) for i in range(40)]
+    assert len(set(styles)) == 40
+    assert group_style(0)[0] == group_style(10)[0] and group_style(0) != group_style(10)

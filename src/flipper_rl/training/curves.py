@@ -28,6 +28,15 @@ def group_name(run: Path | str) -> str:
     return SEED_SUFFIX.sub("", Path(run).resolve().name)
 
 
+LINE_STYLES = ("-", "--", ":", "-.")
+"""Past ten groups the colour cycle repeats, so the line style tells those groups apart."""
+
+
+def group_style(index: int) -> tuple[str, str]:
+    """(colour, line style) of the ``index``-th group: distinct for the first 40 groups."""
+    return f"C{index % 10}", LINE_STYLES[(index // 10) % len(LINE_STYLES)]
+
+
 def _series(run: Path, metric: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(env steps, wall-clock s, values) of ``metric`` at each evaluation of ``run``."""
     metrics = read_metrics(run)
@@ -75,9 +84,10 @@ def plot_curves(run_dirs: Sequence[Path | str], out_png: Path | str, metrics: Se
                 if any(np.isnan(x).any() for x in xs):
                     continue  # runs from before wall-clock logging have no time axis
                 grid, mean, lo, hi = _band(xs, [s[2] for s in series])
-                ax.plot(grid, mean, color=f"C{i % 10}", label=label, lw=1.5)
+                color, style = group_style(i)
+                ax.plot(grid, mean, color=color, ls=style, label=label, lw=1.5)
                 if len(runs) > 1:
-                    ax.fill_between(grid, lo, hi, color=f"C{i % 10}", alpha=0.2, lw=0)
+                    ax.fill_between(grid, lo, hi, color=color, alpha=0.2, lw=0)
         for col, xlabel in enumerate(("env steps", "wall-clock (min)")):
             ax = axes[row, col]
             ax.set_xlabel(xlabel)
