@@ -59,6 +59,24 @@ algo = "td3"
     cfg = run.config()
     assert cfg.loop.seed == 3 and cfg.env.env_kwargs["terrain"] == "heldout" and cfg.loop.total_steps == 100
     assert cfg.loop.torch_threads == 1
+    assert {r.cpus for r in sweep.runs} == {1.0}
+
+
+def test_a_run_may_reserve_its_own_cpus(tmp_path):
+    spec = _spec(tmp_path, """
+[sweep]
+cpus_per_run = 0.5
+[[runs]]
+name = "one"
+preset = "fast"
+[[runs]]
+name = "two-envs"
+preset = "scratch"
+cpus = 2
+set = {num_envs = 2}
+""")
+    sweep = load_sweep(spec, tmp_path / "out")
+    assert {r.out.name: r.cpus for r in sweep.runs} == {"one_s0": 0.5, "two-envs_s0": 2.0}
 
 
 @pytest.mark.parametrize("body, message", [
@@ -67,6 +85,10 @@ algo = "td3"
     ("[[runs]]\nname = 'a'\npreset = 'fast'\n[[runs]]\nname = 'a'\npreset = 'fast'", "name='a'"),
     ("[[runs]]\nname = 'a'\npreset = 'fast'\nset = {actor_lr = -1}", "actor_lr"),
     ("[[runs]]\nname = 'a'\npreset = 'nope'", "'a'.*nope"),
+    ("[[runs]]\nname = 'a'\npreset = 'fast'\ncpus = 0", "'a'.*cpus=0"),
+    ("[[runs]]\nname = 'a'\npreset = 'fast'\ncpus = 'two'", "cpus='two'"),
+    ("[[runs]]\nname = 'a'\npreset = 'fast'\ncpus = true", "cpus=True"),
+    ("[sweep]\ncpus_per_run = -1\n[[runs]]\nname = 'a'\npreset = 'fast'", "cpus_per_run=-1"),
     ("[sweep]\nthreads_per_run = 0\n[[runs]]\nname = 'a'\npreset = 'fast'", "threads_per_run"),
     ("[sweep]\nseeds = [0]", "no \\[\\[runs\\]\\]"),
     ("not toml [", "not valid TOML"),

@@ -16,6 +16,12 @@ A spec is a TOML file::
     set = {total_steps = 20000} # any config field, as --set
 
     [[runs]]
+    name = "two-envs"
+    preset = "scratch"
+    cpus = 2                    # optional: this run's Ray CPUs (a run with env subprocesses)
+    set = {num_envs = 2}
+
+    [[runs]]
     name = "sb3-ppo"
     sb3 = "PPO"                 # a Stable-Baselines3 baseline (PPO, SAC, TD3)
     set = {total_steps = 20000} # SB3Config fields (flipper_rl.training.sb3_baseline)
@@ -43,7 +49,7 @@ from flipper_rl.training.config import RunConfig, make_config, replace_fields
 FINAL_EVAL = "final_eval.json"
 """Written last by a sweep run: its final evaluation (the run is done)."""
 SWEEP_KEYS = {"seeds", "terrains", "cpus_per_run", "threads_per_run", "eval_episodes", "eval_terrains"}
-RUN_KEYS = {"name", "preset", "algo", "sb3", "set"}
+RUN_KEYS = {"name", "preset", "algo", "sb3", "set", "cpus"}
 
 
 @dataclass(frozen=True)
@@ -61,6 +67,8 @@ class SweepRun:
     eval_episodes: int
     eval_terrains: tuple[str, ...]
     sb3: str | None = None
+    cpus: float = 1.0
+    """Ray CPUs the run reserves (the spec's ``cpus`` of the run, else ``cpus_per_run``)."""
 
     def config(self):
         """The run's config (a RunConfig, or an SB3Config for a baseline): its saved one once
@@ -94,6 +102,7 @@ class Sweep:
 
     runs: tuple[SweepRun, ...]
     cpus_per_run: float = 1.0
+    """The default of the runs' ``cpus``."""
     extra: dict[str, Any] = field(default_factory=dict)
 
 
@@ -101,6 +110,13 @@ def _check_keys(where: str, got: dict, allowed: set[str]) -> None:
     unknown = sorted(set(got) - allowed)
     if unknown:
         raise ValueError(f"{where}: unknown key(s) {', '.join(unknown)}; allowed: {', '.join(sorted(allowed))}")
+
+
+def _cpus(where: str, value: Any) -> float:
+    """A run's Ray CPUs: a number > 0 (a cluster may have many more than this machine)."""
+    if isinstance(value, bool) or not (isinstance(value, int | float) and 0 < value <= (os.cpu_count() or 1) * 64):
+        raise ValueError(f"{where}={value!r}; allowed: a number > 0")
+    return float(value)
 
 
 def load_sweep(spec_path: Path | str, out_dir: Path | str) -> Sweep:
@@ -126,8 +142,7 @@ def load_sweep(spec_path: Path | str, out_dir: Path | str) -> Sweep:
     threads = settings.get("threads_per_run", 1)
     episodes = settings.get("eval_episodes", 100)
     eval_terrains = tuple(settings.get("eval_terrains", ["standard", "heldout"]))
-    if not (isinstance(cpus, int | float) and 0 < cpus <= (os.cpu_count() or 1) * 64):
-        raise ValueError(f"[sweep] cpus_per_run={cpus!r}; allowed: a number > 0")
+    cpus = _cpus("[sweep] cpus_per_run", cpus)
     if not (isinstance(threads, int) and 1 <= threads <= 256):
         raise ValueError(f"[sweep] threads_per_run={threads!r}; allowed: a whole number 1-256")
     if not (isinstance(episodes, int) and 0 <= episodes <= 100_000):
@@ -142,6 +157,7 @@ def load_sweep(spec_path: Path | str, out_dir: Path | str) -> Sweep:
         if not (isinstance(name, str) and name.replace("-", "").replace("_", "").isalnum()) or name in names:
             raise ValueError(f"[[runs]] #{i + 1}: name={name!r}; allowed: a new name of letters, digits, - and _")
         names.add(name)
+        _cpus(f"[[runs]] {name!r}: cpus", entry.get("cpus", cpus))
     # Seed-major order (every setting's first seed, then every setting's second, ...): Ray starts
     # tasks in submission order, so a sweep stopped part way holds a whole table of one seed.
     runs = []
@@ -151,13 +167,14 @@ def load_sweep(spec_path: Path | str, out_dir: Path | str) -> Sweep:
                 name = entry["name"]
                 label = name if terrain is None else f"{name}_{terrain}"
                 run = SweepRun(name, entry.get("preset"), entry.get("algo"), dict(entry.get("set", {})), seed,
-                               terrain, out / f"{label}_s{seed}", threads, episodes, eval_terrains, entry.get("sb3"))
+                               terrain, out / f"{label}_s{seed}", threads, episodes, eval_terrains, entry.get("sb3"),
+                               float(entry.get("cpus", cpus)))
                 try:
                     run.config()
                 except (ValueError, TypeError) as exc:
                     raise ValueError(f"[[runs]] {name!r} (seed {seed}, terrain {terrain}): {exc}") from None
                 runs.append(run)
-    return Sweep(tuple(runs), float(cpus))
+    return Sweep(tuple(runs), cpus)
 
 
 def run_one(run: SweepRun) -> dict[str, Any]:
@@ -208,8 +225,8 @@ def run_sweep(sweep: Sweep, address: str | None = None, progress: bool = True) -
     else:  # in-process local Ray with this machine's cores
         ray.init(num_cpus=os.cpu_count(), include_dashboard=False, log_to_driver=False)
     try:
-        task = ray.remote(num_cpus=sweep.cpus_per_run, max_retries=0)(run_one)
-        refs = [task.remote(r) for r in todo]
+        task = ray.remote(max_retries=0)(run_one)
+        refs = [task.options(num_cpus=r.cpus).remote(r) for r in todo]
         pending = list(refs)
         with tqdm(total=len(pending), unit="run", disable=not progress, desc="sweep") as bar:
             while pending:
