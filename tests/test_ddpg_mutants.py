@@ -14,12 +14,12 @@ import torch
 import torch.nn.functional as F
 from gymnasium import spaces
 
+from flipper_rl.agents.batch import Batch
 from flipper_rl.agents.ddpg import DDPG, DDPGConfig
 from flipper_rl.agents.networks import NetConfig, input_memory_format
 from flipper_rl.agents.noise import GaussianNoise, OUNoise
 from flipper_rl.agents.obs import BOX_KEY, PRIVILEGED_KEY, ObsSpec
 from flipper_rl.agents.protocol import Transition
-from flipper_rl.agents.replay import Batch
 
 OBS_SPACE = spaces.Box(-1.0, 1.0, (3,), np.float32)
 ACTION_SPACE = spaces.Box(np.array([-2.0, 0.0], np.float32), np.array([2.0, 1.0], np.float32))

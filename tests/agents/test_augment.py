@@ -6,8 +6,8 @@ import numpy as np
 import torch
 
 from flipper_rl.agents.augment import augment_batch, random_shift
+from flipper_rl.agents.batch import Batch
 from flipper_rl.agents.obs import ObsSpec
-from flipper_rl.agents.replay import Batch
 
 
 def test_random_shift_is_a_crop_of_the_padded_stack_with_one_offset_per_stack():

@@ -7,12 +7,12 @@ import pytest
 import torch
 from gymnasium import spaces
 
+from flipper_rl.agents.batch import Batch
 from flipper_rl.agents.dqn import DQN, DQNConfig
 from flipper_rl.agents.networks import NetConfig
 from flipper_rl.agents.obs import BOX_KEY, ObsSpec
 from flipper_rl.agents.policy import Policy, PolicyController, load_policy
 from flipper_rl.agents.qnet import DiscretePolicy, build_q_network
-from flipper_rl.agents.replay import Batch
 from flipper_rl.evaluation import evaluate
 from flipper_rl.storage import save_checkpoint
 from flipper_rl.training.config import make_config

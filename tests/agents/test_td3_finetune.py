@@ -7,9 +7,9 @@ import pytest
 import torch
 from gymnasium import spaces
 
+from flipper_rl.agents.batch import Batch
 from flipper_rl.agents.networks import NetConfig
 from flipper_rl.agents.obs import BOX_KEY, ObsSpec
-from flipper_rl.agents.replay import Batch
 from flipper_rl.agents.td3 import TD3, TD3Config
 from flipper_rl.storage import save_checkpoint
 

@@ -19,10 +19,10 @@ import torch
 from gymnasium import spaces
 
 from flipper_rl.agents import td3 as td3_module
+from flipper_rl.agents.batch import Batch
 from flipper_rl.agents.ddpg import DDPG, DDPGConfig
 from flipper_rl.agents.networks import NetConfig
 from flipper_rl.agents.obs import BOX_KEY, ObsSpec
-from flipper_rl.agents.replay import Batch
 from flipper_rl.agents.sac import SAC, SACConfig
 from flipper_rl.agents.td3 import TD3, TD3Config
 

@@ -27,5 +27,5 @@ def test_two_envs_fill_the_replay_with_both_streams_and_resume(tmp_path, synth_c
 
 def test_agents_that_read_the_env_need_one_env(tmp_path):
     cfg = make_config("climb", sets=["num_envs=2", "iterations=1", "episodes_per_iteration=1"])
-    with pytest.raises(ValueError, match="num_envs=1"):
+    with pytest.raises(ValueError, match=r"num_envs=2: \w+ reads the env.s true state.*num_envs=1"):
         train(cfg, tmp_path, progress=False)

@@ -13,8 +13,8 @@ import dataclasses
 import torch
 import torch.nn.functional as F
 
+from flipper_rl.agents.batch import Batch
 from flipper_rl.agents.obs import ObsSpec
-from flipper_rl.agents.replay import Batch
 
 
 def random_shift(depth: torch.Tensor, pad: int, generator: torch.Generator) -> torch.Tensor:

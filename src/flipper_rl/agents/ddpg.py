@@ -30,13 +30,14 @@ import torch
 import torch.nn.functional as F
 from gymnasium import spaces
 
+from flipper_rl.agents.batch import Batch
 from flipper_rl.agents.common import check_batch_fits, frozen, make_adam, make_target, soft_update, td_target  # noqa: F401
 from flipper_rl.agents.networks import NetConfig, build_actor, build_critic, input_memory_format
 from flipper_rl.agents.noise import make_noise
 from flipper_rl.agents.obs import ObsSpec, obs_to_tensors
 from flipper_rl.agents.policy import Policy, action_bounds
 from flipper_rl.agents.protocol import Transition
-from flipper_rl.agents.replay import Batch, ReplayBuffer
+from flipper_rl.agents.replay import ReplayBuffer
 from flipper_rl.validation import bounds, validate_fields
 
 

@@ -29,13 +29,14 @@ import torch
 import torch.nn.functional as F
 from gymnasium import spaces
 
+from flipper_rl.agents.batch import Batch
 from flipper_rl.agents.common import check_batch_fits, make_adam, make_target, soft_update, td_target
 from flipper_rl.agents.heads import UpdateSchedule, run_updates
 from flipper_rl.agents.networks import NetConfig, input_memory_format
 from flipper_rl.agents.obs import ObsSpec, obs_to_tensors
 from flipper_rl.agents.protocol import Transition
 from flipper_rl.agents.qnet import DiscretePolicy, build_q_network, discrete_actions, greedy
-from flipper_rl.agents.replay import Batch, ReplayBuffer
+from flipper_rl.agents.replay import ReplayBuffer
 from flipper_rl.validation import bounds, validate_fields
 
 

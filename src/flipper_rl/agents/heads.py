@@ -19,9 +19,10 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from flipper_rl.agents.batch import Batch
 from flipper_rl.agents.networks import Actor, NetConfig, build_actor, build_critic
 from flipper_rl.agents.obs import ObsSpec
-from flipper_rl.agents.replay import Batch, ReplayBuffer
+from flipper_rl.agents.replay import ReplayBuffer
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 """Range of the Gaussian's log standard deviation (pre-tanh units), as in CleanRL's SAC."""

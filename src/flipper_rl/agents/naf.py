@@ -28,6 +28,7 @@ import torch.nn.functional as F
 from gymnasium import spaces
 from torch import nn
 
+from flipper_rl.agents.batch import Batch
 from flipper_rl.agents.common import check_batch_fits, make_adam, make_target, soft_update, td_target
 from flipper_rl.agents.heads import UpdateSchedule, run_updates
 from flipper_rl.agents.networks import NetConfig, build_actor, build_encoder, input_memory_format, mlp
@@ -35,7 +36,7 @@ from flipper_rl.agents.noise import GaussianNoise
 from flipper_rl.agents.obs import PRIVILEGED_KEY, ObsSpec, obs_to_tensors
 from flipper_rl.agents.policy import Policy, action_bounds
 from flipper_rl.agents.protocol import Transition
-from flipper_rl.agents.replay import Batch, ReplayBuffer
+from flipper_rl.agents.replay import ReplayBuffer
 from flipper_rl.validation import bounds, validate_fields
 
 

@@ -33,42 +33,15 @@ transition, 115 MB for 45000 (float32 stacks would take 3.2 GB).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import torch
 
+from flipper_rl.agents.batch import Batch, batch_to
 from flipper_rl.agents.nstep import nstep_window
 from flipper_rl.agents.obs import ObsSpec, decode_codes
 from flipper_rl.depth_codec import encode_depth
-
-
-@dataclass
-class Batch:
-    """A sampled minibatch of float tensors (first dim = batch).
-
-    Attributes:
-        obs: Observation dict (depth in metres ``(B, T, H, W)``; vectors ``(B, d)``).
-        actions: ``(B, action_dim)`` actions in the agent's [-1, 1] scale.
-        rewards: ``(B, 1)``.
-        next_obs: Next-observation dict, same layout as ``obs``.
-        terminated: ``(B, 1)`` 1.0 where the episode ended in a terminal state
-            (no bootstrapping); truncated transitions carry 0.0.
-        discount: ``(B, 1)`` bootstrap discount of each sample (gamma^m of an n-step batch), or
-            None: one step, the agent's gamma.
-    """
-
-    obs: dict[str, torch.Tensor]
-    actions: torch.Tensor
-    rewards: torch.Tensor
-    next_obs: dict[str, torch.Tensor]
-    terminated: torch.Tensor
-    discount: torch.Tensor | None = None
-
-    def discounts(self, gamma: float) -> float | torch.Tensor:
-        """What multiplies the bootstrapped value: ``discount`` where set, else ``gamma``."""
-        return gamma if self.discount is None else self.discount
 
 
 class ReplayBuffer:
@@ -286,7 +259,7 @@ class ReplayBuffer:
             torch.index_select(tv["rewards"], 0, idx, out=batch.rewards)
         torch.index_select(tv["terminated"], 0, last, out=batch.terminated)
         if self.device.type != "cpu":
-            return _batch_to(batch, self.device)
+            return batch_to(batch, self.device)
         return batch
 
     # -------------------------------------------------------------- checkpoint
@@ -327,9 +300,3 @@ class ReplayBuffer:
         self._count, self._start, self._fcount = state["count"], state["start"], state["fcount"]
         self._open = None if state["open"] is None else list(state["open"])
         self._gen.set_state(state["generator"])
-
-
-def _batch_to(batch: Batch, device: torch.device) -> Batch:
-    return Batch({k: v.to(device) for k, v in batch.obs.items()}, batch.actions.to(device),
-                 batch.rewards.to(device), {k: v.to(device) for k, v in batch.next_obs.items()},
-                 batch.terminated.to(device), None if batch.discount is None else batch.discount.to(device))

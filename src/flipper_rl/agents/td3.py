@@ -42,6 +42,7 @@ import torch.nn.functional as F
 from gymnasium import spaces
 
 from flipper_rl.agents.augment import augment_batch
+from flipper_rl.agents.batch import Batch
 from flipper_rl.agents.common import check_batch_fits, frozen, make_adam, make_target, soft_update, td_target
 from flipper_rl.agents.heads import TwinCritic, UpdateSchedule, run_updates
 from flipper_rl.agents.networks import NetConfig, build_actor, input_memory_format
@@ -49,7 +50,7 @@ from flipper_rl.agents.noise import GaussianNoise
 from flipper_rl.agents.obs import PRIVILEGED_KEY, ObsSpec, obs_to_tensors
 from flipper_rl.agents.policy import Policy, action_bounds, load_policy
 from flipper_rl.agents.protocol import Transition
-from flipper_rl.agents.replay import Batch, ReplayBuffer
+from flipper_rl.agents.replay import ReplayBuffer
 from flipper_rl.shipped import policy_path
 from flipper_rl.storage import CheckpointError
 from flipper_rl.validation import bounds, validate_fields

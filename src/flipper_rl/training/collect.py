@@ -31,6 +31,12 @@ from flipper_rl.agents.protocol import Transition
 
 Learn = Callable[[int], None]
 
+SINGLE_ENV_ONLY = {
+    "needs_env": "reads the env's true state or chooses its flights",
+    "one_episode_at_a_time": "keeps the memory of the episode in progress and is not told which env it acts for",
+}
+"""Agent flags that :class:`VectorEnvs` refuses, and why (said in the error)."""
+
 
 class SingleEnv:
     """One env in this process (the default)."""
@@ -67,12 +73,10 @@ class VectorEnvs:
 
     def __init__(self, make: Callable[[], gym.Env], num_envs: int, rng: np.random.Generator,
                  to_env: Callable[[np.ndarray], Any], agent) -> None:
-        if getattr(agent, "needs_env", False):
-            raise ValueError(f"num_envs={num_envs}: {type(agent).__name__} reads the env's true state or "
-                             "chooses its flights, which only works with num_envs=1")
-        if getattr(agent, "one_episode_at_a_time", False):
-            raise ValueError(f"num_envs={num_envs}: {type(agent).__name__} keeps the memory of the episode in "
-                             "progress and is not told which env it acts for, which only works with num_envs=1")
+        for flag, why in SINGLE_ENV_ONLY.items():
+            if getattr(agent, flag, False):
+                raise ValueError(f"num_envs={num_envs}: {type(agent).__name__} {why}, which only works with "
+                                 "num_envs=1")
         self.num_envs, self.to_env = num_envs, to_env
         self.envs = gym.vector.AsyncVectorEnv([make for _ in range(num_envs)],
                                               autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
