@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
+from flipper_rl.training.curves import band
 from flipper_rl.training.logger import RunLogger, read_metrics
-from flipper_rl.training.plot import plot_runs
+from flipper_rl.training.plot import group_runs, plot_runs
 
 
 def _fake_run(path, scale):
@@ -42,3 +44,21 @@ def test_plot_errors(tmp_path):
     with pytest.raises(ValueError, match="labels must match run_dirs"):
         plot_runs([tmp_path / "a"], tmp_path / "x.png", labels=["a", "b"])
     assert not (tmp_path / "x.png").exists()
+
+
+def test_seeds_of_one_setting_are_one_band(tmp_path):
+    runs = [tmp_path / n for n in ("sac_s0", "sac_s1", "td3_s0")]
+    for i, run in enumerate(runs):
+        _fake_run(run, 1.0 + i)
+    assert group_runs(runs) == {"sac": runs[:2], "td3": runs[2:]}
+    assert group_runs(runs, ["x", "x", "y"]) == {"x": runs[:2], "y": runs[2:]}
+    out = plot_runs(runs, tmp_path / "bands.png")
+    assert out.stat().st_size > 10_000
+
+
+def test_band_is_mean_and_spread_of_the_seeds_still_running():
+    # seed a evaluated at 0, 10, 20; seed b only up to 10 (it stopped earlier)
+    grid, mean, lo, hi = band([np.array([0.0, 10.0, 20.0]), np.array([0.0, 10.0])],
+                              [np.array([0.0, 1.0, 2.0]), np.array([2.0, 3.0])])
+    assert list(grid) == [0.0, 10.0, 20.0]
+    assert list(mean) == [1.0, 2.0, 2.0] and list(lo) == [0.0, 1.0, 2.0] and list(hi) == [2.0, 3.0, 2.0]

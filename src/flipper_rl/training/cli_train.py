@@ -86,10 +86,11 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
 
     @app.command("plot")
     def plot_cmd(
-        runs: Annotated[list[Path], typer.Argument(help="Run directories to compare.")],
+        runs: Annotated[list[Path], typer.Argument(help="Run directories to compare (name_s0, name_s1, ... "
+                                                    "form one band).")],
         out: Annotated[Path, typer.Option(help="Output PNG.")],
     ) -> None:
-        """Critic loss / Q value (paper figs 4-5), episode return and success per run."""
+        """Critic loss / Q value (paper figs 4-5), episode return and success per run, seeds as mean and band."""
         from flipper_rl.training.plot import plot_runs
 
         try:

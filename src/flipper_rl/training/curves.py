@@ -49,7 +49,7 @@ def _series(run: Path, metric: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     return steps, walls, values
 
 
-def _band(xs: list[np.ndarray], ys: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def band(xs: list[np.ndarray], ys: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Mean, min and max over the runs that reached each point of a common grid (a run that
     stopped earlier drops out of the statistics past its last evaluation)."""
     grid = np.unique(np.concatenate(xs))
@@ -83,7 +83,7 @@ def plot_curves(run_dirs: Sequence[Path | str], out_png: Path | str, metrics: Se
                 xs = [x_of(s) for s in series]
                 if any(np.isnan(x).any() for x in xs):
                     continue  # runs from before wall-clock logging have no time axis
-                grid, mean, lo, hi = _band(xs, [s[2] for s in series])
+                grid, mean, lo, hi = band(xs, [s[2] for s in series])
                 color, style = group_style(i)
                 ax.plot(grid, mean, color=color, ls=style, label=label, lw=1.5)
                 if len(runs) > 1:

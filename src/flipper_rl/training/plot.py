@@ -1,4 +1,9 @@
-"""The paper's figures 4/5 (critic loss, Q value vs training steps) for any set of runs."""
+"""The paper's figures 4/5 (critic loss, Q value vs training steps) for any set of runs.
+
+Runs whose directory names differ only by a seed suffix (``sac_s0``, ``sac_s1``; or runs given
+the same label) are drawn as one band: the mean over seeds and the lowest-highest seed, as
+:mod:`flipper_rl.training.curves` does for the evaluation curves.
+"""
 
 from __future__ import annotations
 
@@ -9,6 +14,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from flipper_rl.training.curves import band, group_name, group_style
 from flipper_rl.training.logger import read_metrics
 
 PANELS = (
@@ -31,12 +37,37 @@ def _smooth(values: np.ndarray, window: int) -> np.ndarray:
     return (csum[idx] - csum[lo]) / (idx - lo)
 
 
+def group_runs(run_dirs: Sequence[Path | str], labels: Sequence[str] | None = None) -> dict[str, list[Path]]:
+    """Label -> runs: the given labels, else each directory's name without its seed suffix.
+
+    Raises:
+        ValueError: Labels that do not match the runs one to one.
+    """
+    if labels is not None and len(labels) != len(run_dirs):
+        raise ValueError("labels must match run_dirs one to one")
+    groups: dict[str, list[Path]] = {}
+    for i, run in enumerate(run_dirs):
+        groups.setdefault(labels[i] if labels is not None else group_name(run), []).append(Path(run))
+    return groups
+
+
+def _draw(ax, series: list[tuple[np.ndarray, np.ndarray]], color: str, style: str, label: str,
+          marker: str = "") -> None:
+    """One run as a line (``marker``: as markers); several as their mean and min-max band."""
+    if len(series) == 1:
+        ax.plot(*series[0], marker or style, color=color, label=label, lw=1.2, ms=4)
+        return
+    grid, mean, lo, hi = band([x for x, _ in series], [y for _, y in series])
+    ax.plot(grid, mean, marker or style, color=color, label=label, lw=1.2, ms=4)
+    ax.fill_between(grid, lo, hi, color=color, alpha=0.2, lw=0)
+
+
 def plot_runs(run_dirs: Sequence[Path | str], out_png: Path | str,
               labels: Sequence[str] | None = None) -> Path:
-    """Plot critic loss (log y), Q value, episode return and success of each run.
+    """Plot critic loss (log y), Q value, episode return and success of each run (or seed band).
 
-    One labelled curve per run (label: the run directory's name unless
-    ``labels`` is given). Evaluation returns / success appear as markers.
+    One labelled curve per group of runs (:func:`group_runs`). Evaluation returns / success
+    appear as markers.
 
     Raises:
         FileNotFoundError: A run directory without ``metrics.csv``.
@@ -44,29 +75,33 @@ def plot_runs(run_dirs: Sequence[Path | str], out_png: Path | str,
     """
     if not run_dirs:
         raise ValueError("plot_runs needs at least one run directory")
-    if labels is not None and len(labels) != len(run_dirs):
-        raise ValueError("labels must match run_dirs one to one")
+    groups = group_runs(run_dirs, labels)
     fig = Figure(figsize=(12, 8), layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(2, 2).ravel()
-    for i, run in enumerate(run_dirs):
-        metrics = read_metrics(Path(run))
-        label = labels[i] if labels is not None else Path(run).resolve().name
-        color = f"C{i % 10}"
+    for i, (label, runs) in enumerate(groups.items()):
+        all_metrics = [read_metrics(run) for run in runs]
+        shown = label if len(runs) == 1 else f"{label} ({len(runs)} seeds)"
+        color, style = group_style(i)
         for ax, (key, title, logy, window) in zip(axes, PANELS, strict=True):
             ax.set_title(title)
-            key = key if key in metrics else FALLBACK.get(key, key)
-            if key in metrics:
-                steps, values = metrics[key]
-                if logy:
-                    keep = values > 0
-                    steps, values = steps[keep], values[keep]
-                ax.plot(steps, _smooth(values, window), color=color, label=label, lw=1.2)
-            eval_key = {"train/episode_return": "eval/return",
-                        "train/success": "eval/success_rate"}.get(key)
-            if eval_key in metrics:
-                ax.plot(*metrics[eval_key], "o", color=color, ms=4,
-                        label=f"{label} (eval)")
+            series, evals = [], []
+            eval_key = {"train/episode_return": "eval/return", "train/success": "eval/success_rate"}.get(key)
+            for metrics in all_metrics:
+                own = key if key in metrics else FALLBACK.get(key, key)
+                if own in metrics:
+                    steps, values = metrics[own]
+                    if logy:
+                        keep = values > 0
+                        steps, values = steps[keep], values[keep]
+                    if len(steps):
+                        series.append((steps, _smooth(values, window)))
+                if eval_key in metrics:
+                    evals.append(metrics[eval_key])
+            if series:
+                _draw(ax, series, color, style, shown)
+            if evals:
+                _draw(ax, evals, color, style, f"{shown} (eval)", marker="o")
             if logy:
                 ax.set_yscale("log")
     for ax in axes:
