@@ -33,10 +33,13 @@ def test_presets():
     finetune = make_config("finetune")
     assert finetune.algo == "td3" and finetune.agent.init_policy == "pretrained-dagger" and finetune.agent.bc_alpha > 0
     assert finetune.env.reward == "paper" and finetune.agent.asymmetric_critic
+    qf = make_config("finetune-qf")
+    assert qf.agent.bc_q_filter and not finetune.agent.bc_q_filter and qf.env.eval_env_kwargs == {"terrain": "train"}
+    assert qf.agent.init_policy == finetune.agent.init_policy and qf.env.env_kwargs == finetune.env.env_kwargs
     recurrent = make_config("recurrent")
     assert recurrent.algo == "rsac" and recurrent.loop.num_envs == 1 and not recurrent.agent.network.critic_depth
     assert recurrent.env.env_kwargs == scratch.env.env_kwargs and recurrent.agent.network == scratch.agent.network
-    assert set(PRESETS) == {"paper", "fast", "climb", "scratch", "climb-multi", "finetune", "recurrent"}
+    assert set(PRESETS) == {"paper", "fast", "climb", "scratch", "climb-multi", "finetune", "finetune-qf", "recurrent"}
     assert make_config() == fast  # no preset and no algo: fast
     assert make_config(algo="ddpg").agent.actor_lr == 1e-4
 

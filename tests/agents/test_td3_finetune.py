@@ -72,8 +72,8 @@ def test_the_actor_waits_for_the_critic_warm_up(start):
     assert not torch.equal(_actions(agent, obs), before)
 
 
-def _moved(path, bc_alpha: float) -> float:
-    agent = _agent(path, policy_delay=1, actor_delay_updates=200, bc_alpha=bc_alpha, actor_lr=1e-3)
+def _moved(path, bc_alpha: float, **kw) -> float:
+    agent = _agent(path, policy_delay=1, actor_delay_updates=200, bc_alpha=bc_alpha, actor_lr=1e-3, **kw)
     batch = _batch()
     for _ in range(260):  # 200 critic-only steps, then 60 with the actor
         agent.gradient_step(batch)
@@ -95,8 +95,36 @@ def test_bc_is_logged_and_the_anchor_stays_frozen(start):
     assert torch.equal(agent.anchor(obs), _actions(original, obs))
 
 
+def test_the_q_filter_imitates_only_where_the_critic_prefers_the_teacher(start):
+    _, path = start
+    batch = _batch()
+    # at the start the actor is the teacher: nothing is imitated
+    fresh = _agent(path, policy_delay=1, bc_alpha=1.0, bc_q_filter=True)
+    assert float(fresh.gradient_step(batch)["bc_kept"]) == 0.0
+    # an actor moved off the teacher, and a critic that (at this learning rate) stays as it is
+    agent = _agent(path, policy_delay=1, bc_alpha=1.0, bc_q_filter=True, critic_lr=1e-12)
+    with torch.no_grad():
+        for p in agent.actor.parameters():
+            p.add_(0.3 * torch.randn(p.shape, generator=torch.Generator().manual_seed(p.numel())))
+        mu, pi0 = agent.actor(batch.obs), agent.anchor(batch.obs)
+        prefers_teacher = (agent.critic.q1(batch.obs, pi0) > agent.critic.q1(batch.obs, mu)).float()
+        expected = (((mu - pi0) ** 2).mean(-1, keepdim=True) * prefers_teacher).mean()
+    metrics = agent.gradient_step(batch)
+    assert 0.0 < float(prefers_teacher.mean()) < 1.0  # some samples each way
+    assert float(metrics["bc_kept"]) == pytest.approx(float(prefers_teacher.mean()))
+    assert float(metrics["bc_loss"]) == pytest.approx(float(expected), rel=1e-4)
+
+
+def test_the_q_filter_lets_the_actor_leave_the_teacher_further(start):
+    _, path = start
+    plain = _moved(path, bc_alpha=0.5)
+    filtered = _moved(path, bc_alpha=0.5, bc_q_filter=True)
+    assert filtered > plain
+
+
 @pytest.mark.parametrize("kw, message", [
     (dict(bc_alpha=1.0), "bc_alpha=1.0 needs init_policy"),
+    (dict(bc_q_filter=True), "bc_q_filter=True needs bc_alpha"),
     (dict(init_policy="no/such/run"), "init_policy='no/such/run'"),
     (dict(init_policy="pretrained-nothing"), "init_policy='pretrained-nothing'"),
 ])

@@ -22,7 +22,11 @@ Fine-tuning a trained policy (``init_policy``, e.g. the DAgger controller): the 
 target start as that policy's actor, and with ``bc_alpha`` > 0 the actor loss is TD3+BC's
 (Fujimoto & Gu 2021) with the frozen starting policy pi_0 as the behaviour to stay near:
 ``-bc_alpha * Q1(s, mu(s)) / mean|Q1| + mean((mu(s) - pi_0(s))^2)``; Q is normalised so that
-``bc_alpha`` weighs the two terms whatever the reward's scale. ``actor_delay_updates`` critic
+``bc_alpha`` weighs the two terms whatever the reward's scale. With ``bc_q_filter`` the BC term
+counts only on the samples where the critic still rates the starting policy's action above the
+actor's, Q1(s, pi_0(s)) > Q1(s, mu(s)) (the Q-filter of Nair et al. 2018): the actor may leave the
+teacher where the critic has found better, and is pulled back where it has drifted to worse.
+``actor_delay_updates`` critic
 steps come first, with the actor frozen: a fresh critic's gradient would otherwise first undo
 what the starting policy knows.
 
@@ -104,6 +108,8 @@ class TD3Config:
     bc_alpha: float = field(default=0.0, metadata=bounds(ge=0, le=1e6))
     """TD3+BC weight of the normalised Q term against staying near the starting policy (0: plain TD3;
     needs ``init_policy``)."""
+    bc_q_filter: bool = False
+    """Apply the BC term only where Q1(s, pi_0(s)) > Q1(s, mu(s)) (Nair et al. 2018; needs ``bc_alpha``)."""
     actor_delay_updates: int = field(default=0, metadata=bounds(ge=0, le=1_000_000_000))
     """Critic-only gradient steps before the actor learns (critic warm-up for a fine-tuning)."""
 
@@ -113,6 +119,8 @@ class TD3Config:
             raise ValueError(f"network={self.network!r} is not a NetConfig")
         if self.bc_alpha > 0 and not self.init_policy:
             raise ValueError(f"bc_alpha={self.bc_alpha} needs init_policy (the policy to stay near)")
+        if self.bc_q_filter and self.bc_alpha <= 0:
+            raise ValueError("bc_q_filter=True needs bc_alpha > 0 (a BC term to filter)")
         check_batch_fits(self)
 
 
@@ -254,7 +262,13 @@ class TD3:
         else:  # TD3+BC around the starting policy
             with torch.no_grad():
                 anchor_action = self.anchor(batch.obs)
-            bc_loss = F.mse_loss(mu, anchor_action)
+            if self.cfg.bc_q_filter:  # imitate only where the critic still prefers the teacher
+                with torch.no_grad():
+                    keep = (self.critic.q1(batch.obs, anchor_action) > q).float()
+                bc_loss = (((mu - anchor_action) ** 2).mean(-1, keepdim=True) * keep).mean()
+                metrics["bc_kept"] = keep.mean()
+            else:
+                bc_loss = F.mse_loss(mu, anchor_action)
             actor_loss = -self.cfg.bc_alpha * q.mean() / q.abs().mean().detach().clamp_min(1e-6) + bc_loss
             metrics["bc_loss"] = bc_loss.detach()
         self.actor_opt.zero_grad(set_to_none=True)
