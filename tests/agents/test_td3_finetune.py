@@ -107,7 +107,7 @@ def test_the_q_filter_imitates_only_where_the_critic_prefers_the_teacher(start):
         for p in agent.actor.parameters():
             p.add_(0.3 * torch.randn(p.shape, generator=torch.Generator().manual_seed(p.numel())))
         mu, pi0 = agent.actor(batch.obs), agent.anchor(batch.obs)
-        prefers_teacher = (agent.critic.q1(batch.obs, pi0) > agent.critic.q1(batch.obs, mu)).float()
+        prefers_teacher = (agent.critic.min_q(batch.obs, pi0) > agent.critic.min_q(batch.obs, mu)).float()
         expected = (((mu - pi0) ** 2).mean(-1, keepdim=True) * prefers_teacher).mean()
     metrics = agent.gradient_step(batch)
     assert 0.0 < float(prefers_teacher.mean()) < 1.0  # some samples each way

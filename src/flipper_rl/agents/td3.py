@@ -23,9 +23,12 @@ target start as that policy's actor, and with ``bc_alpha`` > 0 the actor loss is
 (Fujimoto & Gu 2021) with the frozen starting policy pi_0 as the behaviour to stay near:
 ``-bc_alpha * Q1(s, mu(s)) / mean|Q1| + mean((mu(s) - pi_0(s))^2)``; Q is normalised so that
 ``bc_alpha`` weighs the two terms whatever the reward's scale. With ``bc_q_filter`` the BC term
-counts only on the samples where the critic still rates the starting policy's action above the
-actor's, Q1(s, pi_0(s)) > Q1(s, mu(s)) (the Q-filter of Nair et al. 2018): the actor may leave the
-teacher where the critic has found better, and is pulled back where it has drifted to worse.
+counts only on the samples where the critics still rate the starting policy's action above the
+actor's, min(Q1, Q2)(s, pi_0(s)) > min(Q1, Q2)(s, mu(s)) (the Q-filter of Nair et al. 2018): the
+actor may leave the teacher where the critics have found better, and is pulled back where it has
+drifted to worse. The clipped double-Q value, not Q1: the actor climbs Q1's errors, so a filter on
+Q1 alone rated the drifting actor above the teacher on 90-95 % of the samples while its success fell
+from 1.00 to 0.10 (docs/results.md).
 ``actor_delay_updates`` critic
 steps come first, with the actor frozen: a fresh critic's gradient would otherwise first undo
 what the starting policy knows.
@@ -109,7 +112,7 @@ class TD3Config:
     """TD3+BC weight of the normalised Q term against staying near the starting policy (0: plain TD3;
     needs ``init_policy``)."""
     bc_q_filter: bool = False
-    """Apply the BC term only where Q1(s, pi_0(s)) > Q1(s, mu(s)) (Nair et al. 2018; needs ``bc_alpha``)."""
+    """Apply the BC term only where min(Q1, Q2) rates pi_0(s) above mu(s) (Nair et al. 2018; needs ``bc_alpha``)."""
     actor_delay_updates: int = field(default=0, metadata=bounds(ge=0, le=1_000_000_000))
     """Critic-only gradient steps before the actor learns (critic warm-up for a fine-tuning)."""
 
@@ -264,7 +267,7 @@ class TD3:
                 anchor_action = self.anchor(batch.obs)
             if self.cfg.bc_q_filter:  # imitate only where the critic still prefers the teacher
                 with torch.no_grad():
-                    keep = (self.critic.q1(batch.obs, anchor_action) > q).float()
+                    keep = (self.critic.min_q(batch.obs, anchor_action) > self.critic.min_q(batch.obs, mu)).float()
                 bc_loss = (((mu - anchor_action) ** 2).mean(-1, keepdim=True) * keep).mean()
                 metrics["bc_kept"] = keep.mean()
             else:
