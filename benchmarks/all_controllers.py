@@ -1,0 +1,89 @@
+"""One table of every controller (docs/results.md), assembled from the committed evaluation records.
+
+Run: .venv/bin/python benchmarks/all_controllers.py [--out docs/all_controllers.md]
+
+No episode is re-run: every figure comes from a record that an evaluation command wrote (each
+source says which): the reference and DAgger rows from `benchmarks/results_table.py`'s JSON files
+(`docs/results*.json`), the shipped controllers from their model cards
+(`src/flipper_rl/pretrained/*.json`, `flipper-rl eval --json`), and the benchmark settings from the
+sweep's `final_eval.json` files (`docs/runs/future_work/`, mean over the seeds done). All are 100
+seeded episodes (seeds 0-99) per terrain.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+DOCS = ROOT / "docs"
+CARDS = ROOT / "src" / "flipper_rl" / "pretrained"
+TERRAINS = ("standard", "heldout")
+REFERENCE_ROWS = (  # (file, key, label, how it was made)
+    ("results.json", "flat", "flat", "reference (flippers level)"),
+    ("results.json", "paper-posture", "paper-posture", "reference (front +90, rear -90)"),
+    ("results.json", "random", "random", "reference (random actions)"),
+    ("results.json", "scripted", "scripted", "reference (reads the true pose and the flight)"),
+    ("results_c.json", "paper DDPG 2D (final)", "paper DDPG 2D, 15k steps", "RL, the paper's DDPG"),
+    ("results_d.json", "paper DDPG 3D (final)", "paper DDPG 3D, 15k steps", "RL, the paper's DDPG"),
+    ("results.json", "bc-only", "behaviour cloning only", "imitation of the scripted controller"),
+)
+
+
+def _cells(evals: list[dict]) -> list[str]:
+    """success / flips / time / sq gyro of one terrain, as the mean over ``evals`` (seeds)."""
+    def mean(key: str, fmt: str) -> str:
+        values = [e[key] for e in evals if e.get(key) is not None]
+        return fmt.format(float(np.mean(values))) if values else "-"
+    return [mean("success_rate", "{:.2f}"), mean("flip_rate", "{:.2f}"), mean("mean_time_to_goal_s", "{:.1f}"),
+            mean("mean_sq_gyro", "{:.4f}")]
+
+
+def rows() -> list[tuple[str, str, str, list[dict], list[dict]]]:
+    """(controller, how it was made, source, standard evals, held-out evals) of every row."""
+    out = []
+    for file, key, label, how in REFERENCE_ROWS:
+        record = json.loads((DOCS / file).read_text())[key]
+        out.append((label, how, f"docs/{file}", [record["standard"]], [record["heldout"]]))
+    for card_path in sorted(CARDS.glob("*.json")):
+        card = json.loads(card_path.read_text())
+        names = ", ".join([card["name"], *card.get("aliases", [])])
+        ev = card["eval"]
+        how = card["algorithm"].split(";")[0].split(":")[0]
+        out.append((f"`{names}` (shipped)", how, f"pretrained/{card_path.name}", [ev["standard"]], [ev["heldout"]]))
+    sweep = DOCS / "runs" / "future_work"
+    groups: dict[str, list[dict]] = defaultdict(list)
+    for final in sorted(sweep.glob("*/final_eval.json")):
+        groups[final.parent.name.rsplit("_s", 1)[0]].append(json.loads(final.read_text()))
+    for name, finals in groups.items():
+        out.append((f"{name} (benchmark, {len(finals)} seed{'s' * (len(finals) > 1)})",
+                    f"{finals[0]['algo']}, {finals[0]['steps']:,} env steps", "docs/runs/future_work",
+                    [f["eval"]["standard"] for f in finals], [f["eval"]["heldout"] for f in finals]))
+    return out
+
+
+def table() -> str:
+    head = ["controller", "how it was made"] + [f"{t} {c}" for t in TERRAINS
+                                                for c in ("success", "flips", "time (s)", "sq gyro")] + ["source"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for label, how, source, standard, heldout in rows():
+        lines.append("| " + " | ".join([label, how, *_cells(standard), *_cells(heldout), source]) + " |")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--out", type=Path)
+    args = parser.parse_args()
+    text = table()
+    print(text)
+    if args.out:
+        args.out.write_text(text + "\n")
+
+
+if __name__ == "__main__":
+    main()
