@@ -14,10 +14,11 @@ from __future__ import annotations
 
 import argparse
 import json
-from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
+
+from flipper_rl.training.report import collect
 
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"
@@ -55,11 +56,10 @@ def rows() -> list[tuple[str, str, str, list[dict], list[dict]]]:
         ev = card["eval"]
         how = card["algorithm"].split(";")[0].split(":")[0]
         out.append((f"`{names}` (shipped)", how, f"pretrained/{card_path.name}", [ev["standard"]], [ev["heldout"]]))
-    sweep = DOCS / "runs" / "future_work"
-    groups: dict[str, list[dict]] = defaultdict(list)
-    for final in sorted(sweep.glob("*/final_eval.json")):
-        groups[final.parent.name.rsplit("_s", 1)[0]].append(json.loads(final.read_text()))
-    for name, finals in groups.items():
+    for name, runs in collect(DOCS / "runs" / "future_work").items():  # the benchmark report's grouping
+        finals = [r["final"] for r in runs if r["final"]]
+        if not finals:
+            continue
         out.append((f"{name} (benchmark, {len(finals)} seed{'s' * (len(finals) > 1)})",
                     f"{finals[0]['algo']}, {finals[0]['steps']:,} env steps", "docs/runs/future_work",
                     [f["eval"]["standard"] for f in finals], [f["eval"]["heldout"] for f in finals]))

@@ -34,7 +34,6 @@ class Batch:
         return gamma if self.discount is None else self.discount
 
 
-
 def batch_to(batch: Batch, device: torch.device) -> Batch:
     """A copy of ``batch`` on ``device``."""
     return Batch({k: v.to(device) for k, v in batch.obs.items()}, batch.actions.to(device),

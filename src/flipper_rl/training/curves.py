@@ -28,6 +28,20 @@ def group_name(run: Path | str) -> str:
     return SEED_SUFFIX.sub("", Path(run).resolve().name)
 
 
+def group_runs(run_dirs: Sequence[Path | str], labels: Sequence[str] | None = None) -> dict[str, list[Path]]:
+    """Label -> runs: the given labels, else each directory's name without its seed suffix.
+
+    Raises:
+        ValueError: Labels that do not match the runs one to one.
+    """
+    if labels is not None and len(labels) != len(run_dirs):
+        raise ValueError("labels must match run_dirs one to one")
+    groups: dict[str, list[Path]] = {}
+    for i, run in enumerate(run_dirs):
+        groups.setdefault(labels[i] if labels is not None else group_name(run), []).append(Path(run))
+    return groups
+
+
 LINE_STYLES = ("-", "--", ":", "-.")
 """Past ten groups the colour cycle repeats, so the line style tells those groups apart."""
 
@@ -68,9 +82,7 @@ def plot_curves(run_dirs: Sequence[Path | str], out_png: Path | str, metrics: Se
     """
     if not run_dirs:
         raise ValueError("plot_curves needs at least one run directory")
-    groups: dict[str, list[Path]] = {}
-    for run in run_dirs:
-        groups.setdefault(group_name(run), []).append(Path(run))
+    groups = group_runs(run_dirs)
     fig = Figure(figsize=(12, 4 * len(metrics)), layout="constrained")
     FigureCanvasAgg(fig)
     axes = np.atleast_2d(fig.subplots(len(metrics), 2))

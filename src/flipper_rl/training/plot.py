@@ -14,7 +14,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from flipper_rl.training.curves import band, group_name, group_style
+from flipper_rl.training.curves import band, group_runs, group_style
 from flipper_rl.training.logger import read_metrics
 
 PANELS = (
@@ -37,20 +37,6 @@ def _smooth(values: np.ndarray, window: int) -> np.ndarray:
     return (csum[idx] - csum[lo]) / (idx - lo)
 
 
-def group_runs(run_dirs: Sequence[Path | str], labels: Sequence[str] | None = None) -> dict[str, list[Path]]:
-    """Label -> runs: the given labels, else each directory's name without its seed suffix.
-
-    Raises:
-        ValueError: Labels that do not match the runs one to one.
-    """
-    if labels is not None and len(labels) != len(run_dirs):
-        raise ValueError("labels must match run_dirs one to one")
-    groups: dict[str, list[Path]] = {}
-    for i, run in enumerate(run_dirs):
-        groups.setdefault(labels[i] if labels is not None else group_name(run), []).append(Path(run))
-    return groups
-
-
 def _draw(ax, series: list[tuple[np.ndarray, np.ndarray]], color: str, style: str, label: str,
           marker: str = "") -> None:
     """One run as a line (``marker``: as markers); several as their mean and min-max band."""
@@ -66,8 +52,8 @@ def plot_runs(run_dirs: Sequence[Path | str], out_png: Path | str,
               labels: Sequence[str] | None = None) -> Path:
     """Plot critic loss (log y), Q value, episode return and success of each run (or seed band).
 
-    One labelled curve per group of runs (:func:`group_runs`). Evaluation returns / success
-    appear as markers.
+    One labelled curve per group of runs (:func:`~flipper_rl.training.curves.group_runs`).
+    Evaluation returns / success appear as markers.
 
     Raises:
         FileNotFoundError: A run directory without ``metrics.csv``.

@@ -151,13 +151,14 @@ def load_sweep(spec_path: Path | str, out_dir: Path | str) -> Sweep:
     if not entries:
         raise ValueError(f"sweep spec {path}: no [[runs]]")
     names: set[str] = set()
+    run_cpus: dict[str, float] = {}
     for i, entry in enumerate(entries):
         _check_keys(f"[[runs]] #{i + 1}", entry, RUN_KEYS)
         name = entry.get("name")
         if not (isinstance(name, str) and name.replace("-", "").replace("_", "").isalnum()) or name in names:
             raise ValueError(f"[[runs]] #{i + 1}: name={name!r}; allowed: a new name of letters, digits, - and _")
         names.add(name)
-        _cpus(f"[[runs]] {name!r}: cpus", entry.get("cpus", cpus))
+        run_cpus[name] = _cpus(f"[[runs]] {name!r}: cpus", entry.get("cpus", cpus))
     # Seed-major order (every setting's first seed, then every setting's second, ...): Ray starts
     # tasks in submission order, so a sweep stopped part way holds a whole table of one seed.
     runs = []
@@ -168,7 +169,7 @@ def load_sweep(spec_path: Path | str, out_dir: Path | str) -> Sweep:
                 label = name if terrain is None else f"{name}_{terrain}"
                 run = SweepRun(name, entry.get("preset"), entry.get("algo"), dict(entry.get("set", {})), seed,
                                terrain, out / f"{label}_s{seed}", threads, episodes, eval_terrains, entry.get("sb3"),
-                               float(entry.get("cpus", cpus)))
+                               run_cpus[name])
                 try:
                     run.config()
                 except (ValueError, TypeError) as exc:
