@@ -89,10 +89,26 @@ def report(sweep_dir: Path | str, figure: Path | str | None = None) -> str:
                 _spread([r["final"]["wall_s"] / 60 for r in done], "{:.0f}")]
         lines.append("| " + " | ".join(row) + " |")
     if figure is not None:
-        runs = [r["dir"] for rs in groups.values() for r in rs if (r["dir"] / "metrics.csv").is_file()]
-        if runs:  # the evaluation metrics every run logs (a Pendulum run has no success rate)
-            logged = set.intersection(*(set(read_metrics(run)) for run in runs))
-            metrics = [m for m in ("eval/success_rate", "eval/return") if m in logged]
-            if metrics:
-                plot_curves(runs, figure, metrics)
+        lines += _figure(groups, figure)
     return "\n".join(lines)
+
+
+def _figure(groups: dict[str, list[dict[str, Any]]], figure: Path | str) -> list[str]:
+    """Draw the curves of every run that has logged an evaluation; a note on those left out.
+
+    A partly finished sweep has runs that have not evaluated yet (just started, or started
+    elsewhere): they are left out of the figure, never the reason for drawing none.
+    """
+    logged = {r["dir"]: set(read_metrics(r["dir"])) for rs in groups.values() for r in rs
+              if (r["dir"] / "metrics.csv").is_file()}
+    evaluated = {run: keys for run, keys in logged.items() if any(k.startswith("eval/") for k in keys)}
+    left_out = sorted(r["dir"].name for rs in groups.values() for r in rs if r["dir"] not in evaluated)
+    # the evaluation metrics every drawn run logs (a Pendulum run has no success rate)
+    common = set.intersection(*evaluated.values()) if evaluated else set()
+    metrics = [m for m in ("eval/success_rate", "eval/return") if m in common]
+    if not metrics:
+        return ["", "(no figure: no run has logged an evaluation yet)"]
+    plot_curves(list(evaluated), figure, metrics)
+    if not left_out:
+        return []
+    return ["", f"(not in the figure yet, no evaluation logged: {', '.join(left_out)})"]
