@@ -5,7 +5,8 @@ Run: .venv/bin/python benchmarks/all_controllers.py [--out docs/all_controllers.
 No episode is re-run: every figure comes from a record that an evaluation command wrote (each
 source says which): the reference and DAgger rows from `benchmarks/results_table.py`'s JSON files
 (`docs/results*.json`), the shipped controllers from their model cards
-(`src/flipper_rl/pretrained/*.json`, `flipper-rl eval --json`), and the benchmark settings from the
+(`src/flipper_rl/pretrained/*.json`, `flipper-rl eval --json`), the fine-tuning tries scored on both
+terrains from their `flipper-rl eval --json` records (`docs/runs/finetune_tries/`), and the benchmark settings from the
 sweep's `final_eval.json` files (`docs/runs/future_work/`, mean over the seeds done). All are 100
 seeded episodes (seeds 0-99) per terrain.
 """
@@ -34,6 +35,11 @@ REFERENCE_ROWS = (  # (file, key, label, how it was made)
     ("results.json", "bc-only", "behaviour cloning only", "imitation of the scripted controller"),
 )
 
+FINETUNE_ROWS = (  # (run, snapshot step, how it was made): fine-tuning tries scored on both terrains
+    ("finetune_g100_s0", 15066, "TD3+BC fine-tuning of pretrained-dagger, gyro weight 100"),
+    ("finetune_g300_s0", 12604, "TD3+BC fine-tuning of pretrained-dagger, gyro weight 300"),
+)
+
 
 def _cells(evals: list[dict]) -> list[str]:
     """success / flips / time / sq gyro of one terrain, as the mean over ``evals`` (seeds)."""
@@ -56,6 +62,10 @@ def rows() -> list[tuple[str, str, str, list[dict], list[dict]]]:
         ev = card["eval"]
         how = card["algorithm"].split(";")[0].split(":")[0]
         out.append((f"`{names}` (shipped)", how, f"pretrained/{card_path.name}", [ev["standard"]], [ev["heldout"]]))
+    for run, step, how in FINETUNE_ROWS:
+        base = DOCS / "runs" / "finetune_tries" / run
+        evals = [json.loads((base / f"eval_{step}_{t}.json").read_text()) for t in TERRAINS]
+        out.append((f"{run} step {step} (not shipped)", how, f"docs/runs/finetune_tries/{run}", [evals[0]], [evals[1]]))
     for name, runs in collect(DOCS / "runs" / "future_work").items():  # the benchmark report's grouping
         finals = [r["final"] for r in runs if r["final"]]
         if not finals:
