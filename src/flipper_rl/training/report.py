@@ -6,7 +6,8 @@ lowest-highest seed), and the env steps and wall-clock at which its training eva
 first reached a success rate of 0.95 (per seed; "-" if never), and each run's env steps and
 wall-clock (mean over seeds, and the lowest-highest seed; time to goal over the episodes that
 reached it, "-" if none did). The figure is the learning
-curves of every group (:func:`~flipper_rl.training.curves.plot_curves`).
+curves of every group (:func:`~flipper_rl.training.curves.plot_curves`); a run that has not
+evaluated yet is left out of it, and a line under the table names it.
 """
 
 from __future__ import annotations
