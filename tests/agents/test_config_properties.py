@@ -50,8 +50,11 @@ CAPS = {"loop.total_steps": 24, "loop.num_envs": 2, "loop.eval_episodes": 1, "lo
         "agent.network.hidden": None, "agent.network.vector_dim": 32, "agent.network.conv_filters": None}
 """Duration-scaling fields: the run uses min(value, cap) (None: at most 2 entries of at most 32). Not capped on
 purpose: ``updates_per_step`` (an accepted huge value hangs a real run, so it must hang here and time out)."""
-RUN_TIMEOUT_S = 60
-"""One smoke run takes about a second; far longer means an accepted value made the run hang."""
+RUN_TIMEOUT_S = 600
+"""A hang guard, not a speed check: a smoke run takes seconds (the slowest accepted value, rsac at 64
+updates per step, about 20 s on a quiet machine and over 60 s on a loaded one), an accepted value that
+hangs (a bound that lets millions of updates per step through) takes hours, so the guard sits an order
+of magnitude above the slowest legitimate run and still far below a hang."""
 
 
 def _strategy(tp, limits):

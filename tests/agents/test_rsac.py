@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import copy
 import csv
-import time
 
 import gymnasium as gym
 import numpy as np
@@ -364,10 +363,7 @@ def test_rsac_learns_pendulum_without_velocity(tmp_path):
         env_id=NO_VEL_ID, total_steps=6000, learning_starts=1000, eval_every=1000, eval_episodes=5, seed=0,
         hidden=(64, 64), vector_dim=32, lstm_hidden=32, burn_in=4, train_len=8, batch_size=16,
         buffer_size=10_000, torch_threads=1))
-    t0 = time.perf_counter()
     train(cfg, tmp_path, progress=False)
     controller = PolicyController(load_policy(tmp_path))
     result, _ = evaluate(lambda s: controller, 10, 12345, progress=False, env_id=NO_VEL_ID)
-    elapsed = time.perf_counter() - t0
     assert result["mean_return"] > -300, result
-    assert elapsed < 180
