@@ -26,9 +26,14 @@ TARGET = 0.95
 """Success rate whose first crossing the table reports."""
 
 
-def first_reach(run: Path, target: float = TARGET) -> tuple[float, float] | None:
-    """(env steps, wall-clock s) of the first training evaluation at ``target`` success, or None."""
-    metrics = read_metrics(run)
+def first_reach(metrics: dict[str, tuple[np.ndarray, np.ndarray]], target: float = TARGET
+                ) -> tuple[float, float] | None:
+    """(env steps, wall-clock s) of a run's first training evaluation at ``target`` success, or None.
+
+    Args:
+        metrics: The run's series, as :func:`~flipper_rl.training.logger.read_metrics` gives them.
+        target: Success rate to reach.
+    """
     if "eval/success_rate" not in metrics:
         return None
     steps, values = metrics["eval/success_rate"]
@@ -49,13 +54,15 @@ def _spread(values: list[float], fmt: str) -> str:
 
 
 def collect(sweep_dir: Path) -> dict[str, list[dict[str, Any]]]:
-    """Every run directory of the sweep, grouped by setting, with its final evaluation (or None)."""
+    """Every run directory of the sweep, grouped by setting: its final evaluation (or None), its
+    first reach of the target (or None) and the metric keys it has logged (each log read once)."""
     groups: dict[str, list[dict[str, Any]]] = {}
     for run in sorted(p for p in Path(sweep_dir).iterdir()
                       if (p / "config.json").is_file() or (p / "sb3_config.json").is_file()):
         final = json.loads((run / FINAL_EVAL).read_text()) if (run / FINAL_EVAL).is_file() else None
-        reach = first_reach(run) if (run / "metrics.csv").is_file() else None
-        groups.setdefault(group_name(run), []).append({"dir": run, "final": final, "reach": reach})
+        metrics = read_metrics(run) if (run / "metrics.csv").is_file() else {}
+        groups.setdefault(group_name(run), []).append({"dir": run, "final": final, "reach": first_reach(metrics),
+                                                       "logged": set(metrics)})
     return groups
 
 
@@ -100,9 +107,8 @@ def _figure(groups: dict[str, list[dict[str, Any]]], figure: Path | str) -> list
     A partly finished sweep has runs that have not evaluated yet (just started, or started
     elsewhere): they are left out of the figure, never the reason for drawing none.
     """
-    logged = {r["dir"]: set(read_metrics(r["dir"])) for rs in groups.values() for r in rs
-              if (r["dir"] / "metrics.csv").is_file()}
-    evaluated = {run: keys for run, keys in logged.items() if any(k.startswith("eval/") for k in keys)}
+    evaluated = {r["dir"]: r["logged"] for rs in groups.values() for r in rs
+                 if any(k.startswith("eval/") for k in r["logged"])}
     left_out = sorted(r["dir"].name for rs in groups.values() for r in rs if r["dir"] not in evaluated)
     # the evaluation metrics every drawn run logs (a Pendulum run has no success rate)
     common = set.intersection(*evaluated.values()) if evaluated else set()
