@@ -81,7 +81,9 @@ class DDPGConfig:
     """The critic also sees the env's privileged state (env_kwargs ``privileged=true``); the actor
     never does (Pinto et al. 2018)."""
     amp_bf16: bool = False
-    """bfloat16 autocast of network forwards (CPU speed-up; off unless validated)."""
+    """bfloat16 autocast of network forwards. A speed-up only on CPUs with native bf16 (AVX512-BF16,
+    AMX); on one without (this project's 2-core AMD EPYC, Zen 1, in session 7) the update ran at
+    0.2x its float32 speed. Off by default; learning quality under it is not validated."""
 
     def __post_init__(self) -> None:
         validate_fields(self)

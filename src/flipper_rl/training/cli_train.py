@@ -158,7 +158,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         repeats: Annotated[int, typer.Option(help="Interleaved rounds.")] = 12,
         block_updates: Annotated[int, typer.Option(help="Updates per timed block.")] = 15,
         threads: Annotated[int, typer.Option(help="Torch threads (0: default).")] = 0,
-        bf16: Annotated[bool, typer.Option(help="Time our update under bf16 autocast.")] = False,
+        bf16: Annotated[bool, typer.Option(help="Time ours under bf16 autocast (fast only with native bf16).")] = False,
         sb3: Annotated[bool, typer.Option(help="Compare with Stable-Baselines3.")] = True,
         buffer_size: Annotated[int, typer.Option(hidden=True)] = 45000,
         algo: Annotated[str, typer.Option(help="ddpg, td3 or sac (against SB3's same algorithm).")] = "ddpg",
