@@ -39,6 +39,7 @@ FINETUNE_ROWS = (  # (run, snapshot step, how it was made): fine-tuning tries sc
     ("finetune_g100_s0", 15066, "TD3+BC fine-tuning of pretrained-dagger, gyro weight 100"),
     ("finetune_g300_s0", 12604, "TD3+BC fine-tuning of pretrained-dagger, gyro weight 300"),
     ("finetune_g300_s1", 10051, "TD3+BC fine-tuning of pretrained-dagger, gyro weight 300, seed 1"),
+    ("finetune_g1000_s0", 10019, "TD3+BC fine-tuning of pretrained-dagger, gyro weight 1000"),
 )
 
 
