@@ -110,6 +110,30 @@ def test_demotion_under_demote_at_and_chosen_flights_do_not_count():
     assert levels == [2, 2, 1, 1, 1, 0, 0, 0, 0]  # never under 0
 
 
+def test_hard_share_draws_that_share_from_the_hardest_train_flights():
+    env = StairCurriculum(FlipperStairsEnv(), levels=4, start_level=0, hard_share=0.5, hard_fraction=0.25)
+    assert train_difficulty_cdf(env.hard_threshold) == pytest.approx(0.75, abs=1e-9)
+    rng = np.random.default_rng(3)
+    flights = [env.draw(rng) for _ in range(600)]
+    assert all(TRAIN.cell_parity(f.rise_m, f.tread_m, f.friction * f.tread_m / f.rise_m) == 1
+               for f in flights)  # never a held-out flight
+    d = np.array([difficulty(f) for f in flights])
+    hard, easy = d >= env.hard_threshold, d <= env.thresholds[0]
+    assert np.all(hard | easy)  # level 0's flights or hard ones, nothing between
+    assert hard.mean() == pytest.approx(0.5, abs=0.06)
+    # at the top level the other half is the whole distribution: a quarter of it is hard too
+    top = StairCurriculum(FlipperStairsEnv(), levels=4, start_level=3, hard_share=0.5, hard_fraction=0.25)
+    d_top = np.array([difficulty(top.draw(rng)) for _ in range(600)])
+    assert np.mean(d_top >= top.hard_threshold) == pytest.approx(0.5 + 0.5 * 0.25, abs=0.06)
+
+
+def test_no_hard_share_draws_as_without_one():
+    a, b = np.random.default_rng(4), np.random.default_rng(4)
+    plain = StairCurriculum(FlipperStairsEnv(), levels=4, start_level=1)
+    with_field = StairCurriculum(FlipperStairsEnv(), levels=4, start_level=1, hard_share=0.0, hard_fraction=0.5)
+    assert [plain.draw(a) for _ in range(30)] == [with_field.draw(b) for _ in range(30)]
+
+
 def test_same_seed_same_flights():
     def flights(seed):
         env = StairCurriculum(ScriptedEnd([False] * 6), levels=4, start_level=1)
@@ -128,6 +152,8 @@ def test_same_seed_same_flights():
     ({"window": 0}, "window=0"), ({"promote_at": 0.0}, "promote_at=0.0"), ({"promote_at": 1.5}, "promote_at=1.5"),
     ({"promote_at": float("nan")}, "promote_at=nan"), ({"demote_at": 0.8}, "demote_at=0.8"),
     ({"start_level": 4}, "start_level=4"), ({"start_level": -1}, "start_level=-1"),
+    ({"hard_share": 1.5}, "hard_share=1.5"), ({"hard_share": -0.1}, "hard_share=-0.1"),
+    ({"hard_fraction": 0.0}, "hard_fraction=0.0"), ({"hard_fraction": 2}, "hard_fraction=2"),
     ({"distribution": StairDistribution(split="heldout")}, "split='heldout'"),
     ({"distribution": "train"}, "distribution='train'"),
 ])

@@ -29,6 +29,12 @@ level rises one notch; with ``demote_at`` set, a full window under it lowers the
 Each change starts a new window. An episode whose flight the caller chose
 (``reset(options={"terrain": ...})``, e.g. DAgger's standard flights) is passed through unchanged
 and does not count.
+
+Hard-flight share: with ``hard_share`` > 0, that share of the draws (each decided by a coin of the
+curriculum's generator) comes from the hardest ``hard_fraction`` of the training flights, whatever
+the level; the rest as above. This is for fine-tuning a controller that already climbs: its
+remaining failures and most of its swing sit on the hardest flights, which the plain distribution
+draws rarely. Still training flights only.
 """
 
 from __future__ import annotations
@@ -64,6 +70,10 @@ class CurriculumParams:
         demote_at: Success rate over a full window under which the level falls (None: never falls);
             under ``promote_at``.
         start_level: Level of the first episode, 0 (easiest) to ``levels - 1``.
+        hard_share: Share of the draws taken from the hardest ``hard_fraction`` of the training
+            flights, in [0, 1] (0: none, every draw at the level).
+        hard_fraction: Which flights count as hard: this top share of the training flights by
+            difficulty, in (0, 1].
     """
 
     levels: int = field(default=4, metadata=bounds(ge=2, le=MAX_LEVELS))
@@ -71,6 +81,8 @@ class CurriculumParams:
     promote_at: float = field(default=0.8, metadata=bounds(gt=0, le=1))
     demote_at: float | None = field(default=None, metadata=bounds(ge=0, lt=1))
     start_level: int = field(default=0, metadata=bounds(ge=0, le=MAX_LEVELS - 1))
+    hard_share: float = field(default=0.0, metadata=bounds(ge=0, le=1))
+    hard_fraction: float = field(default=0.25, metadata=bounds(gt=0, le=1))
 
     def __post_init__(self) -> None:
         validate_fields(self)
@@ -136,17 +148,20 @@ def train_difficulty_cdf(d: float) -> float:
 
 
 @functools.cache
+def difficulty_quantile(q: float) -> float:
+    """The difficulty under which the share ``q`` (in [0, 1]) of the training flights lies."""
+    lo, hi = 0.0, 1.0
+    for _ in range(60):  # bisection on the increasing CDF
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if train_difficulty_cdf(mid) < q else (lo, mid)
+    return hi
+
+
+@functools.cache
 def level_thresholds(levels: int) -> tuple[float, ...]:
     """Highest difficulty each level draws: the ``(k + 1) / levels`` quantile of the training flights
     (``inf`` for the top level: the whole distribution)."""
-    out = []
-    for k in range(levels - 1):
-        lo, hi = 0.0, 1.0
-        for _ in range(60):  # bisection on the increasing CDF
-            mid = (lo + hi) / 2
-            lo, hi = (mid, hi) if train_difficulty_cdf(mid) < (k + 1) / levels else (lo, mid)
-        out.append(hi)
-    return (*out, math.inf)
+    return (*(difficulty_quantile((k + 1) / levels) for k in range(levels - 1)), math.inf)
 
 
 class StairCurriculum(gym.Wrapper):
@@ -167,7 +182,8 @@ class StairCurriculum(gym.Wrapper):
     Args:
         env: The stairs env (its unwrapped env a :class:`~flipper_rl.env.FlipperStairsEnv`), outside
             its TimeLimit so that truncated episodes count.
-        levels, window, promote_at, demote_at, start_level: See :class:`CurriculumParams`.
+        levels, window, promote_at, demote_at, start_level, hard_share, hard_fraction: See
+            :class:`CurriculumParams`.
         distribution: The training distribution (split ``"train"``). Default: the env's own when it
             draws from the training split, else ``StairDistribution(split="train")``.
 
@@ -176,15 +192,16 @@ class StairCurriculum(gym.Wrapper):
     """
 
     def __init__(self, env: gym.Env, levels: int = 4, window: int = 20, promote_at: float = 0.8,
-                 demote_at: float | None = None, start_level: int = 0,
-                 distribution: StairDistribution | None = None) -> None:
+                 demote_at: float | None = None, start_level: int = 0, hard_share: float = 0.0,
+                 hard_fraction: float = 0.25, distribution: StairDistribution | None = None) -> None:
         from flipper_rl.env import FlipperStairsEnv
 
         super().__init__(env)
         if not isinstance(env.unwrapped, FlipperStairsEnv):
             raise ValueError(f"StairCurriculum wraps the stairs env (FlipperStairsEnv), not "
                              f"{type(env.unwrapped).__name__}")
-        self.params = CurriculumParams(levels, window, promote_at, demote_at, start_level)
+        self.params = CurriculumParams(levels, window, promote_at, demote_at, start_level, hard_share,
+                                       hard_fraction)
         check_instance("distribution", distribution, StairDistribution, optional=True)
         if distribution is None:
             own = env.unwrapped.distribution
@@ -194,6 +211,8 @@ class StairCurriculum(gym.Wrapper):
                              "draws held-out flights)")
         self.distribution = distribution
         self.thresholds = level_thresholds(self.params.levels)
+        self.hard_threshold = difficulty_quantile(1.0 - self.params.hard_fraction)
+        """Lowest difficulty of a hard flight (the ``1 - hard_fraction`` quantile)."""
         self.level = self.params.start_level
         self._results: deque[bool] = deque(maxlen=self.params.window)
         self._rng = np.random.default_rng()
@@ -227,11 +246,16 @@ class StairCurriculum(gym.Wrapper):
 
     # --- draws and episodes ----------------------------------------------------------------
     def draw(self, rng: np.random.Generator, level: int | None = None) -> StairSpec:
-        """One training flight at or under ``level``'s difficulty (default: the current level)."""
-        limit = self.thresholds[self.level if level is None else level]
-        while True:  # rejection: the exact training distribution, restricted to the level
+        """One training flight at or under ``level``'s difficulty (default: the current level), or,
+        with ``hard_share`` > 0 and that share of the time, one of the hardest ``hard_fraction``."""
+        # the coin is drawn only with a hard share, so a curriculum without one draws as before
+        if self.params.hard_share > 0 and rng.random() < self.params.hard_share:
+            lo, hi = self.hard_threshold, math.inf
+        else:
+            lo, hi = -math.inf, self.thresholds[self.level if level is None else level]
+        while True:  # rejection: the exact training distribution, restricted to [lo, hi]
             spec = self.distribution.sample(rng)
-            if difficulty(spec, self.distribution) <= limit:
+            if lo <= difficulty(spec, self.distribution) <= hi:
                 return spec
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):

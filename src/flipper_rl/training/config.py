@@ -52,7 +52,8 @@ class EnvConfig:
     the recent success rate is high enough. Training env only: evaluation is unchanged."""
     curriculum_kwargs: dict[str, Any] = field(default_factory=dict)
     """Parameters of the curriculum (:class:`~flipper_rl.curriculum.CurriculumParams`: ``levels``,
-    ``window``, ``promote_at``, ``demote_at``, ``start_level``); only with ``curriculum``."""
+    ``window``, ``promote_at``, ``demote_at``, ``start_level``, ``hard_share``, ``hard_fraction``);
+    only with ``curriculum``."""
 
     def __post_init__(self) -> None:
         validate_fields(self)
