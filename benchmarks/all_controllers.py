@@ -40,6 +40,10 @@ FINETUNE_ROWS = (  # (run, snapshot step, how it was made): fine-tuning tries sc
     ("finetune_g300_s0", 12604, "TD3+BC fine-tuning of pretrained-dagger, gyro weight 300"),
     ("finetune_g300_s1", 10051, "TD3+BC fine-tuning of pretrained-dagger, gyro weight 300, seed 1"),
     ("finetune_g1000_s0", 10019, "TD3+BC fine-tuning of pretrained-dagger, gyro weight 1000"),
+    ("finetune_g300_hard_s0", 10102,
+     "TD3+BC fine-tuning of pretrained-dagger, gyro weight 300, half the flights from the hardest quarter"),
+    ("finetune_g300_hard_s1", 12555,
+     "TD3+BC fine-tuning of pretrained-dagger, gyro weight 300, half the flights from the hardest quarter, seed 1"),
 )
 
 
