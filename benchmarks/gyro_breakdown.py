@@ -52,6 +52,10 @@ def breakdown(policy: str, terrain: str, episodes: int) -> dict:
     means = np.array([r["mean_sq_gyro"] for r in rows])
     sums = np.array([r["sum_sq_gyro"] for r in rows])
     worst_tenth = np.argsort(sums)[::-1][: max(1, episodes // 10)]
+    # per-step means over all episodes' steps of each phase, and the approach's part of the mean
+    all_steps = sum(r["num_steps_run"] for r in rows)
+    approach_steps = sum(r["approach_steps"] for r in rows)
+    approach_sum = sum(r["approach_sum_sq_gyro"] for r in rows)
     return {
         "policy": policy, "terrain": terrain, "episodes": episodes,
         "success_rate": float(np.mean([bool(r["success"]) for r in rows])),
@@ -62,13 +66,9 @@ def breakdown(policy: str, terrain: str, episodes: int) -> dict:
         "worst_tenth_front_deg_at_worst_step": float(np.mean([rows[i]["worst_step_front_deg"] for i in worst_tenth])),
         "corr_mean_sq_gyro_rise": float(np.corrcoef(means, [r["rise_m"] for r in rows])[0, 1]),
         "corr_mean_sq_gyro_num_steps": float(np.corrcoef(means, [r["num_steps"] for r in rows])[0, 1]),
-        # per-step means over all episodes' steps of each phase, and the approach's part of the mean
-        "approach_share_of_steps": _ratio(sum(r["approach_steps"] for r in rows),
-                                          sum(r["num_steps_run"] for r in rows)),
-        "approach_sq_gyro_per_step": _ratio(sum(r["approach_sum_sq_gyro"] for r in rows),
-                                            sum(r["approach_steps"] for r in rows)),
-        "rest_sq_gyro_per_step": _ratio(sums.sum() - sum(r["approach_sum_sq_gyro"] for r in rows),
-                                        sum(r["num_steps_run"] - r["approach_steps"] for r in rows)),
+        "approach_share_of_steps": _ratio(approach_steps, all_steps),
+        "approach_sq_gyro_per_step": _ratio(approach_sum, approach_steps),
+        "rest_sq_gyro_per_step": _ratio(sums.sum() - approach_sum, all_steps - approach_steps),
         "approach_part_of_mean_sq_gyro": float(np.mean([r["approach_sum_sq_gyro"] / r["num_steps_run"] for r in rows])),
         "per_episode": rows,
     }
