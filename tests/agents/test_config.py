@@ -39,7 +39,13 @@ def test_presets():
     recurrent = make_config("recurrent")
     assert recurrent.algo == "rsac" and recurrent.loop.num_envs == 1 and not recurrent.agent.network.critic_depth
     assert recurrent.env.env_kwargs == scratch.env.env_kwargs and recurrent.agent.network == scratch.agent.network
-    assert set(PRESETS) == {"paper", "fast", "climb", "scratch", "climb-multi", "finetune", "finetune-qf", "recurrent"}
+    quick = make_config("scratch-fast")
+    assert (quick.agent.n_step, quick.loop.num_envs, quick.loop.total_steps) == (3, 1, 20_000)
+    # the recipe of the runs it reports (benchmarks/scratch_nstep.toml: `scratch` and these three)
+    swept = make_config("scratch", overrides={"n_step": 3, "num_envs": 1, "total_steps": 20_000})
+    assert quick.to_json() | {"preset": None} == swept.to_json() | {"preset": None}
+    assert set(PRESETS) == {"paper", "fast", "climb", "scratch", "scratch-fast", "climb-multi", "finetune",
+                            "finetune-qf", "recurrent"}
     assert make_config() == fast  # no preset and no algo: fast
     assert make_config(algo="ddpg").agent.actor_lr == 1e-4
 

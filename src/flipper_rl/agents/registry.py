@@ -38,6 +38,15 @@ _FINETUNE: dict[str, Any] = dict(
     checkpoint_every_s=600, log_every=500, num_envs=1, torch_threads=1)
 """The ``finetune`` preset's fields (``finetune-qf`` changes a few)."""
 
+_SCRATCH: dict[str, Any] = dict(
+    env_kwargs={"terrain": "train", "proprioception": True, "privileged": True},
+    eval_env_kwargs={"terrain": "standard"}, reward="shaped", asymmetric_critic=True,
+    critic_depth=False, conv_filters=(8, 16), vector_dim=32, hidden=(128, 128),
+    batch_size=64, buffer_size=100_000, learning_starts=2000, total_steps=400_000,
+    eval_every=5000, eval_episodes=5, checkpoint_every=None, checkpoint_every_s=600,
+    log_every=500, num_envs=2, torch_threads=1)
+"""The ``scratch`` preset's fields (``scratch-fast`` changes three)."""
+
 PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
     # The paper's learning setup (section "Learning Setup"); what it leaves open
     # (batch, gamma, OU parameters) uses the DDPG paper's values.
@@ -75,12 +84,12 @@ PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
     # RL from scratch on the stairs (no demonstrations, no scripted controller): SAC with an
     # asymmetric, camera-free critic on the privileged state, a light actor encoder sized for
     # 34x34 depth on a CPU, two envs stepping while it learns, the shaped reward (paper + height).
-    "scratch": ("sac", dict(env_kwargs={"terrain": "train", "proprioception": True, "privileged": True},
-                            eval_env_kwargs={"terrain": "standard"}, reward="shaped", asymmetric_critic=True,
-                            critic_depth=False, conv_filters=(8, 16), vector_dim=32, hidden=(128, 128),
-                            batch_size=64, buffer_size=100_000, learning_starts=2000, total_steps=400_000,
-                            eval_every=5000, eval_episodes=5, checkpoint_every=None, checkpoint_every_s=600,
-                            log_every=500, num_envs=2, torch_threads=1)),
+    "scratch": ("sac", _SCRATCH),
+    # `scratch` with 3-step returns, one env and a 20k-step budget: the ablation's strongest single
+    # change (docs/results.md, "Ablation"); every seed of four reached the from-scratch target at 20k
+    # env steps (docs/results.md, "3-step returns"). `scratch` stays as it was so that its reported
+    # runs keep their recipe.
+    "scratch-fast": ("sac", dict(_SCRATCH, n_step=3, num_envs=1, total_steps=20_000)),
     # The recurrent counterpart of `scratch`: recurrent SAC, whose actor sees one depth frame per camera per
     # step and keeps an LSTM memory, with the same camera-free asymmetric critic; one env (the memory
     # belongs to the episode in progress). Benchmarked in docs/benchmark.md (`rsac-lstm`).
