@@ -62,3 +62,11 @@ def test_band_is_mean_and_spread_of_the_seeds_still_running():
                               [np.array([0.0, 1.0, 2.0]), np.array([2.0, 3.0])])
     assert list(grid) == [0.0, 10.0, 20.0]
     assert list(mean) == [1.0, 2.0, 2.0] and list(lo) == [0.0, 1.0, 2.0] and list(hi) == [2.0, 3.0, 2.0]
+
+
+def test_band_starts_where_every_seed_has_been_evaluated():
+    # seed a first evaluated at step 5,009 (success 1.0), seed b at 5,077 (0.0): no point where only a counts
+    grid, mean, lo, hi = band([np.array([5009.0, 10052.0]), np.array([5077.0, 10024.0])],
+                              [np.array([1.0, 0.0]), np.array([0.0, 1.0])])
+    assert grid[0] == 5077.0 and list(grid) == [5077.0, 10024.0, 10052.0]
+    assert lo[0] == 0.0 and hi[0] == np.interp(5077.0, [5009.0, 10052.0], [1.0, 0.0])

@@ -65,8 +65,14 @@ def _series(run: Path, metric: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 
 def band(xs: list[np.ndarray], ys: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Mean, min and max over the runs that reached each point of a common grid (a run that
-    stopped earlier drops out of the statistics past its last evaluation)."""
-    grid = np.unique(np.concatenate(xs))
+    stopped earlier drops out of the statistics past its last evaluation).
+
+    The grid starts at the latest first evaluation: before it some seeds have no value yet, and a
+    mean over whichever seed happened to be evaluated a few steps earlier would draw that one
+    seed's value as the setting's (evaluations land a few steps apart: 5,009 and 5,077).
+    """
+    start = max(x[0] for x in xs)
+    grid = np.unique(np.concatenate([x[x >= start] for x in xs]))
     stack = np.stack([np.where((grid >= x[0]) & (grid <= x[-1]), np.interp(grid, x, y), np.nan)
                       for x, y in zip(xs, ys, strict=True)])
     return grid, np.nanmean(stack, 0), np.nanmin(stack, 0), np.nanmax(stack, 0)
