@@ -21,6 +21,7 @@ import numpy as np
 
 from flipper_rl import ENV_ID, MAX_EPISODE_STEPS
 from flipper_rl.controllers import ScriptedController
+from flipper_rl.training.collect import STEP_INFO_KEYS, async_envs
 
 
 def _pin_one_core() -> bool:
@@ -128,12 +129,15 @@ def bench_env(steps: int = 600, repeats: int = 5, seed: int = 0, physics_dt_s: f
     }
 
 
-def bench_vector_env(num_envs: int = 2, steps: int = 300, repeats: int = 3, seed: int = 0) -> dict:
+def bench_vector_env(num_envs: int = 2, steps: int = 300, repeats: int = 3, seed: int = 0,
+                     info_keys: tuple[str, ...] | None = STEP_INFO_KEYS) -> dict:
     """Env steps per second of ``num_envs`` envs in subprocesses against one env in this process.
 
     Both replay the scripted climb's actions (all sub-envs the same ones), in interleaved
-    repeats, best of each. Nothing is pinned: the point is to use every core. This is the
-    collection speed a vectorised training run can reach (learning not included).
+    repeats, best of each. Nothing is pinned: the point is to use every core. The envs are built
+    as a vectorised training run builds them (:func:`~flipper_rl.training.collect.async_envs`;
+    ``info_keys=None`` sends every info entry back), so this is the collection speed such a run
+    can reach (learning not included).
 
     Returns:
         ``vector_env_steps_per_s`` (all sub-envs together), ``single_env_steps_per_s``,
@@ -143,8 +147,7 @@ def bench_vector_env(num_envs: int = 2, steps: int = 300, repeats: int = 3, seed
         raise ValueError(f"num_envs={num_envs!r} must be a whole number >= 1")
     single = gym.make(ENV_ID)
     actions = _climb_actions(single.unwrapped, steps, seed)
-    vec = gym.vector.AsyncVectorEnv([lambda: gym.make(ENV_ID) for _ in range(num_envs)],
-                                    autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+    vec = async_envs(lambda: gym.make(ENV_ID), num_envs, info_keys=info_keys)
 
     def run_single() -> float:
         single.reset(seed=seed)
@@ -176,4 +179,5 @@ def bench_vector_env(num_envs: int = 2, steps: int = 300, repeats: int = 3, seed
     best_single, best_vector = max(singles), max(vectors)
     return {"vector_env_steps_per_s": round(best_vector, 1), "single_env_steps_per_s": round(best_single, 1),
             "speedup": round(best_vector / best_single, 3), "num_envs": num_envs,
+            "info_keys": None if info_keys is None else list(info_keys),
             "cores": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()}

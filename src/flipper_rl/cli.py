@@ -103,15 +103,20 @@ def bench_env_cmd(
     physics_dt_s: Annotated[float | None, typer.Option(help="Physics timestep (default: the env's).")] = None,
     envs: Annotated[int, typer.Option(min=1, max=64, help="With N > 1: N envs in subprocesses against one env "
                                                           "(collection speed-up, all cores).")] = 1,
+    all_info: Annotated[bool, typer.Option("--all-info", help="With --envs: the workers send every info entry "
+                                                              "back, not only what training reads.")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print a JSON line last.")] = False,
 ) -> None:
     """Env control steps/s on one core against physics alone; efficiency = env / physics."""
     from flipper_rl.bench_env import bench_env, bench_vector_env
 
+    if envs == 1 and all_info:
+        _fail("--all-info applies to --envs N with N > 1")
     if envs > 1:
         if physics_dt_s is not None:
             _fail("--physics-dt-s applies to the one-env benchmark, not to --envs")
-        result = bench_vector_env(num_envs=envs, steps=min(steps, 300), repeats=min(repeats, 3))
+        kwargs = {"info_keys": None} if all_info else {}
+        result = bench_vector_env(num_envs=envs, steps=min(steps, 300), repeats=min(repeats, 3), **kwargs)
         typer.echo(f"{envs} envs: {result['vector_env_steps_per_s']:.0f} steps/s, one env "
                    f"{result['single_env_steps_per_s']:.0f} steps/s, speed-up {result['speedup']:.2f} "
                    f"on {result['cores']} cores")

@@ -11,7 +11,8 @@ that the skeleton does its bookkeeping (logs, evaluations, checkpoints) once for
 - :class:`VectorEnvs` runs ``num_envs`` envs in subprocesses (Gymnasium's AsyncVectorEnv,
   same-step autoreset) and learns *while* they step: act on all, send the actions, run the
   updates due for the transitions observed so far, then receive and observe. On a 2-core
-  machine the physics and the gradient updates then use both cores. Episodes restart inside
+  machine the physics and the gradient updates then use both cores. Each worker sends back
+  only the info entries the skeleton reads (:data:`STEP_INFO_KEYS`). Episodes restart inside
   the workers (seeded once, then from each env's own generator), so agents that need reset
   options or the env's true state (DAgger, ``needs_env``) or carry the memory of one episode in
   progress (recurrent agents, ``one_episode_at_a_time``) are refused, and a resumed run restarts every
@@ -28,8 +29,52 @@ import gymnasium as gym
 import numpy as np
 
 from flipper_rl.agents.protocol import Transition
+from flipper_rl.evaluation import FLIP_KEYS, SUCCESS_KEYS
 
 Learn = Callable[[int], None]
+
+STEP_INFO_KEYS = (*SUCCESS_KEYS, *FLIP_KEYS, "curriculum_level")
+"""The info entries a worker sends back with each step: what the run skeleton reads of a training
+step (the episode's outcome, the curriculum level). The rest stays in the worker: Gymnasium pickles
+every entry of every env's info through a pipe and merges them into arrays in the main process on
+every step, while the workers wait for their next action (the flipper env's 25 entries cost about
+0.5 ms of a 12 ms vector step, measured in session 8)."""
+
+
+class InfoSubset(gym.Wrapper):
+    """Keeps only ``keys`` of each info dict (Gymnasium has observation filters but no info filter)."""
+
+    def __init__(self, env: gym.Env, keys: tuple[str, ...]) -> None:
+        super().__init__(env)
+        self.keys = tuple(keys)
+
+    def _subset(self, info: dict[str, Any]) -> dict[str, Any]:
+        return {k: info[k] for k in self.keys if k in info}
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        return obs, self._subset(info)
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return obs, reward, terminated, truncated, self._subset(info)
+
+
+def async_envs(make: Callable[[], gym.Env], num_envs: int,
+               info_keys: tuple[str, ...] | None = STEP_INFO_KEYS) -> gym.vector.AsyncVectorEnv:
+    """``num_envs`` envs from ``make`` in subprocesses, same-step autoreset, as training collects.
+
+    Args:
+        make: Builds one env (called in each worker).
+        num_envs: Number of envs.
+        info_keys: Info entries each worker sends back (None: all of them).
+    """
+    def make_one() -> gym.Env:
+        env = make()
+        return env if info_keys is None else InfoSubset(env, info_keys)
+
+    return gym.vector.AsyncVectorEnv([make_one for _ in range(num_envs)],
+                                     autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
 
 SINGLE_ENV_ONLY = {
     "needs_env": "reads the env's true state or chooses its flights",
@@ -78,8 +123,7 @@ class VectorEnvs:
                 raise ValueError(f"num_envs={num_envs}: {type(agent).__name__} {why}, which only works with "
                                  "num_envs=1")
         self.num_envs, self.to_env = num_envs, to_env
-        self.envs = gym.vector.AsyncVectorEnv([make for _ in range(num_envs)],
-                                              autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+        self.envs = async_envs(make, num_envs)
         obs, _ = self.envs.reset(seed=[int(s) for s in rng.integers(2**31, size=num_envs)])
         self.obs = [self._one(obs, i) for i in range(num_envs)]
         for _ in range(num_envs):
