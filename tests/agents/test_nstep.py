@@ -179,7 +179,7 @@ def test_one_step_batches_are_the_old_ones():
     assert torch.equal(a.obs[BOX_KEY], b.obs[BOX_KEY])  # the same transitions drawn
     for t, (reward, last, term, _) in _by_id(a).items():
         assert (reward, last, term) == (records[t][0], t, float(records[t][1]))
-    assert "ended" not in one.state_dict()["arrays"] and "ended" in three.state_dict()["arrays"]
+    assert "succ" not in one.state_dict()["arrays"] and "succ" in three.state_dict()["arrays"]
     assert one.nbytes == 20 * (1 + 1 + 1 + 1 + 1) * 4  # obs, next_obs, action, reward, terminated
 
 
@@ -317,7 +317,7 @@ def test_a_three_step_pendulum_run_ends_with_finite_metrics(tmp_path, algo):
 
 
 def test_a_three_step_run_resumes_bit_exactly(tmp_path):
-    """The episode-end flags travel in the checkpoint: a resumed n-step run equals an uninterrupted one."""
+    """The successor links travel in the checkpoint: a resumed n-step run equals an uninterrupted one."""
     from flipper_rl.storage import load_checkpoint
     from flipper_rl.training.config import make_config
     from flipper_rl.training.run import train
@@ -333,5 +333,5 @@ def test_a_three_step_run_resumes_bit_exactly(tmp_path):
     train(cfg(80), split, progress=False)  # split at an episode end, as the one-step resume tests
     train(cfg(160), split, resume=True, progress=False)
     a, b = (load_checkpoint(run / "last.pt", require=("agent",)) for run in (split, straight))
-    assert "ended" in a["agent"]["replay"]["arrays"]
+    assert "succ" in a["agent"]["replay"]["arrays"]
     assert_state_equal(a["agent"], b["agent"], "agent")

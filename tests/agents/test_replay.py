@@ -388,7 +388,7 @@ def test_full_buffer_restored_mid_episode_continues_like_the_original(stacking_e
     spec = ObsSpec.from_space(env.observation_space)
     original = ReplayBuffer(spec, 2, 30, seed=3, frame_capacity=50)
     records = _fill(env, original, 75)  # wrapped both rings; the episode is still open
-    assert original.state_dict()["open"] is not None
+    assert original.state_dict()["open"]  # a frame tail in progress
     restored = ReplayBuffer(spec, 2, 30, seed=4, frame_capacity=50)
     restored.load_state_dict(original.state_dict())
     obs = records[-1][3]

@@ -134,7 +134,8 @@ class DQN:
         return np.array([index], np.float32)
 
     def observe(self, t: Transition) -> None:
-        self.buffer.add(t.obs, t.action, float(t.reward), t.next_obs, t.terminated, t.truncated)
+        self.buffer.add(t.obs, t.action, float(t.reward), t.next_obs, t.terminated, t.truncated,
+                        t.env_index, t.first)
         self.steps += 1
 
     def update(self) -> dict[str, float]:

@@ -1,12 +1,14 @@
 """Index arithmetic of n-step returns over the replay ring (numpy, vectorised over the batch).
 
-For a sampled transition t the n-step window is the steps t, t+1, ..., t+m-1 with
+For a sampled transition t the n-step window is the steps t = t_0, t_1, ..., t_(m-1) of its
+episode (t_(k+1) is the successor of t_k: the next transition *its env* added, which with several
+envs is not the next id of the ring), with
 
     m = min(n, steps until the episode ends (terminated or truncated) at or after t,
             steps stored from t on),
 
-and the batch gets the discounted reward sum_{k<m} gamma^k r_{t+k}, the ``next_obs`` and
-``terminated`` of step t+m-1 and the bootstrap discount gamma^m. A truncated end is not
+and the batch gets the discounted reward sum_{k<m} gamma^k r_(t_k), the ``next_obs`` and
+``terminated`` of step t_(m-1) and the bootstrap discount gamma^m. A truncated end is not
 terminal: its target bootstraps from the final ``next_obs`` with gamma^m.
 
 At the head of the buffer (the episode still running and fewer than n later steps stored) the
@@ -21,33 +23,55 @@ from __future__ import annotations
 import numpy as np
 
 
-def nstep_window(ids: np.ndarray, count: int, n: int, gamma: float, rewards: np.ndarray,
-                 ended: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The n-step window of each sampled transition.
+def nstep_window(ids: np.ndarray, n: int, gamma: float, rewards: np.ndarray,
+                 succ: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The n-step window of each sampled transition, walked along the successor links.
 
     Args:
-        ids: ``(B,)`` transition ids (ever-added positions, each live: ``start <= id < count``).
-        count: Transitions ever added (the newest live id is ``count - 1``).
+        ids: ``(B,)`` transition ids (ever-added positions, each live).
         n: Steps per window (>= 1).
         gamma: Discount factor.
         rewards: ``(capacity,)`` or ``(capacity, 1)`` per-step rewards of the ring (slot = id % capacity).
-        ended: ``(capacity,)`` or ``(capacity, 1)`` True (nonzero) where the step ended its episode.
+        succ: ``(capacity,)`` or ``(capacity, 1)`` id of the next step of the same episode (its env's
+            next transition), -1 where the episode ended at that step or its next step is not stored yet.
 
     Returns:
         ``(last, reward, discount)``: ``(B,)`` ring slot of step t+m-1 (int64), the discounted
         reward sum (float64) and gamma^m (float64).
     """
     capacity = len(rewards)
-    rewards, ended = rewards.reshape(capacity), ended.reshape(capacity)
-    ids = np.asarray(ids, np.int64)
-    steps = ids[:, None] + np.arange(n)  # (B, n)
-    stored = steps < count
-    slots = np.minimum(steps, count - 1) % capacity  # never past the newest step
-    ends = (ended[slots] != 0) & stored
-    # step k is in the window iff it is stored and no earlier step of the window ended the episode
-    inside = stored & ((np.cumsum(ends, axis=1) - ends) == 0)
-    m = inside.sum(axis=1)  # >= 1: step 0 is always inside
-    weights = np.where(inside, np.float64(gamma) ** np.arange(n), 0.0)
-    reward = (rewards[slots].astype(np.float64) * weights).sum(axis=1)
-    last = (ids + m - 1) % capacity
-    return last, reward, np.float64(gamma) ** m
+    rewards, succ = rewards.reshape(capacity), succ.reshape(capacity)
+    cur = np.asarray(ids, np.int64)
+    reward = rewards[cur % capacity].astype(np.float64)
+    m = np.ones(len(cur), np.int64)
+    for k in range(1, n):
+        nxt = succ[cur % capacity]
+        go = nxt >= 0  # once a window stops it stays stopped: its last step keeps succ -1
+        if not go.any():
+            break
+        cur = np.where(go, nxt, cur)
+        reward += np.where(go, np.float64(gamma) ** k * rewards[cur % capacity], 0.0)
+        m += go
+    return cur % capacity, reward, np.float64(gamma) ** m
+
+
+def successors_of_one_stream(count: int, start: int, ended: np.ndarray, capacity: int) -> np.ndarray:
+    """Successor links of a buffer filled by one env (each step followed by the next id until its
+    episode ended): how checkpoints written before the links existed (with ``ended`` flags) load.
+
+    Args:
+        count: Transitions ever added.
+        start: Id of the oldest live transition.
+        ended: ``(rows, 1)`` nonzero where the step ended its episode, rows = min(count, capacity)
+            (a checkpoint keeps only the filled slots).
+        capacity: Slots of the ring.
+
+    Returns:
+        ``(rows, 1)`` int64 links, slot by slot (-1: ended, or the newest step).
+    """
+    rows = len(ended)
+    succ = np.full((rows, 1), -1, np.int64)
+    ids = np.arange(start, count - 1, dtype=np.int64)
+    linked = ended.reshape(rows)[ids % capacity] == 0
+    succ[ids[linked] % capacity, 0] = ids[linked] + 1
+    return succ

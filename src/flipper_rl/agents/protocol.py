@@ -43,6 +43,10 @@ class Transition:
         terminated: The episode ended in a terminal state (no bootstrapping).
         truncated: The episode was cut by the time limit (bootstraps).
         info: The env's info dict of the step.
+        env_index: Which env of a vectorised run took the step (0 with one env): the stream whose
+            episode it continues, for a replay that links each step to its env's next one.
+        first: The step starts an episode (``obs`` came from a reset): whatever that env's stream
+            had in progress before (an episode cut by a resume) does not continue.
     """
 
     obs: Any
@@ -52,6 +56,8 @@ class Transition:
     terminated: bool
     truncated: bool
     info: dict[str, Any]
+    env_index: int = 0
+    first: bool = False
 
     @property
     def done(self) -> bool:

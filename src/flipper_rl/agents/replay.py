@@ -12,16 +12,22 @@ Reuse is *verified*, not assumed: a stack is linked to the previous one only
 when its frames equal the stored ones, otherwise its frames are stored fresh,
 so any observation sequence is reproduced bit-exactly (just less compactly).
 
+Several envs (a vectorised run) interleave their transitions: each :meth:`ReplayBuffer.add`
+names its ``stream`` (the env's index), and "the previous one" is that stream's previous
+transition, so two interleaved envs store one new frame per step each, as one env does, and
+n-step windows follow each env's own episode.
+
 Vector keys (IMU, proprio, a plain Box observation) are stored as float32 for
 ``obs`` and ``next_obs``. Sampling fills pre-allocated float tensors (depth in
 metres, optionally channels_last) and returns ``terminated`` (never
 ``truncated``) as the bootstrapping mask. Batch tensors are overwritten by the
 next :meth:`ReplayBuffer.sample` call.
 
-n-step returns (``n_step > 1``): each step also records whether it ended its episode
-(terminated or truncated), and a sample of transition t reads its window t..t+m-1 forward
-(:mod:`flipper_rl.agents.nstep`: the discounted reward sum, step t+m-1's ``next_obs`` and
-``terminated``, and the per-sample discount gamma^m); at the buffer head a window takes the
+n-step returns (``n_step > 1``): each step also records its successor, the id of the next
+transition of its stream (-1 where the episode ended, terminated or truncated, or the next step
+has not come yet), and a sample of transition t reads its window forward along those links
+(:mod:`flipper_rl.agents.nstep`: the discounted reward sum, the window's last step's ``next_obs``
+and ``terminated``, and the per-sample discount gamma^m); at the buffer head a window takes the
 steps stored so far. ``n_step = 1`` samples and stores exactly what it always did.
 
 Memory: ``frame_capacity`` defaults to ``capacity * 17/16`` (+ a few), so
@@ -39,7 +45,7 @@ import numpy as np
 import torch
 
 from flipper_rl.agents.batch import Batch, batch_to
-from flipper_rl.agents.nstep import nstep_window
+from flipper_rl.agents.nstep import nstep_window, successors_of_one_stream
 from flipper_rl.agents.obs import ObsSpec, decode_codes
 from flipper_rl.depth_codec import encode_depth
 
@@ -89,12 +95,14 @@ class ReplayBuffer:
         self._actions = np.zeros((n, action_dim), np.float32)
         self._rewards = np.zeros((n, 1), np.float32)
         self._terminated = np.zeros((n, 1), np.float32)
-        # episode ends (terminated or truncated): only n-step windows need them (n_step = 1 keeps the old layout)
-        self._ended = np.zeros((n, 1), np.uint8) if self.n_step > 1 else None
+        # successor links (the stream's next id, -1: none): only n-step windows need them (n_step = 1 keeps
+        # the old layout)
+        self._succ = np.full((n, 1), -1, np.int64) if self.n_step > 1 else None
         self._count = 0  # transitions ever added
         self._start = 0  # id of the oldest live transition
         self._fcount = 0  # frames ever stored (frame id = position in that sequence)
-        self._open: list[int] | None = None  # frame ids of the last next_obs, mid-episode
+        self._open: dict[int, list[int]] = {}  # per stream mid-episode: frame ids of its last next_obs
+        self._last: dict[int, int] = {}  # per stream mid-episode: id of its last transition
         self._gen = torch.Generator().manual_seed(int(seed))
         # torch views sharing the numpy storage: made once, used by index_select
         self._tv = {name: torch.from_numpy(a) for name, a in self._arrays().items()}
@@ -115,8 +123,8 @@ class ReplayBuffer:
         out.update({f"next_vec/{k}": v for k, v in self._next_vec.items()})
         for name in ("obs_ix", "next_ix", "first_uid", "actions", "rewards", "terminated"):
             out[name] = getattr(self, "_" + name)
-        if self._ended is not None:
-            out["ended"] = self._ended
+        if self._succ is not None:
+            out["succ"] = self._succ
         return out
 
     @property
@@ -130,15 +138,21 @@ class ReplayBuffer:
         return self.nbytes / self.capacity
 
     def add(self, obs: Any, action: np.ndarray, reward: float, next_obs: Any,
-            terminated: bool, truncated: bool) -> None:
+            terminated: bool, truncated: bool, stream: int = 0, first: bool = False) -> None:
         """Store one transition (observations as the env returned them).
 
-        ``truncated`` only closes the episode: such transitions still bootstrap.
+        ``truncated`` only closes the episode: such transitions still bootstrap. ``stream``: which
+        env of a vectorised run it comes from (its episodes continue from that stream's last add).
+        ``first``: it starts an episode, so that the stream's episode in progress, if any (cut by
+        a resume), is not continued.
         """
         obs_d, next_d = self.spec.as_dict(obs), self.spec.as_dict(next_obs)
-        i = self._count % self.capacity
+        i, ended = self._count % self.capacity, bool(terminated or truncated)
+        if first:
+            self._open.pop(stream, None)
+            self._last.pop(stream, None)
         if self.T:
-            obs_ids = self._stack_ids(self._codes(obs_d), self._open)
+            obs_ids = self._stack_ids(self._codes(obs_d), self._open.get(stream))
             next_ids = self._stack_ids(self._codes(next_d), obs_ids)
             # the slot we are about to overwrite must leave the live window first
             if self.size == self.capacity:
@@ -146,17 +160,25 @@ class ReplayBuffer:
             self._obs_ix[i] = np.asarray(obs_ids) % self.frame_capacity
             self._next_ix[i] = np.asarray(next_ids) % self.frame_capacity
             self._first_uid[i] = min(obs_ids + next_ids)
-            self._open = None if (terminated or truncated) else next_ids
+            if ended:
+                self._open.pop(stream, None)
+            else:
+                self._open[stream] = next_ids
         elif self.size == self.capacity:
             self._start += 1
+        if self._succ is not None:
+            self._succ[i, 0] = -1
+            prev = self._last.pop(stream, None)
+            if prev is not None and prev >= self._start:  # an evicted step's slot holds another step now
+                self._succ[prev % self.capacity, 0] = self._count
+            if not ended:
+                self._last[stream] = self._count
         for k in self._vec:
             self._vec[k][i] = np.asarray(obs_d[k], np.float32).reshape(-1)
             self._next_vec[k][i] = np.asarray(next_d[k], np.float32).reshape(-1)
         self._actions[i] = action
         self._rewards[i, 0] = reward
         self._terminated[i, 0] = float(terminated)
-        if self._ended is not None:
-            self._ended[i, 0] = bool(terminated or truncated)
         self._count += 1
 
     def _codes(self, obs: dict[str, Any]) -> dict[str, np.ndarray]:
@@ -232,8 +254,8 @@ class ReplayBuffer:
         idx.add_(self._start)  # transition ids
         last = idx  # the step whose next_obs and terminated the sample bootstraps from
         if self.n_step > 1:
-            slots, reward, discount = nstep_window(idx.numpy(), self._count, self.n_step, self.gamma,
-                                                   self._rewards, self._ended)
+            slots, reward, discount = nstep_window(idx.numpy(), self.n_step, self.gamma, self._rewards,
+                                                   self._succ)
             last = s["last"]
             last.copy_(torch.from_numpy(slots))
             batch.rewards.copy_(torch.from_numpy(reward)[:, None])
@@ -274,11 +296,15 @@ class ReplayBuffer:
         return {
             "capacity": self.capacity, "frame_capacity": self.frame_capacity, "T": self.T,
             "count": self._count, "start": self._start, "fcount": self._fcount,
-            "open": self._open, "generator": self._gen.get_state(), "arrays": arrays,
+            "open": dict(self._open), "last": dict(self._last), "generator": self._gen.get_state(),
+            "arrays": arrays,
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore :meth:`state_dict` output into a buffer built with the same layout.
+
+        Episodes in progress go on (a stream's next add continues it unless it is ``first``). A
+        checkpoint from before streams (one ``open`` tail, ``ended`` flags) loads as one stream.
 
         Raises:
             ValueError: If capacities, keys or shapes differ.
@@ -288,6 +314,13 @@ class ReplayBuffer:
                 raise ValueError(f"replay {name} mismatch: saved {state[name]}, "
                                  f"this buffer {getattr(self, name)}")
         arrays = self._arrays()
+        if "ended" in state["arrays"] and "succ" in arrays:
+            ended = state["arrays"]["ended"].numpy()
+            links = successors_of_one_stream(state["count"], state["start"], ended, self.capacity)
+            newest_open = state["count"] > 0 and not ended[(state["count"] - 1) % self.capacity, 0]
+            state = {**state, "arrays": {**{k: v for k, v in state["arrays"].items() if k != "ended"},
+                                         "succ": torch.from_numpy(links)},
+                     "last": {0: state["count"] - 1} if newest_open else {}}
         if set(state["arrays"]) != set(arrays):
             raise ValueError(f"replay arrays mismatch: saved {sorted(state['arrays'])}, "
                              f"this buffer {sorted(arrays)}")
@@ -298,5 +331,7 @@ class ReplayBuffer:
                                  f"not fit {dst.shape}")
             dst[: len(src)] = src  # in place: the torch views stay valid
         self._count, self._start, self._fcount = state["count"], state["start"], state["fcount"]
-        self._open = None if state["open"] is None else list(state["open"])
+        tails = state["open"]  # before streams: one env's tail (a list) or None
+        self._open = dict(tails) if isinstance(tails, dict) else ({} if tails is None else {0: list(tails)})
+        self._last = {int(k): int(v) for k, v in state.get("last", {}).items()}
         self._gen.set_state(state["generator"])

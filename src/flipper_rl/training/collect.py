@@ -12,7 +12,9 @@ that the skeleton does its bookkeeping (logs, evaluations, checkpoints) once for
   same-step autoreset) and learns *while* they step: act on all, send the actions, run the
   updates due for the transitions observed so far, then receive and observe. On a 2-core
   machine the physics and the gradient updates then use both cores. Each worker sends back
-  only the info entries the skeleton reads (:data:`STEP_INFO_KEYS`). Episodes restart inside
+  only the info entries the skeleton reads (:data:`STEP_INFO_KEYS`), and each transition names
+  its env (``Transition.env_index``), so that a replay links it to that env's next step, not
+  to the other env's step that arrived in between. Episodes restart inside
   the workers (seeded once, then from each env's own generator), so agents that need reset
   options or the env's true state (DAgger, ``needs_env``) or carry the memory of one episode in
   progress (recurrent agents, ``one_episode_at_a_time``) are refused, and a resumed run restarts every
@@ -93,12 +95,14 @@ class SingleEnv:
         self.obs: Any = None
 
     def step(self, agent, learn: Learn) -> list[tuple[int, Transition]]:
-        if self.obs is None:  # reset lazily so a checkpoint at an episode end resumes exactly
+        first = self.obs is None
+        if first:  # reset lazily so a checkpoint at an episode end resumes exactly
             options = agent.begin_episode()
             self.obs, _ = self.env.reset(seed=int(self.rng.integers(2**31)), options=options)
         action = agent.act(self.obs, self.env.unwrapped)
         next_obs, reward, terminated, truncated, info = self.env.step(self.to_env(action))
-        t = Transition(self.obs, action, float(reward), next_obs, bool(terminated), bool(truncated), info)
+        t = Transition(self.obs, action, float(reward), next_obs, bool(terminated), bool(truncated), info,
+                       first=first)
         agent.observe(t)
         learn(1)
         self.obs = None if t.done else next_obs
@@ -126,6 +130,7 @@ class VectorEnvs:
         self.envs = async_envs(make, num_envs)
         obs, _ = self.envs.reset(seed=[int(s) for s in rng.integers(2**31, size=num_envs)])
         self.obs = [self._one(obs, i) for i in range(num_envs)]
+        self.first = [True] * num_envs  # a resumed run starts every env's episode anew
         for _ in range(num_envs):
             agent.begin_episode()
 
@@ -155,11 +160,11 @@ class VectorEnvs:
             else:
                 final, step_info = self._one(next_obs, i), self._info(info, i)
             t = Transition(self.obs[i], actions[i], float(rewards[i]), final, bool(terms[i]), bool(truncs[i]),
-                           step_info)
+                           step_info, env_index=i, first=self.first[i])
             agent.observe(t)
             if done:
                 agent.begin_episode()
-            self.obs[i] = self._one(next_obs, i)
+            self.obs[i], self.first[i] = self._one(next_obs, i), done
             out.append((i, t))
         return out
 
