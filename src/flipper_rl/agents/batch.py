@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import torch
 
+from flipper_rl.agents.obs import ObsSpec
+
 
 @dataclass
 class Batch:
@@ -39,3 +41,18 @@ def batch_to(batch: Batch, device: torch.device) -> Batch:
     return Batch({k: v.to(device) for k, v in batch.obs.items()}, batch.actions.to(device),
                  batch.rewards.to(device), {k: v.to(device) for k, v in batch.next_obs.items()},
                  batch.terminated.to(device), None if batch.discount is None else batch.discount.to(device))
+
+
+def empty_batch(spec: ObsSpec, b: int, action_dim: int, memory_format: torch.memory_format,
+                n_step: bool) -> Batch:
+    """Uninitialised float tensors of a ``b``-sample batch (depth stacks in ``memory_format``;
+    a ``discount`` tensor only for n-step batches), for a replay to fill in place."""
+    def obs() -> dict[str, torch.Tensor]:
+        out = {}
+        for k in spec.keys:
+            t = torch.empty((b, *k.shape), dtype=torch.float32)
+            out[k.name] = t.contiguous(memory_format=memory_format) if k.kind == "stack" else t
+        return out
+
+    return Batch(obs(), torch.empty(b, action_dim), torch.empty(b, 1), obs(), torch.empty(b, 1),
+                 torch.empty(b, 1) if n_step else None)

@@ -20,7 +20,10 @@ evicted (overwritten) step is never gathered.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+import torch
 
 
 def nstep_window(ids: np.ndarray, n: int, gamma: float, rewards: np.ndarray,
@@ -55,23 +58,27 @@ def nstep_window(ids: np.ndarray, n: int, gamma: float, rewards: np.ndarray,
     return cur % capacity, reward, np.float64(gamma) ** m
 
 
-def successors_of_one_stream(count: int, start: int, ended: np.ndarray, capacity: int) -> np.ndarray:
-    """Successor links of a buffer filled by one env (each step followed by the next id until its
-    episode ended): how checkpoints written before the links existed (with ``ended`` flags) load.
+def links_from_episode_ends(state: dict[str, Any], capacity: int) -> dict[str, Any]:
+    """A replay checkpoint from before the successor links (one env, ``ended`` flags per slot),
+    as the links that env made: each step followed by the next id until its episode ended.
 
     Args:
-        count: Transitions ever added.
-        start: Id of the oldest live transition.
-        ended: ``(rows, 1)`` nonzero where the step ended its episode, rows = min(count, capacity)
-            (a checkpoint keeps only the filled slots).
+        state: The checkpoint (``count``, ``start``, ``arrays["ended"]`` of min(count, capacity)
+            rows: a checkpoint keeps only the filled slots).
         capacity: Slots of the ring.
 
     Returns:
-        ``(rows, 1)`` int64 links, slot by slot (-1: ended, or the newest step).
+        The checkpoint with ``arrays["succ"]`` (int64, -1: ended, or the newest step) instead of
+        ``ended``, and ``last`` (the stream's newest step where its episode is still open).
     """
+    count, start = state["count"], state["start"]
+    ended = state["arrays"]["ended"].numpy()
     rows = len(ended)
     succ = np.full((rows, 1), -1, np.int64)
     ids = np.arange(start, count - 1, dtype=np.int64)
     linked = ended.reshape(rows)[ids % capacity] == 0
     succ[ids[linked] % capacity, 0] = ids[linked] + 1
-    return succ
+    newest_open = count > 0 and not ended[(count - 1) % capacity, 0]
+    arrays = {k: v for k, v in state["arrays"].items() if k != "ended"}
+    return {**state, "arrays": {**arrays, "succ": torch.from_numpy(succ)},
+            "last": {0: count - 1} if newest_open else {}}

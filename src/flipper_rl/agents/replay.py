@@ -44,8 +44,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from flipper_rl.agents.batch import Batch, batch_to
-from flipper_rl.agents.nstep import nstep_window, successors_of_one_stream
+from flipper_rl.agents.batch import Batch, batch_to, empty_batch
+from flipper_rl.agents.nstep import links_from_episode_ends, nstep_window
 from flipper_rl.agents.obs import ObsSpec, decode_codes
 from flipper_rl.depth_codec import encode_depth
 
@@ -217,17 +217,7 @@ class ReplayBuffer:
     def _buffers(self, b: int) -> tuple[Batch, dict[str, Any]]:
         """Pre-allocated batch tensors for batch size ``b`` (made once per size)."""
         if b not in self._batches:
-            def obs_bufs() -> dict[str, torch.Tensor]:
-                out = {}
-                for k in self.spec.keys:
-                    t = torch.empty((b, *k.shape), dtype=torch.float32)
-                    if k.kind == "stack":
-                        t = t.contiguous(memory_format=self.memory_format)
-                    out[k.name] = t
-                return out
-
-            batch = Batch(obs_bufs(), torch.empty(b, self.action_dim), torch.empty(b, 1),
-                          obs_bufs(), torch.empty(b, 1), torch.empty(b, 1) if self.n_step > 1 else None)
+            batch = empty_batch(self.spec, b, self.action_dim, self.memory_format, self.n_step > 1)
             scratch = {
                 "idx": torch.empty(b, dtype=torch.int64),
                 "last": torch.empty(b, dtype=torch.int64),  # slot of each n-step window's last step
@@ -315,12 +305,7 @@ class ReplayBuffer:
                                  f"this buffer {getattr(self, name)}")
         arrays = self._arrays()
         if "ended" in state["arrays"] and "succ" in arrays:
-            ended = state["arrays"]["ended"].numpy()
-            links = successors_of_one_stream(state["count"], state["start"], ended, self.capacity)
-            newest_open = state["count"] > 0 and not ended[(state["count"] - 1) % self.capacity, 0]
-            state = {**state, "arrays": {**{k: v for k, v in state["arrays"].items() if k != "ended"},
-                                         "succ": torch.from_numpy(links)},
-                     "last": {0: state["count"] - 1} if newest_open else {}}
+            state = links_from_episode_ends(state, self.capacity)
         if set(state["arrays"]) != set(arrays):
             raise ValueError(f"replay arrays mismatch: saved {sorted(state['arrays'])}, "
                              f"this buffer {sorted(arrays)}")
