@@ -39,8 +39,8 @@ def nstep_window(ids: np.ndarray, n: int, gamma: float, rewards: np.ndarray,
             next transition), -1 where the episode ended at that step or its next step is not stored yet.
 
     Returns:
-        ``(last, reward, discount)``: ``(B,)`` ring slot of step t+m-1 (int64), the discounted
-        reward sum (float64) and gamma^m (float64).
+        ``(last, reward, discount)``: ``(B,)`` ring slot of the window's last step t_(m-1) (int64),
+        the discounted reward sum (float64) and gamma^m (float64).
     """
     capacity = len(rewards)
     rewards, succ = rewards.reshape(capacity), succ.reshape(capacity)

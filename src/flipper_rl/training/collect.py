@@ -39,8 +39,8 @@ STEP_INFO_KEYS = (*SUCCESS_KEYS, *FLIP_KEYS, "curriculum_level")
 """The info entries a worker sends back with each step: what the run skeleton reads of a training
 step (the episode's outcome, the curriculum level). The rest stays in the worker: Gymnasium pickles
 every entry of every env's info through a pipe and merges them into arrays in the main process on
-every step, while the workers wait for their next action (the flipper env's 25 entries cost about
-0.5 ms of a 12 ms vector step, measured in session 8)."""
+every step, while the workers wait for their next action (the flipper env's 22 entries cost about
+0.5 ms of a 13 ms vector step, profiled in session 8)."""
 
 
 class InfoSubset(gym.Wrapper):
@@ -77,6 +77,7 @@ def async_envs(make: Callable[[], gym.Env], num_envs: int,
 
     return gym.vector.AsyncVectorEnv([make_one for _ in range(num_envs)],
                                      autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+
 
 SINGLE_ENV_ONLY = {
     "needs_env": "reads the env's true state or chooses its flights",

@@ -73,7 +73,7 @@ def band(xs: list[np.ndarray], ys: list[np.ndarray]) -> tuple[np.ndarray, np.nda
     """
     start = max(x[0] for x in xs)
     grid = np.unique(np.concatenate([x[x >= start] for x in xs]))
-    stack = np.stack([np.where((grid >= x[0]) & (grid <= x[-1]), np.interp(grid, x, y), np.nan)
+    stack = np.stack([np.where(grid <= x[-1], np.interp(grid, x, y), np.nan)  # every run starts by grid[0]
                       for x, y in zip(xs, ys, strict=True)])
     return grid, np.nanmean(stack, 0), np.nanmin(stack, 0), np.nanmax(stack, 0)
 
