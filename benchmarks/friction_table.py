@@ -9,9 +9,9 @@ from __future__ import annotations
 import argparse
 from dataclasses import replace
 
-from flipper_rl.controllers import make_controller
-from flipper_rl.evaluation import evaluate
-from flipper_rl.terrain import PRESETS
+from flipper_rl.control.evaluation import evaluate
+from flipper_rl.control.reference import make_controller
+from flipper_rl.sim.terrain.stairs import PRESETS
 
 FRICTIONS = (0.55, 0.6, 0.65, 0.7, 0.8, 1.0)
 CONTROLLERS = ("flat", "paper-posture", "random", "scripted")

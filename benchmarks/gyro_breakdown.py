@@ -23,8 +23,8 @@ import gymnasium as gym
 import numpy as np
 
 from flipper_rl import ENV_ID
-from flipper_rl.evaluation import run_episode
-from flipper_rl.policies import controller_factory
+from flipper_rl.agents.policies.load import controller_factory
+from flipper_rl.control.evaluation import run_episode
 
 APPROACH_BELOW = 0.02
 """Climbed fraction below which a step counts as the approach (the height still at the start)."""

@@ -13,8 +13,8 @@ import gymnasium as gym
 import numpy as np
 
 from flipper_rl import ENV_ID
-from flipper_rl.evaluation import run_episode
-from flipper_rl.policies import controller_factory
+from flipper_rl.agents.policies.load import controller_factory
+from flipper_rl.control.evaluation import run_episode
 
 
 def main() -> None:

@@ -11,8 +11,8 @@ import argparse
 import json
 from pathlib import Path
 
-from flipper_rl.evaluation import evaluate
-from flipper_rl.policies import controller_factory
+from flipper_rl.agents.policies.load import controller_factory
+from flipper_rl.control.evaluation import evaluate
 
 TERRAINS = ("standard", "heldout")
 

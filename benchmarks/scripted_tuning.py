@@ -29,8 +29,8 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from flipper_rl.controllers import ScriptedController
-from flipper_rl.evaluation import evaluate
+from flipper_rl.control.evaluation import evaluate
+from flipper_rl.control.reference import ScriptedController
 
 RANGES_DEG = {  # ascent parameters of ScriptedController and the box searched
     "approach_deg": (0.0, 60.0),

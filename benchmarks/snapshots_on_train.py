@@ -12,8 +12,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from flipper_rl.evaluation import evaluate
-from flipper_rl.policies import controller_factory
+from flipper_rl.agents.policies.load import controller_factory
+from flipper_rl.control.evaluation import evaluate
 
 
 def main() -> None:

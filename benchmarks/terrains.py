@@ -16,9 +16,9 @@ import json
 import time
 from pathlib import Path
 
-from flipper_rl.evaluation import evaluate
-from flipper_rl.policies import controller_factory
-from flipper_rl.terrains import TERRAINS, env_id_for
+from flipper_rl.agents.policies.load import controller_factory
+from flipper_rl.control.evaluation import evaluate
+from flipper_rl.sim.terrain.catalogue import TERRAINS, env_id_for
 
 DEFAULT_TERRAINS = ("standard", "heldout", "stairs-down", "stairs-down-heldout", "curb-up", "curb-down",
                     "curb-heldout", "ramp-up", "ramp-down", "ramp-heldout", "mixed", "mixed-heldout")

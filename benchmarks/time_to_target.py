@@ -13,8 +13,8 @@ import argparse
 import json
 from pathlib import Path
 
-from flipper_rl.evaluation import evaluate
-from flipper_rl.policies import load_controller
+from flipper_rl.agents.policies.load import load_controller
+from flipper_rl.control.evaluation import evaluate
 from flipper_rl.storage import EVALS, load_checkpoint
 
 

@@ -38,24 +38,24 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     # which module; smallest (fastest) modules first.
     "depth_codec": ("src/flipper_rl/depth_codec.py",
                     ("tests/test_depth_codec.py", "tests/test_sensors.py", "tests/agents/test_replay.py")),
-    "rewards": ("src/flipper_rl/rewards.py", ("tests/test_rewards.py", "tests/test_env.py")),
+    "rewards": ("src/flipper_rl/sim/rewards.py", ("tests/test_rewards.py", "tests/test_env.py")),
     "replay": ("src/flipper_rl/agents/replay.py", ("tests/agents/test_replay.py", "tests/agents/test_targets.py")),
-    "terrain": ("src/flipper_rl/terrain.py",
+    "terrain": ("src/flipper_rl/sim/terrain/stairs.py",
                 ("tests/test_terrain.py", "tests/test_terrain_mutants.py", "tests/test_env_rules.py")),
-    "evaluation": ("src/flipper_rl/evaluation.py",
+    "evaluation": ("src/flipper_rl/control/evaluation.py",
                    ("tests/test_evaluation.py", "tests/test_cli_eval.py", "tests/agents/test_run.py",
                     "tests/test_controllers.py")),
     # ddpg: the tests that call the agent directly. The training runs of test_resume.py and
     # test_run.py (seconds each) would run for every mutant of the agent; test_ddpg_mutants.py checks
     # the same parts directly (one gradient step against Algorithm 1 written out, the schedule, the
     # checkpoint round trip) in well under a second each.
-    "ddpg": ("src/flipper_rl/agents/ddpg.py",
+    "ddpg": ("src/flipper_rl/agents/algorithms/ddpg.py",
              ("tests/test_ddpg_mutants.py", "tests/agents/test_update_direction.py", "tests/agents/test_targets.py",
               "tests/agents/test_run.py::test_ddpg_warm_up_acts_uniformly_until_learning_starts_then_follows_the_policy",
               "tests/agents/test_run.py::test_ddpg_without_random_warm_up_follows_the_policy_from_the_first_step",
               "tests/agents/test_run.py::test_ddpg_exploring_action_is_the_policy_plus_noise_clipped",
               "tests/agents/test_run.py::test_ddpg_updates_once_the_buffer_holds_a_batch_and_averages_the_step_metrics")),
-    "sensors": ("src/flipper_rl/sensors.py", ("tests/test_sensors.py", "tests/test_sensors_mutants.py")),
+    "sensors": ("src/flipper_rl/sim/sensors.py", ("tests/test_sensors.py", "tests/test_sensors_mutants.py")),
     # imitation and dagger: the fast tests only. The three whole-run tests of test_imitation.py (a
     # DAgger run, its resume, the CLI; ~7 s each) would run for every mutant of a function they reach,
     # ~20 s a mutant; the *_mutants.py files check the same code directly (ring, checkpoint round trip,
@@ -64,7 +64,7 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
                   ("tests/test_imitation_mutants.py",
                    "tests/test_imitation.py::test_dataset_round_trip_is_the_quantized_observation",
                    "tests/test_imitation.py::test_bc_epochs_fit_a_fixed_target")),
-    "dagger": ("src/flipper_rl/agents/dagger.py",
+    "dagger": ("src/flipper_rl/agents/algorithms/dagger.py",
                ("tests/test_dagger_mutants.py",
                 "tests/test_imitation.py::test_bad_dagger_config",
                 "tests/test_imitation.py::test_dagger_stores_the_experts_label_not_the_executed_action",

@@ -19,7 +19,7 @@ import numpy as np  # noqa: E402
 from PIL import Image, ImageDraw  # noqa: E402
 
 import flipper_rl  # noqa: E402
-from flipper_rl.controllers import ScriptedController  # noqa: E402
+from flipper_rl.control.reference import ScriptedController  # noqa: E402
 
 PANELS = ("standard", "stairs-down", "curb-up", "curb-down", "ramp-up", "ramp-down", "mixed", "mixed-heldout")
 

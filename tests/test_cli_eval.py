@@ -6,8 +6,8 @@ from dataclasses import replace
 import pytest
 from typer.testing import CliRunner
 
-from flipper_rl.cli import app
-from flipper_rl.terrain import PRESETS
+from flipper_rl.cli.app import app
+from flipper_rl.sim.terrain.stairs import PRESETS
 
 runner = CliRunner()
 BELT_SPEED_MPS = 0.2

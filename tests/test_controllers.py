@@ -2,8 +2,8 @@
 
 import pytest
 
-from flipper_rl.controllers import make_controller
-from flipper_rl.evaluation import evaluate
+from flipper_rl.control.evaluation import evaluate
+from flipper_rl.control.reference import make_controller
 
 
 def test_scripted_controller_climbs_standard():

@@ -14,16 +14,14 @@ from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 import flipper_rl
-from flipper_rl.cli import app
-from flipper_rl.controllers import ScriptedController
-from flipper_rl.course import CourseSpec, Flat, Flight, Ramp, curb
-from flipper_rl.env import FlipperStairsEnv
-from flipper_rl.evaluation import run_episode
-from flipper_rl.privileged import PRIVILEGED_FIELDS
-from flipper_rl.robot import CHASSIS_HEIGHT_M, TRACK_HALF_LENGTH_M
-from flipper_rl.scene import build_model
-from flipper_rl.terrain import StairSpec
-from flipper_rl.terrains import (
+from flipper_rl.cli.app import app
+from flipper_rl.control.evaluation import run_episode
+from flipper_rl.control.reference import ScriptedController
+from flipper_rl.envs.flipper import FlipperStairsEnv
+from flipper_rl.sim.privileged import PRIVILEGED_FIELDS
+from flipper_rl.sim.robot import CHASSIS_HEIGHT_M, TRACK_HALF_LENGTH_M
+from flipper_rl.sim.scene import build_model
+from flipper_rl.sim.terrain.catalogue import (
     CURB_FRICTION,
     KINDS,
     RAMP_FRICTION_RATIO,
@@ -34,6 +32,8 @@ from flipper_rl.terrains import (
     random_stairs_down,
     with_overrides,
 )
+from flipper_rl.sim.terrain.course import CourseSpec, Flat, Flight, Ramp, curb
+from flipper_rl.sim.terrain.stairs import StairSpec
 
 PRESET_NAMES = [name for name, e in TERRAINS.items() if not e.random]
 
@@ -201,7 +201,7 @@ def test_the_scripted_controller_crosses_each_preset(name):
 
 
 def test_flat_flippers_stall_where_flippers_matter_and_not_where_they_do_not():
-    from flipper_rl.controllers import make_controller
+    from flipper_rl.control.reference import make_controller
 
     env = gym.make(flipper_rl.TERRAIN_ENV_ID, terrain=with_overrides("curb-up", rise_m=0.25))
     assert not run_episode(env, make_controller("flat"), seed=0).success  # a 0.25 m curb needs them

@@ -13,12 +13,12 @@ import typer
 from typer.testing import CliRunner
 
 from flipper_rl import ENV_ID
-from flipper_rl.curriculum import StairCurriculum, difficulty, level_thresholds, train_difficulty_cdf
-from flipper_rl.env import FlipperStairsEnv
+from flipper_rl.cli.train import register
+from flipper_rl.envs.flipper import FlipperStairsEnv
+from flipper_rl.sim.terrain.stairs import PRESETS, StairDistribution, StairSpec
 from flipper_rl.storage import LAST, load_checkpoint
-from flipper_rl.terrain import PRESETS, StairDistribution, StairSpec
-from flipper_rl.training.cli_train import register
 from flipper_rl.training.config import RunConfig, make_config
+from flipper_rl.training.curriculum import StairCurriculum, difficulty, level_thresholds, train_difficulty_cdf
 from flipper_rl.training.envs import make_env
 from flipper_rl.training.run import train
 

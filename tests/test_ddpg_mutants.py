@@ -14,8 +14,8 @@ import torch
 import torch.nn.functional as F
 from gymnasium import spaces
 
+from flipper_rl.agents.algorithms.ddpg import DDPG, DDPGConfig
 from flipper_rl.agents.batch import Batch
-from flipper_rl.agents.ddpg import DDPG, DDPGConfig
 from flipper_rl.agents.networks import NetConfig, input_memory_format
 from flipper_rl.agents.noise import GaussianNoise, OUNoise
 from flipper_rl.agents.obs import BOX_KEY, PRIVILEGED_KEY, ObsSpec

@@ -8,8 +8,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import flipper_rl
-from flipper_rl.rewards import TERMS
-from flipper_rl.terrain import StairSpec
+from flipper_rl.sim.rewards import TERMS
+from flipper_rl.sim.terrain.stairs import StairSpec
 
 
 @pytest.fixture()

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import flipper_rl
-from flipper_rl.rewards import TERMS
-from flipper_rl.robot import CHASSIS_HEIGHT_M
+from flipper_rl.sim.rewards import TERMS
+from flipper_rl.sim.robot import CHASSIS_HEIGHT_M
 
 FLIP_PENALTY = 777.0
 GOAL_REWARD = 42.0

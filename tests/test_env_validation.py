@@ -20,11 +20,11 @@ from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
 import flipper_rl
-from flipper_rl.env import RANDOM_TERRAINS, TERRAIN_NAMES, FlipperStairsEnv
-from flipper_rl.rewards import VARIANTS
-from flipper_rl.sensors import DepthCameraSpec, ImuSpec
-from flipper_rl.terrain import LIMITS, StairDistribution, StairSpec
-from flipper_rl.terrains import TERRAINS
+from flipper_rl.envs.flipper import RANDOM_TERRAINS, TERRAIN_NAMES, FlipperStairsEnv
+from flipper_rl.sim.rewards import VARIANTS
+from flipper_rl.sim.sensors import DepthCameraSpec, ImuSpec
+from flipper_rl.sim.terrain.catalogue import TERRAINS
+from flipper_rl.sim.terrain.stairs import LIMITS, StairDistribution, StairSpec
 
 STEPS = 2
 """Control steps run on every accepted configuration."""

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from gymnasium import spaces
 
-from flipper_rl.evaluation import (
+from flipper_rl.control.evaluation import (
     FLIP_KEYS,
     SUCCESS_KEYS,
     EpisodeResult,
@@ -20,7 +20,7 @@ from flipper_rl.evaluation import (
     run_episode,
     summarize,
 )
-from flipper_rl.terrain import StairSpec
+from flipper_rl.sim.terrain.stairs import StairSpec
 
 SCRIPTED_ID = "FlipperEvalScripted-v0"
 FLIGHT = StairSpec(num_steps=4, rise_m=0.15, tread_m=0.31, friction=0.9)

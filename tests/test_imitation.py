@@ -7,14 +7,14 @@ import pytest
 import torch
 
 import flipper_rl
-from flipper_rl.agents.dagger import DAgger, DAggerConfig
+from flipper_rl.agents.algorithms.dagger import DAgger, DAggerConfig
 from flipper_rl.agents.imitation import DemoDataset, bc_epoch
 from flipper_rl.agents.networks import NetConfig, build_actor
 from flipper_rl.agents.obs import ObsSpec
 from flipper_rl.agents.protocol import Transition
 from flipper_rl.depth_codec import decode_depth, encode_depth
+from flipper_rl.sim.terrain.stairs import PRESETS, StairDistribution
 from flipper_rl.storage import CheckpointError
-from flipper_rl.terrain import PRESETS, StairDistribution
 from flipper_rl.training.config import make_config
 from flipper_rl.training.run import train
 
@@ -85,7 +85,7 @@ def _drive(env, agent, steps):
 
 
 def test_dagger_stores_the_experts_label_not_the_executed_action(env):
-    from flipper_rl.controllers import ScriptedController
+    from flipper_rl.control.reference import ScriptedController
 
     agent = _agent(env, beta_decay=0.0, action_noise_std=0.3, standard_fraction=1.0)
     agent.iteration = 1  # beta = 0: the student drives every step
@@ -154,7 +154,7 @@ def test_dagger_run_resume_continues_and_missing_checkpoint_errors(tmp_path):
 def test_train_preset_climb_from_the_cli(tmp_path):
     from typer.testing import CliRunner
 
-    from flipper_rl.cli import app
+    from flipper_rl.cli.app import app
 
     runner = CliRunner()
     args = ["train", "--preset", "climb", "--out", str(tmp_path / "c"), "--set", "iterations=1",

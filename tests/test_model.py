@@ -4,9 +4,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from flipper_rl.robot import BELT_SPEED_NOMINAL, CHASSIS_HEIGHT_M, RobotHandles
-from flipper_rl.scene import build_model
-from flipper_rl.terrain import PRESETS, StairDistribution, StairSpec
+from flipper_rl.sim.robot import BELT_SPEED_NOMINAL, CHASSIS_HEIGHT_M, RobotHandles
+from flipper_rl.sim.scene import build_model
+from flipper_rl.sim.terrain.stairs import PRESETS, StairDistribution, StairSpec
 
 
 def _specs():

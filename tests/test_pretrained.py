@@ -1,7 +1,7 @@
 """The learned controller shipped in the package climbs, seeing only what a real robot sees."""
 
-from flipper_rl.evaluation import evaluate
-from flipper_rl.policies import load_controller, pretrained_path
+from flipper_rl.agents.policies.load import load_controller, pretrained_path
+from flipper_rl.control.evaluation import evaluate
 
 
 def test_pretrained_policy_is_small_and_climbs_standard():
@@ -16,7 +16,7 @@ def test_pretrained_policy_is_small_and_climbs_standard():
 
 
 def test_every_shipped_policy_has_a_model_card_and_loads():
-    from flipper_rl.policies import shipped_policies
+    from flipper_rl.agents.policies.load import shipped_policies
 
     cards = shipped_policies()
     assert {"pretrained", "pretrained-dagger"} <= set(cards)

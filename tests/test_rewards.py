@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import flipper_rl
-from flipper_rl.rewards import TERMS, VARIANTS, RewardWeights
+from flipper_rl.sim.rewards import TERMS, VARIANTS, RewardWeights
 
 GRAVITY_MPS2 = 9.81
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from flipper_rl.integrations.sb3.baseline import MODEL, SB3Config, sb3_config_from, train_sb3
 from flipper_rl.training.logger import read_metrics
-from flipper_rl.training.sb3_baseline import MODEL, SB3Config, sb3_config_from, train_sb3
 from flipper_rl.training.sweep import load_sweep
 
 TINY = dict(algo="SAC", env_id="Pendulum-v1", env_kwargs={}, eval_env_kwargs={}, eval_every=100, eval_episodes=1,

@@ -9,7 +9,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from flipper_rl.sensors import DepthCamera, DepthCameraSpec, ImuSpec
+from flipper_rl.sim.sensors import DepthCamera, DepthCameraSpec, ImuSpec
 
 
 def _facing_wall(distance_m: float) -> tuple[mujoco.MjModel, mujoco.MjData]:

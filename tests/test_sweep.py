@@ -100,7 +100,7 @@ def test_a_bad_spec_is_refused_by_name_before_any_run(tmp_path, body, message):
 
 
 def _sweep_cmd(spec: Path, out: Path) -> list[str]:
-    return [sys.executable, "-m", "flipper_rl.cli", "sweep", str(spec), "--out", str(out), "--no-progress"]
+    return [sys.executable, "-m", "flipper_rl.cli.app", "sweep", str(spec), "--out", str(out), "--no-progress"]
 
 
 def _kill_session(sid: int) -> None:

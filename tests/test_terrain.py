@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import flipper_rl
-from flipper_rl.scene import build_model
-from flipper_rl.terrain import PRESETS, StairDistribution, StairSpec, stairs_mjcf
+from flipper_rl.sim.scene import build_model
+from flipper_rl.sim.terrain.stairs import PRESETS, StairDistribution, StairSpec, stairs_mjcf
 
 
 def test_standard_preset_is_the_papers_scene():

@@ -8,8 +8,8 @@ import sys
 import pytest
 from typer.testing import CliRunner
 
-import flipper_rl.video as video
-from flipper_rl.video import record_episode
+import flipper_rl.control.video as video
+from flipper_rl.control.video import record_episode
 
 
 class EnvBuilt(Exception):
@@ -72,7 +72,7 @@ def test_a_chase_image_too_short_for_the_depth_panel_is_refused(tmp_path):
 
 
 def test_cli_reports_an_unwritable_output_in_one_line(tmp_path, no_env):
-    from flipper_rl.cli import app
+    from flipper_rl.cli.app import app
 
     a_file = tmp_path / "some_file.txt"
     a_file.write_text("")
@@ -85,7 +85,7 @@ def test_speedup_keeps_every_nth_frame_of_any_terrain(tmp_path):
     import imageio.v2 as imageio
 
     import flipper_rl
-    from flipper_rl.controllers import ScriptedController
+    from flipper_rl.control.reference import ScriptedController
 
     counts = {}
     for speedup in (1, 4):

@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from flipper_rl.env import FlipperStairsEnv
-from flipper_rl.wrappers import HOLD, MOVES, DiscreteFlipperActions
+from flipper_rl.envs.discrete import HOLD, MOVES, DiscreteFlipperActions
+from flipper_rl.envs.flipper import FlipperStairsEnv
 
 
 def test_nine_moves_each_pair_down_hold_or_up():

@@ -13,7 +13,7 @@ MAX_EPISODE_STEPS = 150
 
 register(
     id=ENV_ID,
-    entry_point="flipper_rl.env:FlipperStairsEnv",
+    entry_point="flipper_rl.envs.flipper:FlipperStairsEnv",
     max_episode_steps=MAX_EPISODE_STEPS,
 )
 
@@ -26,13 +26,13 @@ DISCRETE_ENV_ID = "flipper_rl/FlipperStairsDiscrete-v0"
 
 register(
     id=DISCRETE_ENV_ID,
-    entry_point="flipper_rl.wrappers:make_discrete_env",
+    entry_point="flipper_rl.envs.discrete:make_discrete_env",
     max_episode_steps=MAX_EPISODE_STEPS,
 )
 
 register(
     id=TERRAIN_ENV_ID,
-    entry_point="flipper_rl.env:FlipperStairsEnv",
+    entry_point="flipper_rl.envs.flipper:FlipperStairsEnv",
     max_episode_steps=TERRAIN_MAX_EPISODE_STEPS,
     kwargs={"terrain": "mixed"},
 )

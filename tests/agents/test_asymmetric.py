@@ -8,8 +8,8 @@ import pytest
 
 import flipper_rl
 from flipper_rl.agents.obs import PRIVILEGED_KEY
-from flipper_rl.agents.policy import load_policy
-from flipper_rl.privileged import PRIVILEGED_FIELDS
+from flipper_rl.agents.policies.actor import load_policy
+from flipper_rl.sim.privileged import PRIVILEGED_FIELDS
 from flipper_rl.storage import load_checkpoint
 from flipper_rl.training.run import train
 

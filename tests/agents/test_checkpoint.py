@@ -8,8 +8,8 @@ import torch
 
 from flipper_rl.agents.networks import NetConfig, build_actor
 from flipper_rl.agents.obs import ObsSpec, obs_to_tensors
-from flipper_rl.agents.policy import Policy, PolicyController, load_policy, scale_action
-from flipper_rl.evaluation import evaluate
+from flipper_rl.agents.policies.actor import Policy, PolicyController, load_policy, scale_action
+from flipper_rl.control.evaluation import evaluate
 from flipper_rl.storage import CheckpointError, find_checkpoint, load_checkpoint, save_checkpoint
 from flipper_rl.training.run import train
 

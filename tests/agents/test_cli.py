@@ -8,7 +8,7 @@ import pytest
 import typer
 from typer.testing import CliRunner
 
-from flipper_rl.training.cli_train import register
+from flipper_rl.cli.train import register
 
 
 @pytest.fixture
@@ -88,7 +88,7 @@ def test_bench_update_json(cli, algo):
     (["--policy", "no/such/run"], "does not exist"),
 ])
 def test_eval_refuses_envs_a_policy_cannot_act_in_with_one_line(args, expected):
-    from flipper_rl.cli import app as main_app
+    from flipper_rl.cli.app import app as main_app
 
     result = CliRunner().invoke(main_app, ["eval", "--episodes", "1", *args])
     assert result.exit_code == 2, result.output

@@ -7,13 +7,13 @@ import pytest
 import torch
 from gymnasium import spaces
 
+from flipper_rl.agents.algorithms.dqn import DQN, DQNConfig
 from flipper_rl.agents.batch import Batch
-from flipper_rl.agents.dqn import DQN, DQNConfig
 from flipper_rl.agents.networks import NetConfig
 from flipper_rl.agents.obs import BOX_KEY, ObsSpec
-from flipper_rl.agents.policy import Policy, PolicyController, load_policy
-from flipper_rl.agents.qnet import DiscretePolicy, build_q_network
-from flipper_rl.evaluation import evaluate
+from flipper_rl.agents.policies.actor import Policy, PolicyController, load_policy
+from flipper_rl.agents.policies.discrete import DiscretePolicy, build_q_network
+from flipper_rl.control.evaluation import evaluate
 from flipper_rl.storage import save_checkpoint
 from flipper_rl.training.config import make_config
 from flipper_rl.training.run import train
@@ -133,7 +133,7 @@ def test_a_policy_of_the_discrete_stairs_env_is_checked_with_its_env_arguments()
     import gymnasium as gym
 
     import flipper_rl  # noqa: F401  (registers the envs)
-    from flipper_rl.policies import check_env_for
+    from flipper_rl.agents.policies.load import check_env_for
 
     env_id = "flipper_rl/FlipperStairsDiscrete-v0"
     env = gym.make(env_id, proprioception=True)

@@ -19,7 +19,7 @@ import pytest
 @pytest.mark.slow
 def test_sigint_to_the_process_group_stops_a_vector_env_run(tmp_path):
     out = tmp_path / "run"
-    cmd = [sys.executable, "-m", "flipper_rl.cli", "train", "--env", "Pendulum-v1", "--total-steps", "100000",
+    cmd = [sys.executable, "-m", "flipper_rl.cli.app", "train", "--env", "Pendulum-v1", "--total-steps", "100000",
            "--no-progress", "--set", "num_envs=2", "--set", "learning_starts=50", "--set", "hidden=16",
            "--set", "vector_dim=8", "--set", "buffer_size=1000", "--set", "eval_episodes=0",
            "--set", "log_every=50", "--out", str(out)]

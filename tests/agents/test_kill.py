@@ -17,8 +17,8 @@ import textwrap
 import pytest
 from typer.testing import CliRunner
 
-from flipper_rl.agents.policy import load_policy
-from flipper_rl.cli import app
+from flipper_rl.agents.policies.actor import load_policy
+from flipper_rl.cli.app import app
 from flipper_rl.training.logger import read_metrics
 
 TOTAL = 400
@@ -30,7 +30,7 @@ ARGS = ["train", "--env", "Pendulum-v1", "--total-steps", str(TOTAL), "--no-prog
 HOOKS = {
     # 150 steps in, no checkpoint yet (the first is due at step 200)
     "before_first_checkpoint": """
-        from flipper_rl.agents.ddpg import DDPG
+        from flipper_rl.agents.algorithms.ddpg import DDPG
         observe = DDPG.observe
         def hook(self, t):
             observe(self, t)
@@ -74,7 +74,7 @@ HOOKS = {
 
 def _child(hook: str, run_dir) -> subprocess.CompletedProcess:
     script = "import os, signal, sys\n" + textwrap.dedent(hook) + textwrap.dedent(f"""
-        from flipper_rl.cli import app
+        from flipper_rl.cli.app import app
         app({json.dumps([*ARGS, "--out", str(run_dir)])}, prog_name="flipper-rl")
     """)
     return subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)

@@ -7,12 +7,12 @@ import pytest
 import torch
 from gymnasium import spaces
 
+from flipper_rl.agents.algorithms.naf import NAF, NAFConfig, naf_q
 from flipper_rl.agents.batch import Batch
-from flipper_rl.agents.naf import NAF, NAFConfig, naf_q
 from flipper_rl.agents.networks import NetConfig
 from flipper_rl.agents.obs import BOX_KEY, ObsSpec
-from flipper_rl.agents.policy import PolicyController, load_policy
-from flipper_rl.evaluation import evaluate
+from flipper_rl.agents.policies.actor import PolicyController, load_policy
+from flipper_rl.control.evaluation import evaluate
 from flipper_rl.training.config import make_config
 from flipper_rl.training.run import train
 

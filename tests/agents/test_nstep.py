@@ -17,17 +17,17 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from state_compare import assert_state_equal
 
-from flipper_rl.agents import ddpg as ddpg_module
-from flipper_rl.agents import sac as sac_module
-from flipper_rl.agents import td3 as td3_module
+from flipper_rl.agents.algorithms import ddpg as ddpg_module
+from flipper_rl.agents.algorithms import sac as sac_module
+from flipper_rl.agents.algorithms import td3 as td3_module
+from flipper_rl.agents.algorithms.ddpg import DDPG, DDPGConfig
+from flipper_rl.agents.algorithms.sac import SAC, SACConfig
+from flipper_rl.agents.algorithms.td3 import TD3, TD3Config
 from flipper_rl.agents.batch import Batch
 from flipper_rl.agents.common import td_target
-from flipper_rl.agents.ddpg import DDPG, DDPGConfig
 from flipper_rl.agents.networks import NetConfig
 from flipper_rl.agents.obs import BOX_KEY, ObsSpec
 from flipper_rl.agents.replay import ReplayBuffer
-from flipper_rl.agents.sac import SAC, SACConfig
-from flipper_rl.agents.td3 import TD3, TD3Config
 from flipper_rl.depth_codec import encode_depth
 
 ID_SPACE = spaces.Box(-1e6, 1e6, (1,), np.float32)

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from flipper_rl.agents.policy import PolicyController, load_policy
-from flipper_rl.evaluation import evaluate
+from flipper_rl.agents.policies.actor import PolicyController, load_policy
+from flipper_rl.control.evaluation import evaluate
 from flipper_rl.training.config import make_config
 from flipper_rl.training.run import train
 

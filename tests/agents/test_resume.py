@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from flipper_rl.agents.ddpg import DDPG
+from flipper_rl.agents.algorithms.ddpg import DDPG
 from flipper_rl.agents.obs import ObsSpec
 from flipper_rl.storage import CheckpointError, load_checkpoint
 from flipper_rl.training.config import RunConfig

@@ -13,13 +13,13 @@ import torch
 from gymnasium import spaces
 from state_compare import assert_state_equal
 
-from flipper_rl.agents import rsac as rsac_module
+from flipper_rl.agents.algorithms import rsac as rsac_module
+from flipper_rl.agents.algorithms.rsac import RSAC, RSACConfig
 from flipper_rl.agents.networks import NetConfig
 from flipper_rl.agents.obs import PRIVILEGED_KEY, ObsSpec, obs_to_tensors
-from flipper_rl.agents.policy import Policy, PolicyController, load_policy
-from flipper_rl.agents.rpolicy import MEMORY_KEY, RecurrentPolicy, newest_frames
-from flipper_rl.agents.rsac import RSAC, RSACConfig
-from flipper_rl.evaluation import evaluate
+from flipper_rl.agents.policies.actor import Policy, PolicyController, load_policy
+from flipper_rl.agents.policies.recurrent import MEMORY_KEY, RecurrentPolicy, newest_frames
+from flipper_rl.control.evaluation import evaluate
 from flipper_rl.storage import load_checkpoint
 from flipper_rl.training.config import make_config
 from flipper_rl.training.logger import read_metrics

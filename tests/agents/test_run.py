@@ -9,7 +9,7 @@ import numpy as np
 import torch
 
 from flipper_rl.agents.obs import ObsSpec, obs_to_tensors
-from flipper_rl.agents.policy import load_policy
+from flipper_rl.agents.policies.actor import load_policy
 from flipper_rl.agents.replay import ReplayBuffer
 from flipper_rl.storage import load_checkpoint
 from flipper_rl.training.config import RunConfig
@@ -75,7 +75,7 @@ def _ddpg(**overrides):
     """A small DDPG agent for Pendulum-v1's spaces; ``overrides`` are DDPGConfig fields."""
     import gymnasium as gym
 
-    from flipper_rl.agents.ddpg import DDPG, DDPGConfig
+    from flipper_rl.agents.algorithms.ddpg import DDPG, DDPGConfig
     from flipper_rl.agents.networks import NetConfig
 
     env = gym.make("Pendulum-v1")

@@ -13,12 +13,12 @@ from gymnasium import spaces
 from state_compare import assert_state_equal
 from torch.distributions import Normal, TanhTransform, TransformedDistribution
 
+from flipper_rl.agents.algorithms.sac import SAC, SACConfig
 from flipper_rl.agents.heads import LOG_STD_MAX, LOG_STD_MIN, SquashedGaussianActor
 from flipper_rl.agents.networks import Actor, NetConfig, build_actor
 from flipper_rl.agents.obs import BOX_KEY, PRIVILEGED_KEY, ObsSpec
-from flipper_rl.agents.policy import Policy, PolicyController, load_policy
-from flipper_rl.agents.sac import SAC, SACConfig
-from flipper_rl.evaluation import evaluate
+from flipper_rl.agents.policies.actor import Policy, PolicyController, load_policy
+from flipper_rl.control.evaluation import evaluate
 from flipper_rl.storage import load_checkpoint
 from flipper_rl.training.config import make_config
 from flipper_rl.training.logger import read_metrics

@@ -13,7 +13,7 @@ sb3 = pytest.importorskip("stable_baselines3")
 
 def test_sb3_sac_with_the_extractor_builds_a_small_cnn_and_trains():
     from flipper_rl.agents.networks import ConvBranch
-    from flipper_rl.sb3 import FlipperFeaturesExtractor
+    from flipper_rl.integrations.sb3.extractor import FlipperFeaturesExtractor
 
     env = gym.make(flipper_rl.ENV_ID, max_episode_steps=20)
     plain = sb3.SAC("MultiInputPolicy", env, buffer_size=100, device="cpu")
@@ -34,7 +34,7 @@ def test_sb3_sac_with_the_extractor_builds_a_small_cnn_and_trains():
 def test_sb3_ppo_builds_with_the_extractor_defaults():
     """PPO's orthogonal initialisation writes the conv weights through a view: the extractor's default
     layout must allow it (a channels_last default crashed PPO at construction)."""
-    from flipper_rl.sb3 import FlipperFeaturesExtractor
+    from flipper_rl.integrations.sb3.extractor import FlipperFeaturesExtractor
 
     env = gym.make(flipper_rl.ENV_ID, max_episode_steps=20)
     model = sb3.PPO("MultiInputPolicy", env, n_steps=16, batch_size=8, n_epochs=1, device="cpu", seed=0,

@@ -17,7 +17,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from flipper_rl.agents.obs import ObsSpec, obs_to_tensors
-from flipper_rl.agents.rpolicy import newest_frames, step_spec
+from flipper_rl.agents.policies.recurrent import newest_frames, step_spec
 from flipper_rl.agents.seq_replay import SequenceReplay
 from flipper_rl.depth_codec import DEPTH_STEP_M
 

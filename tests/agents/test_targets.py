@@ -6,7 +6,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from flipper_rl.agents.ddpg import DDPG, DDPGConfig, td_target
+from flipper_rl.agents.algorithms.ddpg import DDPG, DDPGConfig, td_target
 from flipper_rl.agents.obs import ObsSpec
 from flipper_rl.agents.replay import ReplayBuffer
 

@@ -12,8 +12,8 @@ from state_compare import assert_state_equal
 
 from flipper_rl.agents.networks import Actor
 from flipper_rl.agents.obs import PRIVILEGED_KEY
-from flipper_rl.agents.policy import PolicyController, load_policy
-from flipper_rl.evaluation import evaluate
+from flipper_rl.agents.policies.actor import PolicyController, load_policy
+from flipper_rl.control.evaluation import evaluate
 from flipper_rl.storage import load_checkpoint
 from flipper_rl.training.config import make_config
 from flipper_rl.training.logger import read_metrics

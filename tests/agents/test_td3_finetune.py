@@ -7,10 +7,10 @@ import pytest
 import torch
 from gymnasium import spaces
 
+from flipper_rl.agents.algorithms.td3 import TD3, TD3Config
 from flipper_rl.agents.batch import Batch
 from flipper_rl.agents.networks import NetConfig
 from flipper_rl.agents.obs import BOX_KEY, ObsSpec
-from flipper_rl.agents.td3 import TD3, TD3Config
 from flipper_rl.storage import save_checkpoint
 
 OBS_SPACE = spaces.Box(-1.0, 1.0, (3,), np.float32)

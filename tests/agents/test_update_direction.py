@@ -18,13 +18,13 @@ import pytest
 import torch
 from gymnasium import spaces
 
-from flipper_rl.agents import td3 as td3_module
+from flipper_rl.agents.algorithms import td3 as td3_module
+from flipper_rl.agents.algorithms.ddpg import DDPG, DDPGConfig
+from flipper_rl.agents.algorithms.sac import SAC, SACConfig
+from flipper_rl.agents.algorithms.td3 import TD3, TD3Config
 from flipper_rl.agents.batch import Batch
-from flipper_rl.agents.ddpg import DDPG, DDPGConfig
 from flipper_rl.agents.networks import NetConfig
 from flipper_rl.agents.obs import BOX_KEY, ObsSpec
-from flipper_rl.agents.sac import SAC, SACConfig
-from flipper_rl.agents.td3 import TD3, TD3Config
 
 OBS_SPACE = spaces.Box(-1.0, 1.0, (3,), np.float32)
 ACTION_SPACE = spaces.Box(-1.0, 1.0, (2,), np.float32)

@@ -5,7 +5,7 @@
 * :class:`SquashedGaussianActor`: SAC's stochastic policy a = tanh(mu(s) + sigma(s) eps).
   Its mean path *is* an :class:`~flipper_rl.agents.networks.Actor` (``mean_actor``), so the
   deterministic action tanh(mu(s)) deploys as an ordinary actor policy and loads with
-  :func:`flipper_rl.agents.policy.load_policy` unchanged;
+  :func:`flipper_rl.agents.policies.actor.load_policy` unchanged;
 * :class:`UpdateSchedule` and :func:`run_updates`: the update-to-data ratio (fractional ratios
   carry their credit over env steps) and the averaging of per-step metrics.
 """

@@ -25,7 +25,7 @@ from flipper_rl.depth_codec import DEPTH_STEP_M, encode_depth
 BOX_KEY = "obs"
 """Key under which a plain Box observation is carried."""
 PRIVILEGED_KEY = "privileged"
-"""Observation key of the simulator's privileged state (critics only; see :mod:`flipper_rl.privileged`)."""
+"""Observation key of the simulator's privileged state (critics only; see :mod:`flipper_rl.sim.privileged`)."""
 
 _STEP = torch.tensor(np.float32(DEPTH_STEP_M))  # 0-dim float32: f32 x f32 multiply, as numpy
 

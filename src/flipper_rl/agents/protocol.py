@@ -28,7 +28,7 @@ from typing import Any, Protocol, runtime_checkable
 import gymnasium as gym
 import numpy as np
 
-from flipper_rl.agents.policy import Policy
+from flipper_rl.agents.policies.actor import Policy
 
 
 @dataclass

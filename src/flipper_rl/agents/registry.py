@@ -12,13 +12,13 @@ import importlib
 from typing import Any
 
 ALGORITHMS: dict[str, tuple[str, str, str]] = {
-    "ddpg": ("flipper_rl.agents.ddpg", "DDPGConfig", "DDPG"),
-    "dagger": ("flipper_rl.agents.dagger", "DAggerConfig", "DAgger"),
-    "td3": ("flipper_rl.agents.td3", "TD3Config", "TD3"),
-    "sac": ("flipper_rl.agents.sac", "SACConfig", "SAC"),
-    "dqn": ("flipper_rl.agents.dqn", "DQNConfig", "DQN"),
-    "naf": ("flipper_rl.agents.naf", "NAFConfig", "NAF"),
-    "rsac": ("flipper_rl.agents.rsac", "RSACConfig", "RSAC"),
+    "ddpg": ("flipper_rl.agents.algorithms.ddpg", "DDPGConfig", "DDPG"),
+    "dagger": ("flipper_rl.agents.algorithms.dagger", "DAggerConfig", "DAgger"),
+    "td3": ("flipper_rl.agents.algorithms.td3", "TD3Config", "TD3"),
+    "sac": ("flipper_rl.agents.algorithms.sac", "SACConfig", "SAC"),
+    "dqn": ("flipper_rl.agents.algorithms.dqn", "DQNConfig", "DQN"),
+    "naf": ("flipper_rl.agents.algorithms.naf", "NAFConfig", "NAF"),
+    "rsac": ("flipper_rl.agents.algorithms.rsac", "RSACConfig", "RSAC"),
 }
 """name -> (module, config class, agent class)."""
 

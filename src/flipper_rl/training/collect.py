@@ -31,7 +31,7 @@ import gymnasium as gym
 import numpy as np
 
 from flipper_rl.agents.protocol import Transition
-from flipper_rl.evaluation import FLIP_KEYS, SUCCESS_KEYS
+from flipper_rl.control.evaluation import FLIP_KEYS, SUCCESS_KEYS
 
 Learn = Callable[[int], None]
 

@@ -1,7 +1,7 @@
 """Run configuration: the env, loop and algorithm parts of a run, presets, ``field=value`` overrides.
 
 A :class:`RunConfig` holds an :class:`EnvConfig`, a :class:`LoopConfig` and the
-algorithm's own config dataclass (e.g. :class:`~flipper_rl.agents.ddpg.DDPGConfig`,
+algorithm's own config dataclass (e.g. :class:`~flipper_rl.agents.algorithms.ddpg.DDPGConfig`,
 which nests a :class:`~flipper_rl.agents.networks.NetConfig`). Every field of
 every part is validated on construction by :mod:`flipper_rl.validation`
 (a ValueError naming the field, the bad value and what is allowed), can be set
@@ -21,7 +21,7 @@ from typing import Any, Literal
 import torch
 
 from flipper_rl.agents.registry import PRESETS, algorithm
-from flipper_rl.curriculum import CurriculumParams
+from flipper_rl.training.curriculum import CurriculumParams
 from flipper_rl.validation import bounds, describe_type, optional_inner, validate_fields
 
 FLIPPER_ENV_ID = "flipper_rl/FlipperStairs-v0"
@@ -47,11 +47,11 @@ class EnvConfig:
     max_episode_steps: int | None = field(default=None, metadata=bounds(ge=1, le=1_000_000))
     """Episode length limit (truncation; bootstrapped). None keeps the env's own limit."""
     curriculum: bool = False
-    """Train on a curriculum over stair difficulty (:class:`~flipper_rl.curriculum.StairCurriculum`):
+    """Train on a curriculum over stair difficulty (:class:`~flipper_rl.training.curriculum.StairCurriculum`):
     training flights from the easiest of the ``train`` split up to all of it, a level up each time
     the recent success rate is high enough. Training env only: evaluation is unchanged."""
     curriculum_kwargs: dict[str, Any] = field(default_factory=dict)
-    """Parameters of the curriculum (:class:`~flipper_rl.curriculum.CurriculumParams`: ``levels``,
+    """Parameters of the curriculum (:class:`~flipper_rl.training.curriculum.CurriculumParams`: ``levels``,
     ``window``, ``promote_at``, ``demote_at``, ``start_level``, ``hard_share``, ``hard_fraction``);
     only with ``curriculum``."""
 

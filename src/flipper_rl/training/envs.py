@@ -6,8 +6,8 @@ import importlib
 
 import gymnasium as gym
 
-from flipper_rl.curriculum import StairCurriculum
 from flipper_rl.training.config import EnvConfig
+from flipper_rl.training.curriculum import StairCurriculum
 
 
 def make_env(cfg: EnvConfig, evaluation: bool = False) -> gym.Env:
@@ -16,7 +16,7 @@ def make_env(cfg: EnvConfig, evaluation: bool = False) -> gym.Env:
     ``reward`` goes to the flipper env only; ``max_episode_steps`` (if set) to any env;
     ``evaluation`` applies ``eval_env_kwargs`` on top of ``env_kwargs``. ``curriculum`` wraps the
     training env (never the evaluation env: every result is scored the same way) in a
-    :class:`~flipper_rl.curriculum.StairCurriculum` with ``curriculum_kwargs``, outside its time limit.
+    :class:`~flipper_rl.training.curriculum.StairCurriculum` with ``curriculum_kwargs``, outside its time limit.
 
     Raises:
         ValueError: An env id that is not registered, or env arguments the env refuses.

@@ -4,7 +4,7 @@ It owns, once: the run directory and ``config.json``, seeding (one
 ``SeedSequence`` for the networks, the env resets and the agent), the progress
 bar, TensorBoard + CSV logs with the same names for every algorithm
 (``train/*``, ``eval/*``, ``perf/*``), the evaluation schedule (through
-:mod:`flipper_rl.evaluation`), best / last / per-evaluation checkpoints written
+:mod:`flipper_rl.control.evaluation`), best / last / per-evaluation checkpoints written
 atomically, and resume. The algorithm is an :class:`~flipper_rl.agents.protocol.Agent`.
 
 Checkpoints (``last.pt``) are written at episode ends when ``checkpoint_every``
@@ -31,10 +31,10 @@ from tqdm import tqdm
 
 from flipper_rl.agents.common import set_torch_threads
 from flipper_rl.agents.obs import ObsSpec
-from flipper_rl.agents.policy import PolicyController, env_action_fn
+from flipper_rl.agents.policies.actor import PolicyController, env_action_fn
 from flipper_rl.agents.protocol import Agent
 from flipper_rl.agents.registry import algorithm
-from flipper_rl.evaluation import FLIP_KEYS, SUCCESS_KEYS, evaluate_env, info_flag
+from flipper_rl.control.evaluation import FLIP_KEYS, SUCCESS_KEYS, evaluate_env, info_flag
 from flipper_rl.storage import (
     BEST,
     CONFIG,

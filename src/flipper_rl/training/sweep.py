@@ -24,7 +24,7 @@ A spec is a TOML file::
     [[runs]]
     name = "sb3-ppo"
     sb3 = "PPO"                 # a Stable-Baselines3 baseline (PPO, SAC, TD3)
-    set = {total_steps = 20000} # SB3Config fields (flipper_rl.training.sb3_baseline)
+    set = {total_steps = 20000} # SB3Config fields (flipper_rl.integrations.sb3.baseline)
 
 Each run is an ordinary run directory under the sweep directory, trained by the same
 :func:`~flipper_rl.training.run.train` as ``flipper-rl train``; at its end it is evaluated and
@@ -74,7 +74,7 @@ class SweepRun:
         """The run's config (a RunConfig, or an SB3Config for a baseline): its saved one once
         started, else built from the spec."""
         if self.sb3 is not None:
-            from flipper_rl.training.sb3_baseline import SB3_CONFIG, sb3_config_from
+            from flipper_rl.integrations.sb3.baseline import SB3_CONFIG, sb3_config_from
 
             if (self.out / SB3_CONFIG).is_file():
                 return sb3_config_from(json.loads((self.out / SB3_CONFIG).read_text()))
@@ -182,12 +182,12 @@ def run_one(run: SweepRun) -> dict[str, Any]:
     """Train (or resume) one run and evaluate it; a done run is skipped. Runs inside a Ray task."""
     if run.done:
         return {"run": run.out.name, "status": "skipped (done)"}
-    from flipper_rl.evaluation import evaluate
-    from flipper_rl.policies import controller_factory
+    from flipper_rl.agents.policies.load import controller_factory
+    from flipper_rl.control.evaluation import evaluate
 
     cfg = run.config()
     if run.sb3 is not None:
-        from flipper_rl.training.sb3_baseline import train_sb3
+        from flipper_rl.integrations.sb3.baseline import train_sb3
 
         summary = train_sb3(cfg, run.out)
         env_id, seed, algo = cfg.env_id, cfg.seed, summary["algo"]

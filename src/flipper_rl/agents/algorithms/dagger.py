@@ -1,0 +1,173 @@
+"""DAgger (Ross, Gordon & Bagnell 2011) from the scripted expert: the ``climb`` preset.
+
+The paper's future work lists "imitation RL": learn from a teacher's demonstrations first.
+Here the teacher is :class:`~flipper_rl.control.reference.ScriptedController` (it reads the true
+pose and the stair geometry); the student is the paper's actor network and sees only what a
+real robot has: the two depth cameras, the IMU, and (with the env's ``proprioception``) its
+flipper angles and previous action. DAgger fixes plain behaviour cloning's compounding
+errors: in round ``i`` the expert acts at a step with probability ``beta_decay ** i`` and the
+student otherwise, every visited state is labelled with the expert's action (never the
+executed one), and after ``episodes_per_iteration`` episodes the student is retrained on
+everything gathered so far. The run ends after ``iterations`` rounds.
+
+Terrains come from the run's training env (the ``climb`` preset: the ``train`` half of the
+random flights; ``climb-multi``: ``multi-train``, the train half of every kind) and, for a
+share ``standard_fraction`` of episodes, the ``standard`` flight; the ``heldout`` halves are
+never visited in training.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+from gymnasium import spaces
+
+from flipper_rl import ENV_ID, TERRAIN_ENV_ID
+from flipper_rl.agents.common import make_adam
+from flipper_rl.agents.imitation import DemoDataset, bc_epoch
+from flipper_rl.agents.networks import NetConfig, build_actor
+from flipper_rl.agents.obs import ObsSpec, obs_to_tensors
+from flipper_rl.agents.policies.actor import Policy, action_bounds
+from flipper_rl.agents.protocol import Transition
+from flipper_rl.control.reference import ScriptedController
+from flipper_rl.sim.terrain.stairs import PRESETS
+from flipper_rl.validation import bounds, validate_fields
+
+
+@dataclass
+class DAggerConfig:
+    """DAgger's own settings (the run's env and loop parts live in the run config)."""
+
+    RESUME_MAY_CHANGE = ("iterations",)
+    """Fields a resumed run may change (more rounds)."""
+
+    network: NetConfig = field(default_factory=NetConfig)
+    """Architecture of the student actor."""
+    iterations: int = field(default=12, metadata=bounds(ge=1, le=1000))
+    """DAgger rounds (collect, aggregate, retrain)."""
+    episodes_per_iteration: int = field(default=24, metadata=bounds(ge=1, le=10_000))
+    """Episodes collected per round."""
+    beta_decay: float = field(default=0.5, metadata=bounds(ge=0, le=1))
+    """Probability that the expert, not the student, acts at a step: beta_decay ** round."""
+    action_noise_std: float = field(default=0.1, metadata=bounds(ge=0, le=2))
+    """Gaussian noise on executed actions (labels stay clean), for state diversity."""
+    standard_fraction: float = field(default=0.25, metadata=bounds(ge=0, le=1))
+    """Share of training episodes on the ``standard`` flight; the rest on the training env's terrain."""
+    epochs_per_iteration: int = field(default=4, metadata=bounds(ge=1, le=1000))
+    """Passes over the aggregated data per round."""
+    batch_size: int = field(default=128, metadata=bounds(ge=1, le=65_536))
+    """Minibatch size of the behaviour-cloning updates."""
+    lr: float = field(default=1e-3, metadata=bounds(gt=0, lt=1))
+    """Adam learning rate."""
+    capacity: int = field(default=200_000, metadata=bounds(ge=1, le=2_000_000))
+    """Most samples kept (oldest overwritten)."""
+
+    def __post_init__(self) -> None:
+        validate_fields(self)
+        if not isinstance(self.network, NetConfig):
+            raise ValueError(f"network={self.network!r} is not a NetConfig")
+
+
+class DAgger:
+    """DAgger agent (implements :class:`~flipper_rl.agents.protocol.Agent`).
+
+    Args:
+        config: DAgger settings.
+        spec: Observation layout.
+        action_space: The env's action Box.
+        seeds: Seed sequence of the agent's draws (flight choice, expert/student mixing, action
+            noise, minibatch order).
+        env_id: Gymnasium id of the training env: the stairs or the terrain env (the expert reads
+            its true state).
+        device: Torch device (behaviour cloning runs on the CPU here; kept for the protocol).
+
+    Raises:
+        ValueError: Another env than those two.
+    """
+
+    needs_env = True
+    """The expert reads the env's true state and the agent picks flights: one env in this process."""
+    ends_itself = True
+    """The run ends after ``iterations`` rounds."""
+
+    def __init__(self, config: DAggerConfig, spec: ObsSpec, action_space: spaces.Box,
+                 seeds: np.random.SeedSequence, env_id: str = ENV_ID, device: str = "cpu") -> None:
+        if env_id not in (ENV_ID, TERRAIN_ENV_ID):
+            raise ValueError(f"env_id={env_id!r}: dagger needs {ENV_ID} or {TERRAIN_ENV_ID} (its expert reads "
+                             "the terrain's true state)")
+        self.cfg, self.spec, self.env_id = config, spec, env_id
+        self.low, self.high = action_bounds(action_space)
+        self.actor = build_actor(spec, len(self.low), config.network)
+        self.actor.eval()
+        self.optimizer = make_adam(self.actor.parameters(), config.lr)
+        self.dataset = DemoDataset(spec, len(self.low), config.capacity)
+        self.rng = np.random.default_rng(seeds)
+        self.expert = ScriptedController()
+        self.iteration, self.episodes_in_round = 0, 0
+        self._label: np.ndarray | None = None
+        self.finished, self.milestone = False, False
+
+    @property
+    def beta(self) -> float:
+        """Probability that the expert acts at a step in the current round."""
+        return self.cfg.beta_decay ** self.iteration
+
+    # --- the Agent protocol ---------------------------------------------------------------
+    def begin_episode(self) -> dict | None:
+        self.expert.reset()
+        return {"stairs": PRESETS["standard"]} if self.rng.random() < self.cfg.standard_fraction else None
+
+    def act(self, obs: Any, env: Any) -> np.ndarray:
+        """Label ``obs`` with the expert's action; execute the expert's or the student's, plus noise."""
+        self._label = np.asarray(self.expert.act(obs, env), np.float32)
+        if self.rng.random() < self.beta:
+            action = self._label
+        else:
+            with torch.inference_mode():
+                action = self.actor(obs_to_tensors(self.spec, obs)).numpy()[0]
+        noise = self.cfg.action_noise_std * self.rng.standard_normal(len(self.low))
+        return np.clip(action + noise, -1.0, 1.0).astype(np.float32)
+
+    def observe(self, t: Transition) -> None:
+        if self._label is None:
+            raise RuntimeError("observe() without act(): DAgger needs the expert's label of the state")
+        self.dataset.add(t.obs, self._label)  # the expert's label, not the executed action
+        self._label = None
+        if t.done:
+            self.episodes_in_round += 1
+
+    def update(self) -> dict[str, float]:
+        """At the end of a round: retrain the student on everything gathered (a milestone)."""
+        if self.episodes_in_round < self.cfg.episodes_per_iteration:
+            return {}
+        beta = self.beta
+        loss = float("nan")
+        for _ in range(self.cfg.epochs_per_iteration):
+            loss = bc_epoch(self.actor, self.optimizer, self.dataset, self.cfg.batch_size, self.rng)
+        self.iteration += 1
+        self.episodes_in_round = 0
+        self.milestone = True
+        self.finished = self.iteration >= self.cfg.iterations
+        return {"bc_loss": loss, "dataset_size": float(self.dataset.size), "beta": beta,
+                "round": float(self.iteration)}
+
+    def policy(self) -> Policy:
+        return Policy(self.actor, self.spec, self.low, self.high, self.cfg.network, "dagger", self.env_id)
+
+    # --- checkpoints ------------------------------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        return {"actor": self.actor.state_dict(), "optimizer": self.optimizer.state_dict(),
+                "dataset": self.dataset.state_dict(), "rng": self.rng.bit_generator.state,
+                "iteration": self.iteration, "episodes_in_round": self.episodes_in_round}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.actor.load_state_dict(state["actor"])
+        self.optimizer.load_state_dict(copy.deepcopy(state["optimizer"]))
+        self.dataset.load_state_dict(state["dataset"])
+        self.rng.bit_generator.state = state["rng"]
+        self.iteration, self.episodes_in_round = int(state["iteration"]), int(state["episodes_in_round"])
+        self.finished = self.iteration >= self.cfg.iterations  # a resume may have raised iterations

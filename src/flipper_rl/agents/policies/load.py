@@ -1,0 +1,86 @@
+"""Controllers by name: the reference controllers, the shipped pretrained policy, a run or a checkpoint.
+
+This is what ``flipper-rl eval --policy``, ``video --policy`` and the benchmarks take.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import gymnasium as gym
+
+from flipper_rl import ENV_ID, TERRAIN_ENV_ID
+from flipper_rl.agents.policies.actor import PolicyController, load_policy
+from flipper_rl.control.shipped import PRETRAINED, policy_path, pretrained_dir, pretrained_path, shipped_policies
+from flipper_rl.storage import find_checkpoint, load_checkpoint, save_checkpoint
+
+__all__ = ["PRETRAINED", "check_env_for", "controller_factory", "export_policy", "load_controller",
+           "pretrained_dir", "pretrained_path", "shipped_policies"]
+
+OBSERVATION_KWARGS = ("proprioception",)
+"""Env arguments that change the observation, so an evaluation must match the training run."""
+
+
+def load_controller(spec: str) -> PolicyController:
+    """A controller from a shipped name (``pretrained``, ``pretrained-dagger``, ...), a run directory or a
+    checkpoint file.
+
+    Raises:
+        FileNotFoundError, CheckpointError: Nothing loadable there.
+    """
+    policy = load_policy(policy_path(spec))
+    env_kwargs = {k: v for k, v in policy.env_kwargs.items() if k in OBSERVATION_KWARGS}
+    return PolicyController(policy, env_kwargs)
+
+
+def controller_factory(spec: str, env_id: str = ENV_ID):
+    """(controller factory from a seed, env kwargs it needs) for a reference controller name,
+    ``"pretrained"``, a run directory or a checkpoint file, checked against the env it will run in.
+
+    Raises:
+        FileNotFoundError, ValueError, RuntimeError: The policy cannot be loaded or cannot act in
+            ``env_id`` (another observation or action space; a reference controller off the stairs).
+    """
+    from flipper_rl.control.reference import REFERENCE_CONTROLLERS, make_controller
+
+    if spec in REFERENCE_CONTROLLERS:
+        if env_id not in (ENV_ID, TERRAIN_ENV_ID):
+            raise ValueError(f"the reference controller {spec!r} drives only {ENV_ID} and {TERRAIN_ENV_ID}, "
+                             f"not {env_id}")
+        return (lambda seed: make_controller(spec, seed)), {}
+    import torch
+
+    # Acting is one observation at a time: a second intra-op thread only adds sync cost, and
+    # on a 2-core machine whose other core is busy it stalls each forward (0.07 -> 28 ms).
+    torch.set_num_threads(1)
+    controller = load_controller(spec)
+    check_env_for(controller.policy, env_id, controller.env_kwargs)
+    return (lambda seed: controller), controller.env_kwargs
+
+
+def check_env_for(policy, env_id: str, env_kwargs: dict) -> None:
+    """Refuse an env id that is not registered, or whose spaces the policy was not trained on.
+
+    Raises:
+        ValueError: Naming the env and what is wrong.
+    """
+    if env_id.startswith("flipper_rl/"):
+        import flipper_rl  # noqa: F401  (registers the package's envs)
+    if env_id not in gym.registry:
+        raise ValueError(f"--env {env_id!r} is not a registered Gymnasium env")
+    env = gym.make(env_id, **(env_kwargs if env_id.startswith("flipper_rl/") else {}))
+    try:
+        policy.check_spaces(env.observation_space, env.action_space, env_id)
+    finally:
+        env.close()
+
+
+def export_policy(source: str | Path, destination: str | Path, extra: dict | None = None) -> Path:
+    """Write only the policy (and its evaluation) of a run's checkpoint to ``destination``: this is
+    how ``pretrained/climb.pt`` is made. ``extra`` entries are added (e.g. a model card)."""
+    payload = load_checkpoint(find_checkpoint(Path(source)), require=("policy",))
+    keep = {k: payload[k] for k in ("policy", "eval", "step", "wall_s") if k in payload}
+    destination = Path(destination)
+    destination.parent.mkdir(parents=True, exist_ok=True)
+    save_checkpoint(destination, {"kind": "policy", **keep, **(extra or {})})
+    return destination

@@ -1,0 +1,196 @@
+"""The ``flipper-rl`` command line."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+app = typer.Typer(add_completion=False, no_args_is_help=True,
+                  help="Learned flipper control for a tracked wheelchair on stairs (MuJoCo + Gymnasium).")
+bench_app = typer.Typer(no_args_is_help=True, help="Speed benchmarks (JSON with --json).")
+app.add_typer(bench_app, name="bench")
+
+
+def _fail(message: str) -> None:
+    typer.secho(f"error: {message}", fg=typer.colors.RED, err=True)
+    raise typer.Exit(2)
+
+
+def _terrain(terrain: str, rise_m, tread_m, num_steps, friction) -> tuple[str, dict]:
+    """(env id, env kwargs) for the terrain options; overrides apply to a preset.
+
+    A flight up runs on ``FlipperStairs-v0`` (150 steps, the published figures), every other
+    kind on ``FlipperTerrain-v0`` (400 steps: a mixed course is several flights long).
+    """
+    from flipper_rl.sim.terrain.catalogue import TERRAINS, env_id_for, with_overrides
+
+    if terrain not in TERRAINS:
+        _fail(f"--terrain {terrain!r} is not known; allowed: {', '.join(TERRAINS)} (flipper-rl terrains lists them)")
+    try:
+        spec = with_overrides(terrain, rise_m=rise_m, tread_m=tread_m, num_steps=num_steps, friction=friction)
+    except ValueError as exc:
+        _fail(str(exc).replace("rise_m", "--rise-m").replace("tread_m", "--tread-m")
+              .replace("num_steps", "--num-steps").replace("friction", "--friction"))
+    return env_id_for(terrain), {"terrain": spec}
+
+
+def _controller_factory(policy: str, env_id: str | None = None):
+    """(controller factory, env kwargs it needs); a policy that cannot be loaded is a clear error."""
+    from flipper_rl import ENV_ID
+    from flipper_rl.agents.policies.load import controller_factory
+    from flipper_rl.control.reference import REFERENCE_CONTROLLERS
+    from flipper_rl.storage import CheckpointError
+
+    try:
+        return controller_factory(policy, env_id or ENV_ID)
+    except (FileNotFoundError, CheckpointError) as exc:
+        from flipper_rl.agents.policies.load import shipped_policies
+
+        _fail(f"--policy {policy!r}: {exc}. Allowed: {', '.join([*REFERENCE_CONTROLLERS, *shipped_policies()])}, "
+              "a run directory or a checkpoint file")
+    except (ValueError, RuntimeError) as exc:
+        _fail(f"--policy {policy!r}: {exc}")
+
+
+@app.command("eval")
+def eval_cmd(
+    policy: Annotated[str, typer.Option(help="scripted | flat | paper-posture | random | pretrained | a run "
+                                             "directory or checkpoint file")] = "scripted",
+    episodes: Annotated[int, typer.Option(min=1, help="Number of seeded episodes.")] = 20,
+    seed: Annotated[int, typer.Option(min=0, help="Seed of the first episode (episode i uses seed + i).")] = 0,
+    terrain: Annotated[str, typer.Option(help="A terrain name (flipper-rl terrains lists them): standard, heldout, "
+                                              "stairs-down, curb-up, ramp-random, mixed, mixed-heldout, ...")
+                       ] = "standard",
+    rise_m: Annotated[float | None, typer.Option(help="Override the rise of every step (m).")] = None,
+    tread_m: Annotated[float | None, typer.Option(help="Override the tread (m).")] = None,
+    num_steps: Annotated[int | None, typer.Option(help="Override the number of steps.")] = None,
+    friction: Annotated[float | None, typer.Option(help="Override the friction coefficient.")] = None,
+    env: Annotated[str | None, typer.Option(help="Another Gymnasium env id (e.g. Pendulum-v1), for trained "
+                                                 "policies.")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print a JSON summary as the last line.")] = False,
+) -> None:
+    """Evaluate a controller over seeded episodes and print a table (and JSON)."""
+    from flipper_rl import ENV_ID, TERRAIN_ENV_ID
+    from flipper_rl.control.evaluation import evaluate, format_table
+
+    flipper_envs = (ENV_ID, TERRAIN_ENV_ID)
+    if env is None or env in flipper_envs:
+        env_id, terrain_kwargs = _terrain(terrain, rise_m, tread_m, num_steps, friction)
+        env_id = env or env_id
+        where = f"{terrain} ({env_id})"
+    else:
+        if terrain != "standard" or any(v is not None for v in (rise_m, tread_m, num_steps, friction)):
+            _fail(f"--terrain/--rise-m/--tread-m/--num-steps/--friction apply to the flipper envs, not --env {env}")
+        env_id, where, terrain_kwargs = env, env, {}
+    factory, needs = _controller_factory(policy, env_id)
+    env_kwargs = {**terrain_kwargs, **needs}
+    summary, _ = evaluate(factory, episodes, seed, env_kwargs, progress=True, env_id=env_id)
+    summary = {"policy": policy, "env": env_id, "terrain": terrain if env_id in flipper_envs else None, **summary}
+    typer.echo(format_table(summary, f"{policy} on {where}"))
+    if as_json:
+        typer.echo(json.dumps(summary))
+
+
+@bench_app.command("env")
+def bench_env_cmd(
+    steps: Annotated[int, typer.Option(min=50, help="Control steps per timed block.")] = 600,
+    repeats: Annotated[int, typer.Option(min=1, help="Interleaved env/physics blocks.")] = 5,
+    physics_dt_s: Annotated[float | None, typer.Option(help="Physics timestep (default: the env's).")] = None,
+    envs: Annotated[int, typer.Option(min=1, max=64, help="With N > 1: N envs in subprocesses against one env "
+                                                          "(collection speed-up, all cores).")] = 1,
+    all_info: Annotated[bool, typer.Option("--all-info", help="With --envs: the workers send every info entry "
+                                                              "back, not only what training reads.")] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print a JSON line last.")] = False,
+) -> None:
+    """Env control steps/s on one core against physics alone; efficiency = env / physics."""
+    from flipper_rl.bench.env import bench_env, bench_vector_env
+
+    if envs == 1 and all_info:
+        _fail("--all-info applies to --envs N with N > 1")
+    if envs > 1:
+        if physics_dt_s is not None:
+            _fail("--physics-dt-s applies to the one-env benchmark, not to --envs")
+        kwargs = {"info_keys": None} if all_info else {}
+        result = bench_vector_env(num_envs=envs, steps=min(steps, 300), repeats=min(repeats, 3), **kwargs)
+        typer.echo(f"{envs} envs: {result['vector_env_steps_per_s']:.0f} steps/s, one env "
+                   f"{result['single_env_steps_per_s']:.0f} steps/s, speed-up {result['speedup']:.2f} "
+                   f"on {result['cores']} cores")
+        if as_json:
+            typer.echo(json.dumps(result))
+        return
+    result = bench_env(steps=steps, repeats=repeats, physics_dt_s=physics_dt_s)
+    typer.echo(f"env {result['env_steps_per_s']:.0f} steps/s, physics only {result['physics_steps_per_s']:.0f} "
+               f"steps/s, efficiency {result['efficiency']:.2f} (dt {result['physics_dt_s']} s)")
+    if as_json:
+        typer.echo(json.dumps(result))
+
+
+@app.command()
+def video(
+    policy: Annotated[str, typer.Option(help="Controller, as for eval.")] = "scripted",
+    out: Annotated[Path, typer.Option(help="Output .mp4 or .gif.")] = Path("climb.mp4"),
+    seed: Annotated[int, typer.Option(help="Episode seed.")] = 0,
+    terrain: Annotated[str, typer.Option(help="A terrain name, as for eval (flipper-rl terrains).")] = "standard",
+    rise_m: Annotated[float | None, typer.Option()] = None,
+    tread_m: Annotated[float | None, typer.Option()] = None,
+    num_steps: Annotated[int | None, typer.Option()] = None,
+    friction: Annotated[float | None, typer.Option()] = None,
+    width: Annotated[int, typer.Option(min=64, max=1920, help="Chase-camera width (px).")] = 640,
+    height: Annotated[int, typer.Option(min=48, max=1080, help="Chase-camera height (px).")] = 480,
+    speedup: Annotated[int, typer.Option(min=1, max=64, help="Play N times faster (every N-th frame).")] = 1,
+) -> None:
+    """Write a video of one episode: chase camera with both depth images beside it."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from flipper_rl.control.video import record_episode
+
+    env_id, terrain_kwargs = _terrain(terrain, rise_m, tread_m, num_steps, friction)
+    factory, needs = _controller_factory(policy, env_id)
+    env_kwargs = {**terrain_kwargs, **needs}
+    controller = factory(seed)
+    try:
+        result = record_episode(controller, out, seed=seed, env_kwargs=env_kwargs, width=width, height=height,
+                                env_id=env_id, speedup=speedup)
+    except (ValueError, OSError) as exc:
+        _fail(str(exc))
+    outcome = "reached the goal" if result.success else "flipped over" if result.flipped else "did not finish"
+    typer.echo(f"wrote {out}: {policy} {outcome} in {result.steps * 0.25:.2f} s simulated "
+               f"(climbed {result.climbed_fraction:.0%})")
+
+
+@app.command()
+def terrains(
+    as_json: Annotated[bool, typer.Option("--json", help="Print a JSON object of every terrain as the last line.")
+                       ] = False,
+) -> None:
+    """List every terrain name --terrain accepts, with its kind, split and a one-line description."""
+    from flipper_rl.sim.terrain.catalogue import TERRAINS
+
+    width = max(map(len, TERRAINS))
+    for name, entry in TERRAINS.items():
+        split = entry.split if entry.random else "preset"
+        typer.echo(f"{name:<{width}}  {entry.kind:<11}  {split:<7}  {entry.description}")
+    if as_json:
+        typer.echo(json.dumps({name: entry.to_json() for name, entry in TERRAINS.items()}))
+
+
+def _register_training() -> None:
+    """Mount the learning commands (train, plot, bench update) from the training package."""
+    from flipper_rl.cli.train import register
+
+    register(app, bench_app)
+
+
+_register_training()
+
+
+def main() -> None:  # pragma: no cover - console entry
+    app(prog_name="flipper-rl")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,161 @@
+"""Reference controllers: baselines that bound what a learned policy should do.
+
+A controller is any object with ``reset(seed)`` and ``act(obs, env) -> action``.
+``env`` is the unwrapped :class:`FlipperStairsEnv`; only ``scripted`` reads its
+ground truth (``env.true_state()``: the pose and the terrain), which no learned policy ever sees.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from flipper_rl.sim.robot import FLIPPER_LIMIT_RAD, TRACK_HALF_LENGTH_M
+
+NEXT_LEAD_M = 0.6
+"""How far ahead of the front of the tracks the scripted controller starts on the next obstacle: the
+flippers reach 0.35 m ahead, and need the rest to reach their angle (57 deg/s at 0.2 m/s)."""
+
+
+def _action(front_rad: float, rear_rad: float) -> np.ndarray:
+    return np.clip(np.array([front_rad, rear_rad]) / FLIPPER_LIMIT_RAD, -1.0, 1.0).astype(np.float32)
+
+
+class ConstantController:
+    """Holds both flipper pairs at fixed angles."""
+
+    def __init__(self, front_deg: float, rear_deg: float):
+        self.action = _action(math.radians(front_deg), math.radians(rear_deg))
+
+    def reset(self, seed: int | None = None) -> None:
+        pass
+
+    def act(self, obs, env) -> np.ndarray:
+        return self.action.copy()
+
+
+class RandomController:
+    """Uniform random flipper targets, seeded."""
+
+    def __init__(self, seed: int | None = None):
+        self.reset(seed)
+
+    def reset(self, seed: int | None = None) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def act(self, obs, env) -> np.ndarray:
+        return self.rng.uniform(-1.0, 1.0, size=2).astype(np.float32)
+
+
+@dataclass
+class ScriptedController:
+    """Phase logic on the true pose and the known terrain geometry, obstacle by obstacle.
+
+    The obstacle in charge is the first of the terrain's :class:`~flipper_rl.sim.terrain.stairs.Feature`
+    whose end the rear of the tracks has not passed (past the last one, still the last one), or
+    the next one once the front of the tracks is past that end and within ``NEXT_LEAD_M`` of the next.
+
+    Going up (a flight, a curb, a ramp), by where the ends of the tracks are:
+
+    1. approach: front flippers raised (``approach_deg``) to catch the first nosing;
+    2. mounting (rear of the tracks still on the floor): front flippers laid along
+       the flight's slope; rear flippers pushed down just enough to keep the
+       pitch ``mount_margin_deg`` under the slope, which keeps the chassis on
+       the nosings instead of propped nose-up on its rear flippers;
+    3. climbing: front flat, rear slightly down (``climb_rear_deg``): level
+       flippers prop the chassis a few degrees steeper than the flight and it
+       slips at low friction; raised ones let it tip over backwards;
+    4. top edge: front flippers pointed down ``crest_deg`` below the horizon so the
+       chassis tips onto the landing gently.
+
+    Going down (a flight, a curb, a ramp):
+
+    1. approach: flippers level (pointed down on the landing they would prop the nose up);
+    2. first edge (front of the tracks within 0.1 m of it): front flippers pointed
+       ``edge_front_deg`` below the horizon, so their tips meet the treads below before the
+       chassis' centre passes the edge, and it tips forward onto them instead of dropping
+       (this halves the swing against flat flippers, which also get down);
+    3. on the flight: front flippers laid along it, rear flat: the longest footprint;
+    4. foot: front flippers ``bottom_front_deg`` (below the chassis) until the end: they ease
+       the nose onto the floor; raised, they let the nose dig in and the chassis pitch-poles.
+
+    Attributes:
+        approach_deg: Front flipper angle on the approach.
+        mount_margin_deg: Pitch margin below the slope kept while mounting.
+        climb_rear_deg: Rear flipper angle on the flight.
+        crest_deg: Front flipper angle below the horizon at the top edge of an ascent.
+        edge_front_deg: Front flipper angle below the horizon at the first edge of a descent.
+        bottom_front_deg: Front flipper angle (relative to the chassis) at the foot of a descent.
+    """
+
+    approach_deg: float = 30.0
+    mount_margin_deg: float = 10.0
+    climb_rear_deg: float = -10.0
+    crest_deg: float = 50.0
+    edge_front_deg: float = 65.0
+    bottom_front_deg: float = -20.0
+
+    def reset(self, seed: int | None = None) -> None:
+        pass
+
+    def act(self, obs, env) -> np.ndarray:
+        state = env.true_state()
+        pitch = state["pitch_rad"]
+        x = state["position_m"][0]
+        reach = TRACK_HALF_LENGTH_M * math.cos(pitch)
+        x_front, x_rear = x + reach, x - reach
+        features = state["terrain"].features()
+        i = next((i for i, f in enumerate(features) if x_rear < f.x_end + 0.05), len(features) - 1)
+        done_with_it = x_front > features[i].x_end + 0.05
+        if done_with_it and i + 1 < len(features) and x_front > features[i + 1].x_start - NEXT_LEAD_M:
+            i += 1  # the front is done with this obstacle and close to the next one: prepare for it
+        feature = features[i]
+        if feature.up:
+            return self._up(feature, pitch, x_front, x_rear)
+        return self._down(feature, pitch, x_front, x_rear)
+
+    def _up(self, f, pitch: float, x_front: float, x_rear: float) -> np.ndarray:
+        slope = f.slope_rad
+        if x_rear < f.x_start + 0.05 and pitch > 0.1:
+            rear = -max(pitch - slope + math.radians(self.mount_margin_deg), 0.0)
+        else:
+            rear = math.radians(self.climb_rear_deg)
+        if x_front > f.x_end - 0.05:
+            front = -(pitch + math.radians(self.crest_deg))
+        elif x_front < f.x_start - 0.05 and pitch < 0.1:
+            front = math.radians(self.approach_deg)
+        elif x_rear < f.x_start:
+            front = slope - pitch
+        else:
+            front = 0.0
+        return _action(front, rear)
+
+    def _down(self, f, pitch: float, x_front: float, x_rear: float) -> np.ndarray:
+        if x_front < f.x_start - 0.1:
+            front = 0.0  # pointed down on the landing, the flippers would prop the nose up
+        elif x_front < f.x_end + 0.05:
+            if pitch > 0.05 - f.slope_rad:  # still tipping over the first edge
+                front = max(-math.radians(self.edge_front_deg) - pitch, -FLIPPER_LIMIT_RAD)
+            else:
+                front = -f.slope_rad - pitch
+        else:
+            front = math.radians(self.bottom_front_deg)
+        return _action(front, 0.0)
+
+
+REFERENCE_CONTROLLERS = ("scripted", "flat", "paper-posture", "random")
+
+
+def make_controller(name: str, seed: int | None = None):
+    """A reference controller by name (see ``REFERENCE_CONTROLLERS``)."""
+    if name == "scripted":
+        return ScriptedController()
+    if name == "flat":
+        return ConstantController(0.0, 0.0)
+    if name == "paper-posture":
+        return ConstantController(90.0, -90.0)
+    if name == "random":
+        return RandomController(seed)
+    raise ValueError(f"unknown controller {name!r}; allowed: {', '.join(REFERENCE_CONTROLLERS)}")

@@ -1,0 +1,347 @@
+"""FlipperStairs-v0: a tracked wheelchair that must climb a flight of stairs with its flippers."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from flipper_rl.envs.options import (  # noqa: F401  (names re-exported: the env's documented constants)
+    FRAMES,
+    MAX_START_X_JITTER_M,
+    MAX_START_Y_JITTER_M,
+    MAX_START_YAW_JITTER_DEG,
+    MAX_SUBSTEPS,
+    RANDOM_TERRAINS,
+    RENDER_PX_LIMITS,
+    RESET_OPTIONS,
+    TERRAIN_NAMES,
+    TERRAIN_TYPES,
+    check_timing,
+    episode_terrain,
+    observation_space,
+)
+from flipper_rl.sim.privileged import privileged_state
+from flipper_rl.sim.rendering import SceneRenderer
+from flipper_rl.sim.rewards import TERMS, RewardWeights
+from flipper_rl.sim.robot import FLIPPER_LIMIT_RAD, RobotHandles
+from flipper_rl.sim.scene import build_model
+from flipper_rl.sim.sensors import DepthCamera, DepthCameraSpec, Imu, ImuSpec
+from flipper_rl.sim.terrain.course import CourseSpec
+from flipper_rl.sim.terrain.stairs import StairDistribution, StairSpec
+from flipper_rl.validation import check_bool, check_choice, check_instance, check_number, check_typed, show
+
+
+class FlipperStairsEnv(gym.Env):
+    """Cross a terrain (by default climb a flight of stairs) by setting the angles of two flipper pairs.
+
+    The robot drives forward on its belts at a constant speed; the agent only
+    sets the front and rear flipper angles, as in Paolo, Tai & Liu (2017).
+
+    ## Action space
+    ``Box(-1, 1, (2,), float32)``: target angle of the front pair and of the rear
+    pair, scaled to -90..+90 deg (positive = flipper tip raised). Values outside
+    [-1, 1] are clipped; NaN, infinity or a wrong shape raise ValueError. The
+    servos move at most about 57 deg/s, so a target is reached over several steps.
+
+    ## Observation space
+    ``Dict``:
+
+    | key | shape | units |
+    |---|---|---|
+    | ``front_depth`` | (4, 34, 34) float32 | z-depth (m), 0 = no reading, range 0.5-4.5 m, oldest first |
+    | ``back_depth`` | (4, 34, 34) float32 | as above, rear camera |
+    | ``imu`` | (6,) float32 | gyro x, y, z (rad/s), specific force x, y, z (m/s^2), body frame; |
+    |  |  | mean of the last 4 control instants |
+    | ``proprio`` (if ``proprioception``) | (4,) float32 | flipper angles / 90 deg, previous action |
+    | ``privileged`` (if ``privileged``) | (23,) float32 | simulator state for training critics only: |
+    |  |  | pose, velocities, flipper angles and rates, the flight, distances (:mod:`flipper_rl.sim.privileged`) |
+
+    Frames are 0.25 s apart; after a reset all four slots hold the first frame.
+
+    ## Rewards
+    The paper's reward (``reward="paper"``, default), term by term in :mod:`flipper_rl.sim.rewards`;
+    ``reward="shaped"`` adds a height-gain term. Each term is in ``info["reward_<term>"]`` and
+    they sum to the step's reward.
+
+    ## Episode end
+    - terminated: the chassis tilts past ``flip_tilt_deg`` (flipped over, -1000): the tilt is
+      the angle between the chassis' up axis and the vertical, so it counts a flip over the back
+      (climbing), over the nose (descending) and onto a side alike (``info["flip_direction"]``
+      says which: ``"back"``, ``"nose"`` or ``"side"``); or its centre crosses the goal line
+      (+100) while above the goal's surface (the top landing of a flight up, the last flat of a
+      course).
+    - truncated: after ``max_episode_steps`` (150 = 37.5 s) steps, added by the
+      registered TimeLimit wrapper.
+
+    ## Arguments
+    Every argument is checked in the constructor; a bad one raises ValueError naming it, the value
+    and what is allowed. Numbers must be finite; ranges are inclusive.
+
+    - ``terrain``: a name from :data:`flipper_rl.sim.terrain.catalogue.TERRAINS` (``flipper-rl terrains`` lists
+      them: ``"standard"``; ``"random"``, ``"train"``, ``"heldout"`` for flights up drawn per episode,
+      see :class:`StairDistribution`; ``"stairs-down"``, ``"curb-up"``, ``"ramp-random"``,
+      ``"mixed-heldout"``, ``"multi-train"``, ...), a :class:`StairSpec` or a
+      :class:`~flipper_rl.sim.terrain.course.CourseSpec`. ``reset(options={"terrain": spec})`` overrides it for
+      one episode (``"stairs"`` is the older name of the same option). ``distribution``: None or a
+      :class:`StairDistribution`, for the random flights up only. Long courses need more than the
+      150 steps of ``FlipperStairs-v0``: ``flipper_rl/FlipperTerrain-v0`` is the same env with 400.
+    - ``belt_speed_mps`` 0-1; ``control_dt_s`` 0.01-2, a whole multiple of ``physics_dt_s``
+      1e-4-0.01, with at most 1000 physics steps per control step; ``imu_samples_per_step``
+      1 to that number of physics steps; ``flip_tilt_deg`` 30-180.
+    - ``start_x_jitter_m`` 0-0.1 (the shortest approach a flight may have), ``start_y_jitter_m``
+      0-0.05 (the side room on the narrowest flight), ``start_yaw_jitter_deg`` 0-30.
+    - Reward weights: see :class:`RewardWeights` (each 0-1e6, ``stuck_threshold_m`` 0-2);
+      ``reward``: ``"paper"`` or ``"shaped"``.
+    - ``imu``: None or an :class:`ImuSpec`; ``camera``: None or a :class:`DepthCameraSpec` (each checks
+      its own fields); ``proprioception``: a bool; ``privileged``: a bool (adds the ``privileged``
+      entry, for asymmetric critics during training; actors never see it).
+    - ``render_mode``: None, ``"rgb_array"`` (chase camera) or ``"depth_array"`` (the latest front and
+      back depth images side by side, 34 x 68, metres); ``render_width`` / ``render_height``: whole
+      numbers 16-4096 (px).
+    """
+
+    metadata = {"render_modes": ["rgb_array", "depth_array"], "render_fps": 4}
+
+    def __init__(
+        self,
+        terrain: str | StairSpec = "standard",
+        distribution: StairDistribution | None = None,
+        belt_speed_mps: float = 0.2,
+        control_dt_s: float = 0.25,
+        physics_dt_s: float = 0.0025,
+        imu_samples_per_step: int = 4,
+        flip_tilt_deg: float = 90.0,
+        start_x_jitter_m: float = 0.1,
+        start_y_jitter_m: float = 0.05,
+        start_yaw_jitter_deg: float = 3.0,
+        gyro_weight: tuple[float, float, float] = RewardWeights.gyro_weight,
+        accel_weight: tuple[float, float] = RewardWeights.accel_weight,
+        progress_weight: float = RewardWeights.progress_weight,
+        stuck_penalty: float = RewardWeights.stuck_penalty,
+        stuck_threshold_m: float = RewardWeights.stuck_threshold_m,
+        flip_penalty: float = RewardWeights.flip_penalty,
+        goal_reward: float = RewardWeights.goal_reward,
+        height_weight: float = RewardWeights.height_weight,
+        reward: str = "paper",
+        imu: ImuSpec | None = None,
+        camera: DepthCameraSpec | None = None,
+        proprioception: bool = False,
+        privileged: bool = False,
+        render_mode: str | None = None,
+        render_width: int = 640,
+        render_height: int = 480,
+    ):
+        # Every keyword is checked here, before any work: a bad value must fail now, naming
+        # itself, and not at reset or deep inside MuJoCo.
+        if not (isinstance(terrain, TERRAIN_TYPES) or (isinstance(terrain, str) and terrain in TERRAIN_NAMES)):
+            raise ValueError(f"terrain={show(terrain)}; allowed: {', '.join(TERRAIN_NAMES)}, a StairSpec or a "
+                             "CourseSpec")
+        check_instance("distribution", distribution, StairDistribution, optional=True)
+        if distribution is not None and terrain not in RANDOM_TERRAINS:
+            raise ValueError(f"distribution applies to the random flights up ({', '.join(RANDOM_TERRAINS)}), "
+                             f"not to terrain={show(terrain)}")
+        check_choice("render_mode", render_mode, (None, *self.metadata["render_modes"]))
+        belt_speed_mps = check_number("belt_speed_mps", belt_speed_mps, ge=0.0, le=1.0)
+        control_dt_s = check_number("control_dt_s", control_dt_s, ge=0.01, le=2.0)
+        physics_dt_s = check_number("physics_dt_s", physics_dt_s, ge=1e-4, le=0.01)
+        flip_tilt_deg = check_number("flip_tilt_deg", flip_tilt_deg, ge=30.0, le=180.0)
+        self.n_substeps, self._chunks = check_timing(control_dt_s, physics_dt_s, imu_samples_per_step)
+        imu_samples_per_step = len(self._chunks)
+        start_x_jitter_m = check_number("start_x_jitter_m", start_x_jitter_m, ge=0.0, le=MAX_START_X_JITTER_M)
+        start_y_jitter_m = check_number("start_y_jitter_m", start_y_jitter_m, ge=0.0, le=MAX_START_Y_JITTER_M)
+        start_yaw_jitter_deg = check_number("start_yaw_jitter_deg", start_yaw_jitter_deg, ge=0.0,
+                                            le=MAX_START_YAW_JITTER_DEG)
+        check_instance("imu", imu, ImuSpec, optional=True)
+        check_instance("camera", camera, DepthCameraSpec, optional=True)
+        proprioception = check_bool("proprioception", proprioception)
+        privileged = check_bool("privileged", privileged)
+        render_width = check_typed("render_width", int, render_width, RENDER_PX_LIMITS)
+        render_height = check_typed("render_height", int, render_height, RENDER_PX_LIMITS)
+        self.terrain = terrain
+        if distribution is None:
+            distribution = StairDistribution(split=RANDOM_TERRAINS.get(terrain, "all")
+                                             if isinstance(terrain, str) else "all")
+        self.distribution = distribution
+        self.belt_speed_mps = float(belt_speed_mps)
+        self.control_dt_s = float(control_dt_s)
+        self.physics_dt_s = float(physics_dt_s)
+        self.imu_samples_per_step = imu_samples_per_step
+        self.flip_tilt_rad = float(np.radians(flip_tilt_deg))
+        self.start_jitter = (float(start_x_jitter_m), float(start_y_jitter_m),
+                             float(np.radians(start_yaw_jitter_deg)))
+        # RewardWeights checks its fields (and the variant, as ``reward``) under the env's keyword names.
+        self.weights = RewardWeights(
+            gyro_weight=gyro_weight, accel_weight=accel_weight, progress_weight=progress_weight,
+            stuck_penalty=stuck_penalty, stuck_threshold_m=stuck_threshold_m, flip_penalty=flip_penalty,
+            goal_reward=goal_reward, height_weight=height_weight, variant=reward,
+        )
+        self.imu = Imu(imu)
+        self.camera_spec = camera or DepthCameraSpec()
+        self.proprioception = proprioception
+        self.privileged = privileged
+        self.render_mode = render_mode
+        self._renderer = SceneRenderer(render_width, render_height)
+
+        self.observation_space = observation_space(self.camera_spec, self.imu.spec.bounds, self.proprioception,
+                                                   self.privileged)
+        self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+
+        self.stairs: StairSpec | None = None
+        self.model: mujoco.MjModel | None = None
+        self.substep_hook = None
+        """Optional callable(env) run after each IMU sample inside a step (videos use it)."""
+
+    # --- episode ---------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        spec = episode_terrain(options, self.terrain, self.distribution, self.np_random)
+        self._load(spec)
+        jx, jy, jyaw = self.start_jitter
+        rng = self.np_random
+        self.robot.place(rng.uniform(-jx, jx), rng.uniform(-jy, jy), rng.uniform(-jyaw, jyaw),
+                         z_m=spec.start_height_m)
+        self.robot.set_belt_speed(0.0)
+        # Let the suspension-free robot settle onto the floor before the belts start.
+        mujoco.mj_step(self.model, self.data, nstep=self.n_substeps)
+        self.robot.set_belt_speed(self.belt_speed_mps)
+        self.data.time = 0.0
+
+        self._steps = 0
+        self._prev_action = np.zeros(2, dtype=np.float32)
+        self._x_prev = float(self.robot.position[0])
+        self._z0 = self._z_prev = float(self.robot.position[2])
+        front, back = self.front_cam.capture(self.data), self.back_cam.capture(self.data)
+        self._front = np.repeat(front[None], FRAMES, axis=0)
+        self._back = np.repeat(back[None], FRAMES, axis=0)
+        self._imu_hist = np.repeat(self._read_imu()[None], FRAMES, axis=0)
+        return self._observation(), self._info(np.zeros(3), {t: 0.0 for t in TERMS}, 0.0)
+
+    def step(self, action):
+        if self.model is None:
+            raise RuntimeError("call reset() before step()")
+        act = np.asarray(action, dtype=np.float64)
+        if act.shape != (2,):
+            raise ValueError(f"action has shape {act.shape}; expected (2,) = (front, rear) in [-1, 1]")
+        if not np.all(np.isfinite(act)):
+            raise ValueError(f"action {show(action)} contains NaN or infinity; expected finite values in [-1, 1]")
+        act = np.clip(act, -1.0, 1.0)
+        self.robot.set_flipper_targets(act * FLIPPER_LIMIT_RAD)
+
+        sq_gyro = np.zeros(3)
+        for chunk in self._chunks:
+            mujoco.mj_step(self.model, self.data, nstep=chunk)
+            sq_gyro += self.robot.gyro ** 2
+            if self.substep_hook is not None:
+                self.substep_hook(self)
+        sq_gyro /= self.imu_samples_per_step
+
+        self._steps += 1
+        # Shift the frame stacks in place (oldest first) and append the new frame.
+        self._front[:-1] = self._front[1:]
+        self._front[-1] = self.front_cam.capture(self.data)
+        self._back[:-1] = self._back[1:]
+        self._back[-1] = self.back_cam.capture(self.data)
+        imu_now = self._read_imu()
+        self._imu_hist[:-1] = self._imu_hist[1:]
+        self._imu_hist[-1] = imu_now
+
+        x, _, z = self.robot.position
+        delta = float(x - self._x_prev)
+        delta_z = float(z - self._z_prev)
+        self._x_prev, self._z_prev = float(x), float(z)
+        tilt = self.robot.tilt_rad
+        flipped = tilt > self.flip_tilt_rad
+        goal = (not flipped) and x >= self.stairs.goal_x and z > self.stairs.goal_height_m
+        terms = self.weights.terms(sq_gyro, imu_now[3:], delta, flipped, goal, delta_z)
+        reward = float(sum(terms.values()))
+        self._prev_action = act.astype(np.float32)
+        info = self._info(sq_gyro, terms, delta, tilt)
+        return self._observation(), reward, bool(flipped or goal), False, info
+
+    # --- helpers ---------------------------------------------------------------------
+    def _load(self, stairs: StairSpec | CourseSpec) -> None:
+        if stairs != self.stairs or self.model is None:
+            self.model = build_model(stairs, self.physics_dt_s)
+            # The scene's offscreen framebuffer is 640 x 480; a larger chase image needs a larger one.
+            vis = self.model.vis.global_
+            vis.offwidth = max(int(vis.offwidth), self._renderer.width)
+            vis.offheight = max(int(vis.offheight), self._renderer.height)
+            self.front_cam = DepthCamera(self.model, "front_depth", self.camera_spec)
+            self.back_cam = DepthCamera(self.model, "back_depth", self.camera_spec)
+            self._renderer.close()
+        self.stairs = stairs
+        self.data = mujoco.MjData(self.model)
+        self.robot = RobotHandles(self.model, self.data)
+
+    def _read_imu(self) -> np.ndarray:
+        return self.imu.read(self.robot.gyro, self.robot.accel, self.np_random)
+
+    def _observation(self) -> dict[str, np.ndarray]:
+        obs = {
+            "front_depth": self._front.copy(),
+            "back_depth": self._back.copy(),
+            "imu": self._imu_hist.mean(axis=0).astype(np.float32),
+        }
+        if self.proprioception:
+            angles = self.robot.flipper_angles_rad / FLIPPER_LIMIT_RAD
+            obs["proprio"] = np.clip(
+                np.concatenate([angles, self._prev_action]), -1.0, 1.0
+            ).astype(np.float32)
+        if self.privileged:
+            obs["privileged"] = privileged_state(self.robot, self.stairs)
+        return obs
+
+    def _info(self, sq_gyro: np.ndarray, terms: dict[str, float], delta: float, tilt: float | None = None
+              ) -> dict[str, Any]:
+        pos = self.robot.position
+        if isinstance(self.stairs, StairSpec):
+            climbed = (pos[2] - self._z0) / self.stairs.height_m
+        else:  # a course may go down: the share of the way to the goal line
+            climbed = self.stairs.progress(float(pos[0]))
+        info = {f"reward_{k}": v for k, v in terms.items()}
+        info.update(
+            x_m=float(pos[0]), z_m=float(pos[2]), progress_m=float(delta),
+            pitch_rad=self.robot.pitch_rad, tilt_rad=self.robot.tilt_rad if tilt is None else tilt,
+            flipper_angles_rad=self.robot.flipper_angles_rad,
+            climbed_fraction=float(np.clip(climbed, 0.0, 1.0)),
+            sq_gyro=float(sq_gyro.sum()), time_s=self._steps * self.control_dt_s,
+            flipped=terms["flip"] != 0.0, goal_reached=terms["goal"] != 0.0,
+            flip_direction=self._flip_direction() if terms["flip"] != 0.0 else None,
+            stairs=self.stairs, terrain=self.stairs, terrain_kind=self.stairs.kind,
+        )
+        return info
+
+    def _flip_direction(self) -> str:
+        """Which way the chassis went over: its up axis leans back, forward or sideways."""
+        up = self.robot.rotation[:, 2]
+        if abs(up[1]) > abs(up[0]):
+            return "side"
+        return "back" if up[0] < 0 else "nose"
+
+    # --- ground truth for reference controllers (never part of the observation) ------
+    def true_state(self) -> dict[str, Any]:
+        """Pose, flipper angles and the terrain (``"stairs"`` is its older name): for scripted controllers
+        and tests only."""
+        return {
+            "position_m": self.robot.position.copy(), "pitch_rad": self.robot.pitch_rad,
+            "flipper_angles_rad": self.robot.flipper_angles_rad, "stairs": self.stairs, "terrain": self.stairs,
+        }
+
+    def depth_images(self) -> tuple[np.ndarray, np.ndarray]:
+        """Latest front and back depth frames (34 x 34, metres)."""
+        return self._front[-1].copy(), self._back[-1].copy()
+
+    def render(self):
+        if self.render_mode == "rgb_array":
+            return self._renderer.chase(self.model, self.data)
+        if self.render_mode == "depth_array":
+            return np.concatenate(self.depth_images(), axis=1)
+        return None
+
+    def close(self) -> None:
+        self._renderer.close()
+

@@ -1,0 +1,120 @@
+"""What the stairs env accepts, checked in one place: its terrain names, timing, reset options and
+observation layout (the env, :mod:`flipper_rl.envs.flipper`, keeps the physics and the episode)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from flipper_rl.depth_codec import DEPTH_MAX_M
+from flipper_rl.sim.privileged import PRIVILEGED_BOUND, PRIVILEGED_FIELDS
+from flipper_rl.sim.robot import ROBOT_WIDTH_M
+from flipper_rl.sim.sensors import DepthCameraSpec
+from flipper_rl.sim.terrain.catalogue import TERRAINS
+from flipper_rl.sim.terrain.course import CourseSpec
+from flipper_rl.sim.terrain.stairs import LIMITS, StairDistribution, StairSpec
+from flipper_rl.validation import check_typed, show
+
+RANDOM_TERRAINS = {name: e.split for name, e in TERRAINS.items() if e.random and e.kind == "stairs-up"}
+"""Terrain names that draw a flight up per episode, and the distribution split each draws from."""
+TERRAIN_NAMES = tuple(TERRAINS)
+"""Every accepted ``terrain`` name (:data:`flipper_rl.sim.terrain.catalogue.TERRAINS`)."""
+TERRAIN_TYPES = (StairSpec, CourseSpec)
+"""Terrain objects ``terrain`` and ``reset(options={"terrain": ...})`` accept."""
+RESET_OPTIONS = ("terrain", "stairs")
+"""Keys ``reset(options=...)`` accepts."""
+MAX_SUBSTEPS = 1000
+"""Most physics steps per control step (the default has 100): keeps a step under ~50 ms."""
+MAX_START_X_JITTER_M = LIMITS["approach_m"][0]
+"""Largest start-position jitter along x: the shortest approach allowed, so the front of the tracks
+never starts on or past the first riser."""
+MAX_START_Y_JITTER_M = round((LIMITS["width_m"][0] - ROBOT_WIDTH_M) / 2, 9)  # unrounded: 0.049999...
+"""Largest start-position jitter along y: on the narrowest flight allowed, the robot still starts
+wholly in front of it."""
+MAX_START_YAW_JITTER_DEG = 30.0
+"""Largest start-heading jitter. The belts cannot steer, so a heading error carries the robot
+sideways by tan(yaw) per metre forward: at 30 deg, driving from the centre line of the standard flight,
+it meets the first riser 0.35 m off-centre, still within that flight's 0.40 m of lateral room."""
+RENDER_PX_LIMITS = {"ge": 16, "le": 4096}
+"""Accepted ``render_width`` / ``render_height`` (px)."""
+FRAMES = 4
+"""Frames per camera in an observation, and IMU samples averaged (the paper's 4 x 0.25 s)."""
+
+
+def check_timing(control_dt_s: float, physics_dt_s: float, imu_samples_per_step: Any) -> tuple[int, list[int]]:
+    """Physics steps per control step, and how many run between IMU samples (as even as the division
+    allows), for already range-checked ``control_dt_s`` / ``physics_dt_s``.
+
+    Raises:
+        ValueError: A control step that is not a whole number of physics steps, or holds more than
+            :data:`MAX_SUBSTEPS`; more IMU samples than physics steps (each naming the values).
+    """
+    substeps = control_dt_s / physics_dt_s
+    if abs(substeps - round(substeps)) > 1e-6:
+        raise ValueError(f"control_dt_s={control_dt_s} must be a whole multiple of physics_dt_s={physics_dt_s}")
+    n_substeps = int(round(substeps))
+    if n_substeps > MAX_SUBSTEPS:
+        raise ValueError(
+            f"control_dt_s={control_dt_s} / physics_dt_s={physics_dt_s} = {n_substeps} physics steps "
+            f"per control step; allowed: at most {MAX_SUBSTEPS} (lengthen physics_dt_s or shorten control_dt_s)"
+        )
+    samples = check_typed("imu_samples_per_step", int, imu_samples_per_step, {"ge": 1})
+    if samples > n_substeps:
+        raise ValueError(
+            f"imu_samples_per_step={samples!r}; allowed: 1 to {n_substeps}, the physics "
+            f"steps of a control step (control_dt_s={control_dt_s} / physics_dt_s={physics_dt_s})"
+        )
+    base, extra = divmod(n_substeps, samples)
+    return n_substeps, [base + (i < extra) for i in range(samples)]
+
+
+def episode_terrain(options: Any, terrain: str | StairSpec | CourseSpec, distribution: StairDistribution,
+                    rng: np.random.Generator) -> StairSpec | CourseSpec:
+    """The terrain of the next episode: ``options["terrain"]`` (or its older name ``"stairs"``) if
+    given, else the env's ``terrain`` (an object as it is; a name drawn with ``rng``).
+
+    Raises:
+        ValueError: ``options`` not a dict, with unknown keys, both names, or a value that is not a terrain.
+    """
+    if options is None:
+        options = {}
+    if not isinstance(options, Mapping):
+        raise ValueError(f"options={show(options)} is a {type(options).__name__}; allowed: None or a dict "
+                         f"with keys {', '.join(map(repr, RESET_OPTIONS))}")
+    unknown = [key for key in options if key not in RESET_OPTIONS]
+    if unknown:
+        raise ValueError(f"options has unknown keys {', '.join(map(show, unknown))}; allowed: "
+                         f"{', '.join(map(repr, RESET_OPTIONS))}")
+    if "terrain" in options and "stairs" in options:
+        raise ValueError("options has both 'terrain' and 'stairs' (the same option); give one")
+    key = "stairs" if "stairs" in options else "terrain"
+    spec = options.get(key)
+    if spec is None:
+        if isinstance(terrain, TERRAIN_TYPES):
+            spec = terrain
+        elif terrain in RANDOM_TERRAINS:
+            spec = distribution.sample(rng)
+        else:
+            spec = TERRAINS[terrain].sample(rng)
+    if not isinstance(spec, TERRAIN_TYPES):
+        raise ValueError(f"options[{key!r}]={show(spec)} must be a StairSpec or a CourseSpec")
+    return spec
+
+
+def observation_space(camera: DepthCameraSpec, imu_bound: np.ndarray, proprioception: bool,
+                      privileged: bool) -> spaces.Dict:
+    """The env's Dict observation space (the table in :class:`~flipper_rl.envs.flipper.FlipperStairsEnv`)."""
+    depth_box = spaces.Box(0.0, DEPTH_MAX_M, (FRAMES, camera.height_px, camera.width_px), np.float32)
+    obs = {
+        "front_depth": depth_box,
+        "back_depth": depth_box,
+        "imu": spaces.Box(-imu_bound, imu_bound, (6,), np.float32),
+    }
+    if proprioception:
+        obs["proprio"] = spaces.Box(-1.0, 1.0, (4,), np.float32)
+    if privileged:
+        obs["privileged"] = spaces.Box(-PRIVILEGED_BOUND, PRIVILEGED_BOUND, (len(PRIVILEGED_FIELDS),), np.float32)
+    return spaces.Dict(obs)

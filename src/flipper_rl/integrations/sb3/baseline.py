@@ -1,0 +1,163 @@
+"""Stable-Baselines3 baselines (PPO, SAC, TD3) on this project's envs, logged like the project's runs.
+
+SB3 drives its own training loop, so it does not fit the step-by-step Agent seam; this module
+runs it with the package's features extractor (:class:`~flipper_rl.integrations.sb3.extractor.FlipperFeaturesExtractor`,
+without which SB3 flattens each depth stack into an MLP), evaluates it every ``eval_every`` env
+steps with the project's one evaluation (:func:`~flipper_rl.control.evaluation.evaluate_env`), logs the
+same metric names (``eval/success_rate``, ``eval/return``, ``perf/wall_s``, ...) to the same
+``metrics.csv`` / TensorBoard, and saves ``model.zip`` at each evaluation. A run directory of it
+has ``sb3_config.json`` instead of ``config.json``; ``flipper-rl sweep`` runs it for ``[[runs]]``
+with ``sb3 = "PPO"`` (or SAC, TD3), and ``flipper-rl report`` reads it like any run.
+
+Resume: a killed run continues from its last ``model.zip`` (and, off-policy, ``replay.pkl``);
+the env steps since that save are done again, and unlike the project's own runs it is not bit
+exact (SB3 does not save its RNG states).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+
+from flipper_rl.storage import write_json
+from flipper_rl.validation import bounds, check_choice, validate_fields
+
+SB3_CONFIG = "sb3_config.json"
+MODEL = "model.zip"
+REPLAY = "replay.pkl"
+ALGOS = ("PPO", "SAC", "TD3")
+
+
+@dataclass
+class SB3Config:
+    """What an SB3 baseline run trains, on which env, and how it is scored."""
+
+    algo: str = "SAC"
+    """``PPO``, ``SAC`` or ``TD3``."""
+    env_id: str = "flipper_rl/FlipperStairs-v0"
+    env_kwargs: dict = field(default_factory=lambda: {"terrain": "train", "proprioception": True})
+    eval_env_kwargs: dict = field(default_factory=lambda: {"terrain": "standard"})
+    total_steps: int = field(default=50_000, metadata=bounds(ge=1, le=1_000_000_000))
+    seed: int = field(default=0, metadata=bounds(ge=0, le=2**31 - 1))
+    eval_every: int = field(default=5000, metadata=bounds(ge=1, le=1_000_000_000))
+    eval_episodes: int = field(default=5, metadata=bounds(ge=1, le=10_000))
+    eval_seed: int = field(default=10_000_000, metadata=bounds(ge=0, le=2**31 - 1))
+    conv_filters: tuple[int, ...] = field(default=(8, 16), metadata=bounds(ge=1, le=512, min_len=1, max_len=4))
+    vector_dim: int = field(default=32, metadata=bounds(ge=1, le=4096))
+    net_arch: tuple[int, ...] = field(default=(128, 128), metadata=bounds(ge=1, le=4096, min_len=1, max_len=6))
+    buffer_size: int = field(default=100_000, metadata=bounds(ge=1, le=2_000_000))
+    """Replay capacity (SAC, TD3)."""
+    learning_starts: int = field(default=1000, metadata=bounds(ge=0, le=1_000_000_000))
+    """Env steps before the first update (SAC, TD3)."""
+    torch_threads: int = field(default=1, metadata=bounds(ge=1, le=256))
+
+    def __post_init__(self) -> None:
+        validate_fields(self)
+        check_choice("algo", self.algo, ALGOS)
+
+
+class SB3Controller:
+    """An SB3 model as an evaluation controller (deterministic actions)."""
+
+    def __init__(self, model) -> None:
+        self.model = model
+
+    def reset(self, seed: int | None = None) -> None:
+        pass
+
+    def act(self, obs, env):
+        action, _ = self.model.predict(obs, deterministic=True)
+        return action
+
+
+def _model(cfg: SB3Config, env: gym.Env, out: Path):
+    import stable_baselines3 as sb3
+
+    from flipper_rl.integrations.sb3.extractor import FlipperFeaturesExtractor
+
+    cls = getattr(sb3, cfg.algo)
+    if (out / MODEL).is_file():
+        model = cls.load(out / MODEL, env=env, device="cpu")
+        if cfg.algo != "PPO" and (out / REPLAY).is_file():
+            model.load_replay_buffer(out / REPLAY)
+        return model
+    policy_kwargs = {"features_extractor_class": FlipperFeaturesExtractor, "net_arch": list(cfg.net_arch),
+                     "features_extractor_kwargs": {"conv_filters": cfg.conv_filters, "vector_dim": cfg.vector_dim,
+                                                   # faster; PPO's orthogonal init needs the plain layout
+                                                   "channels_last": cfg.algo != "PPO"}}
+    extra = {} if cfg.algo == "PPO" else {"buffer_size": cfg.buffer_size, "learning_starts": cfg.learning_starts}
+    policy = "MultiInputPolicy" if isinstance(env.observation_space, gym.spaces.Dict) else "MlpPolicy"
+    return cls(policy, env, seed=cfg.seed, policy_kwargs=policy_kwargs, device="cpu", verbose=0, **extra)
+
+
+def train_sb3(cfg: SB3Config, out: Path | str, progress: bool = False) -> dict[str, Any]:
+    """Train (or continue) an SB3 baseline in ``out``; returns ``steps``, ``wall_s``, ``last_eval``."""
+    import torch
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from flipper_rl.control.evaluation import evaluate_env
+    from flipper_rl.training.logger import RunLogger
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / SB3_CONFIG, {"kind": "sb3", **asdict(cfg)})
+    torch.set_num_threads(cfg.torch_threads)
+    env = gym.make(cfg.env_id, **cfg.env_kwargs)
+    eval_env = gym.make(cfg.env_id, **{**cfg.env_kwargs, **cfg.eval_env_kwargs})
+    model = _model(cfg, env, out)
+    state_path = out / "sb3_state.json"
+    state = json.loads(state_path.read_text()) if state_path.is_file() else {"wall_s": 0.0, "last_eval": None}
+    start_step = int(model.num_timesteps)
+    logger = RunLogger(out, resume_step=start_step if start_step else None)
+    t0 = time.monotonic()
+
+    def evaluate_and_save(step: int) -> None:
+        wall = state["wall_s"] + time.monotonic() - t0
+        result, _ = evaluate_env(eval_env, SB3Controller(model), cfg.eval_episodes, cfg.eval_seed, progress=False)
+        row = {"eval/return": result["mean_return"], "eval/length": result["mean_episode_steps"], "perf/wall_s": wall}
+        for key, name in (("success_rate", "success_rate"), ("flip_rate", "flip_rate"), ("mean_sq_gyro", "sq_gyro")):
+            if result[key] is not None:
+                row[f"eval/{name}"] = result[key]
+        logger.log(step, row)
+        model.save(out / MODEL)
+        if cfg.algo != "PPO":
+            model.save_replay_buffer(out / REPLAY)
+        write_json(state_path, {"wall_s": wall, "last_eval": result, "step": step})
+
+    class EveryN(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.model.num_timesteps % cfg.eval_every == 0:
+                evaluate_and_save(int(self.model.num_timesteps))
+            return True
+
+    try:
+        if start_step < cfg.total_steps:
+            model.learn(total_timesteps=cfg.total_steps - start_step, reset_num_timesteps=False, callback=EveryN(),
+                        progress_bar=progress)
+            if model.num_timesteps % cfg.eval_every:
+                evaluate_and_save(int(model.num_timesteps))
+    finally:
+        logger.close()
+        env.close()
+        eval_env.close()
+    state = json.loads(state_path.read_text())
+    return {"algo": f"sb3-{cfg.algo.lower()}", "steps": int(model.num_timesteps), "wall_s": round(state["wall_s"], 1),
+            "last_eval": state["last_eval"], "model": SB3Controller(model)}
+
+
+def sb3_config_from(data: dict[str, Any]) -> SB3Config:
+    """An :class:`SB3Config` from a spec's or a saved ``sb3_config.json``'s fields (lists become tuples)."""
+    data = {k: v for k, v in data.items() if k != "kind"}
+    for key in ("conv_filters", "net_arch"):
+        if isinstance(data.get(key), list):
+            data[key] = tuple(data[key])
+    unknown = sorted(set(data) - set(SB3Config.__dataclass_fields__))
+    if unknown:
+        raise ValueError(f"unknown SB3 baseline field(s) {', '.join(unknown)}; allowed: "
+                         f"{', '.join(SB3Config.__dataclass_fields__)}")
+    return SB3Config(**data)

@@ -1,0 +1,148 @@
+"""The robot model: its MJCF, its dimensions, and physics accessors.
+
+Everything that names a part of the robot lives here, so the task code reads
+named quantities (pitch, flipper angles, belt speed) and never indexes MuJoCo
+arrays itself.
+
+Dimensions (metres, kilograms) of ``assets/robot.xml``:
+
+======================  =============================================
+chassis origin          on the axle line, 0.101 m above flat ground
+tracks                  0.9 m long (axles +-0.35 m, pulleys r 0.10 m),
+                        0.12 m wide, centred at y = +-0.27 m
+flippers                0.35 m pivot to tip, pulleys r 0.10 / 0.05 m,
+                        pivots on the track axles, at y = +-0.37 m
+overall                 1.6 m long with flippers flat, 0.81 m wide
+masses                  chassis 40, seat 8, payload 22, tracks 2 x 4,
+                        flipper pairs 2 x 3: 84 kg in all
+centre of mass          0.25 m above the axles, 0.35 m above the ground
+depth cameras           x = +-0.42 m, 0.6 m above the ground, 20 deg down
+IMU                     0.1 m above the axle line, at the chassis centre
+flipper servos          kp 3000 N m/rad, +-300 N m, joint damping 300 N m s/rad
+                        per pair: no-load speed 1.0 rad/s (57 deg/s)
+======================  =============================================
+
+Sign convention: flipper angle 0 = horizontal (front pair pointing forward,
+rear pair pointing backward); positive = tip raised; range -90..+90 deg. The
+paper's "front +90 / rear -90" local minimum is front tips straight up and rear
+tips straight down.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from importlib import resources
+
+import mujoco
+import numpy as np
+
+BELT_SPEED_NOMINAL = 0.2
+"""Belt speed (m/s) for which robot.xml's surfacevel values are written."""
+FLIPPER_LIMIT_RAD = np.pi / 2
+"""Flipper joint range is [-FLIPPER_LIMIT_RAD, +FLIPPER_LIMIT_RAD]."""
+CHASSIS_HEIGHT_M = 0.101
+"""Height of the chassis origin (axle line) above flat ground at rest."""
+TRACK_HALF_LENGTH_M = 0.45
+"""Distance from the chassis origin to the front end of the tracks."""
+FLIPPER_LENGTH_M = 0.35
+"""Pivot-to-tip length of a flipper."""
+ROBOT_WIDTH_M = 0.81
+"""Width over the flippers."""
+
+
+def robot_xml() -> str:
+    """The robot's MJCF text (``assets/robot.xml``)."""
+    return resources.files("flipper_rl").joinpath("sim/assets/robot.xml").read_text()
+
+
+@dataclass
+class RobotHandles:
+    """Named views into a compiled model that contains the robot."""
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+
+    def __post_init__(self) -> None:
+        m = self.model
+        self.chassis_id = m.body("chassis").id
+        self.root_qpos = m.joint("root").qposadr[0]
+        self.root_qvel = m.joint("root").dofadr[0]
+        self.flipper_qpos = np.array(
+            [m.joint("front_flipper").qposadr[0], m.joint("rear_flipper").qposadr[0]]
+        )
+        self.flipper_qvel = np.array(
+            [m.joint("front_flipper").dofadr[0], m.joint("rear_flipper").dofadr[0]]
+        )
+        self.actuator_ids = np.array(
+            [m.actuator("front_flipper").id, m.actuator("rear_flipper").id]
+        )
+        self.gyro_adr = slice(m.sensor("imu_gyro").adr[0], m.sensor("imu_gyro").adr[0] + 3)
+        self.accel_adr = slice(m.sensor("imu_accel").adr[0], m.sensor("imu_accel").adr[0] + 3)
+        belts = np.flatnonzero(np.any(m.geom_surfacevel != 0, axis=1))
+        self.belt_geom_ids = belts
+        self._belt_nominal = m.geom_surfacevel[belts].copy()
+
+    # --- actuation -----------------------------------------------------------------------
+    def set_belt_speed(self, speed_mps: float) -> None:
+        """Run all belts (tracks and flippers) at ``speed_mps`` (forward positive)."""
+        self.model.flg_surfacevel = 1
+        self.model.geom_surfacevel[self.belt_geom_ids] = self._belt_nominal * (
+            speed_mps / BELT_SPEED_NOMINAL
+        )
+
+    def set_flipper_targets(self, angles_rad: np.ndarray) -> None:
+        """Servo set-points (front pair, rear pair) in radians."""
+        self.data.ctrl[self.actuator_ids] = angles_rad
+
+    # --- state ---------------------------------------------------------------------------
+    @property
+    def position(self) -> np.ndarray:
+        """Chassis origin in the world (m)."""
+        return self.data.qpos[self.root_qpos : self.root_qpos + 3]
+
+    @property
+    def quat(self) -> np.ndarray:
+        """Chassis orientation quaternion (w, x, y, z)."""
+        return self.data.qpos[self.root_qpos + 3 : self.root_qpos + 7]
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """Chassis rotation matrix, body axes as columns."""
+        return self.data.xmat[self.chassis_id].reshape(3, 3)
+
+    @property
+    def pitch_rad(self) -> float:
+        """Nose-up pitch of the chassis (rad): positive when climbing."""
+        fwd = self.rotation[:, 0]
+        return float(np.arctan2(fwd[2], np.hypot(fwd[0], fwd[1])))
+
+    @property
+    def tilt_rad(self) -> float:
+        """Angle between the chassis up axis and the world up axis (rad)."""
+        return float(np.arccos(np.clip(self.rotation[2, 2], -1.0, 1.0)))
+
+    @property
+    def flipper_angles_rad(self) -> np.ndarray:
+        """Measured flipper angles (front pair, rear pair), radians."""
+        return self.data.qpos[self.flipper_qpos].copy()
+
+    @property
+    def gyro(self) -> np.ndarray:
+        """Noise-free angular velocity at the IMU, body frame (rad/s)."""
+        return self.data.sensordata[self.gyro_adr].copy()
+
+    @property
+    def accel(self) -> np.ndarray:
+        """Noise-free specific force at the IMU, body frame (m/s^2); +9.81 on z at rest."""
+        return self.data.sensordata[self.accel_adr].copy()
+
+    def place(self, x_m: float, y_m: float, yaw_rad: float, flipper_rad=(0.0, 0.0), z_m: float = 0.0) -> None:
+        """Put the robot at rest on flat ground of height ``z_m`` at (x, y) facing ``yaw_rad``."""
+        d = self.data
+        d.qpos[self.root_qpos : self.root_qpos + 3] = (x_m, y_m, z_m + CHASSIS_HEIGHT_M)
+        d.qpos[self.root_qpos + 3 : self.root_qpos + 7] = (
+            np.cos(yaw_rad / 2), 0.0, 0.0, np.sin(yaw_rad / 2),
+        )
+        d.qvel[:] = 0.0
+        d.qpos[self.flipper_qpos] = flipper_rad
+        self.set_flipper_targets(np.asarray(flipper_rad))
