@@ -21,6 +21,7 @@ from flipper_rl.envs.flipper import FlipperStairsEnv
 from flipper_rl.sim.privileged import PRIVILEGED_FIELDS
 from flipper_rl.sim.robot import CHASSIS_HEIGHT_M, TRACK_HALF_LENGTH_M
 from flipper_rl.sim.scene import build_model
+from flipper_rl.sim.terrain.base import Feature, TerrainSpec
 from flipper_rl.sim.terrain.catalogue import (
     CURB_FRICTION,
     KINDS,
@@ -32,7 +33,8 @@ from flipper_rl.sim.terrain.catalogue import (
     random_stairs_down,
     with_overrides,
 )
-from flipper_rl.sim.terrain.course import CourseSpec, Flat, Flight, Ramp, curb
+from flipper_rl.sim.terrain.course import CourseSpec
+from flipper_rl.sim.terrain.sections import Flat, Flight, Ramp, curb
 from flipper_rl.sim.terrain.stairs import StairSpec
 
 PRESET_NAMES = [name for name, e in TERRAINS.items() if not e.random]
@@ -185,6 +187,24 @@ def test_every_random_terrain_is_valid_and_seeded(seed, name):
     mujoco.mj_step(model, data, nstep=20)
     assert not any(w.number for w in data.warning)
     assert surface_by_ray(model, a.goal_x) == pytest.approx(a.floor_height(a.goal_x), abs=2e-3)
+
+
+def test_both_terrain_types_and_every_kind_of_the_catalogue_are_terrain_specs():
+    """StairSpec and CourseSpec offer the TerrainSpec interface; every kind draws (or fixes) one."""
+    assert isinstance(StairSpec(), TerrainSpec) and isinstance(CourseSpec(), TerrainSpec)
+    assert not isinstance(Flat(), TerrainSpec)  # the check is not vacuous
+    drawn: dict[str, set[type]] = {}
+    for seed in range(4):
+        for entry in TERRAINS.values():
+            spec = entry.sample(np.random.default_rng(seed))
+            assert isinstance(spec, TerrainSpec), entry
+            assert spec.features() and all(isinstance(f, Feature) for f in spec.features())
+            assert spec.floor_height(0.0) == pytest.approx(spec.start_height_m)
+            assert spec.floor_height(spec.goal_x) == pytest.approx(spec.goal_height_m)
+            assert isinstance(spec.mjcf(), str) and isinstance(spec.friction, float)
+            drawn.setdefault(spec.kind, set()).add(type(spec))
+    assert set(drawn) == set(KINDS)
+    assert drawn.pop("stairs-up") == {StairSpec} and all(types == {CourseSpec} for types in drawn.values())
 
 
 # --- episodes -----------------------------------------------------------------------------------

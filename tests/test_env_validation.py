@@ -23,8 +23,9 @@ import flipper_rl
 from flipper_rl.envs.flipper import RANDOM_TERRAINS, TERRAIN_NAMES, FlipperStairsEnv
 from flipper_rl.sim.rewards import VARIANTS
 from flipper_rl.sim.sensors import DepthCameraSpec, ImuSpec
+from flipper_rl.sim.terrain.base import LIMITS
 from flipper_rl.sim.terrain.catalogue import TERRAINS
-from flipper_rl.sim.terrain.stairs import LIMITS, StairDistribution, StairSpec
+from flipper_rl.sim.terrain.stairs import StairDistribution, StairSpec
 
 STEPS = 2
 """Control steps run on every accepted configuration."""

@@ -9,7 +9,8 @@ import flipper_rl
 from flipper_rl.sim.robot import CHASSIS_HEIGHT_M, RobotHandles
 from flipper_rl.sim.scene import build_model
 from flipper_rl.sim.sensors import DepthCamera, DepthCameraSpec, Imu, ImuSpec
-from flipper_rl.sim.terrain.stairs import NOSING_RADIUS_M, StairSpec
+from flipper_rl.sim.terrain.base import NOSING_RADIUS_M
+from flipper_rl.sim.terrain.stairs import StairSpec
 
 GRAVITY_MPS2 = 9.81
 CAMERA_TILT_RAD = float(np.arctan2(0.342, 0.940))

@@ -6,7 +6,8 @@ import math
 
 import pytest
 
-from flipper_rl.sim.terrain.stairs import Feature, StairSpec, stairs_mjcf
+from flipper_rl.sim.terrain.base import Feature
+from flipper_rl.sim.terrain.stairs import StairSpec, stairs_mjcf
 
 
 def test_a_flight_is_one_climbing_feature_from_the_first_riser_to_the_top_edge():

@@ -72,6 +72,15 @@ def check_batch_fits(cfg) -> None:
         raise ValueError(f"batch_size={cfg.batch_size} exceeds buffer_size={cfg.buffer_size}")
 
 
+def descend(optimizer: torch.optim.Optimizer, loss: torch.Tensor, clip: tuple[list, float] | None = None) -> None:
+    """One optimiser step down ``loss``'s gradient; ``clip`` = (parameters, max norm) clips it first."""
+    optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    if clip is not None:
+        torch.nn.utils.clip_grad_norm_(*clip)
+    optimizer.step()
+
+
 def make_adam(params, lr: float) -> torch.optim.Adam:
     """Adam, fused into one kernel where this torch supports it (+10-20 % on CPU)."""
     params = list(params)

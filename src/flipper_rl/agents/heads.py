@@ -6,6 +6,7 @@
   Its mean path *is* an :class:`~flipper_rl.agents.networks.Actor` (``mean_actor``), so the
   deterministic action tanh(mu(s)) deploys as an ordinary actor policy and loads with
   :func:`flipper_rl.agents.policies.actor.load_policy` unchanged;
+* :class:`Temperature`: SAC's tuned entropy temperature alpha = exp(log_alpha);
 * :class:`UpdateSchedule` and :func:`run_updates`: the update-to-data ratio (fractional ratios
   carry their credit over env steps) and the averaging of per-step metrics.
 """
@@ -20,6 +21,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from flipper_rl.agents.batch import Batch
+from flipper_rl.agents.common import make_adam
 from flipper_rl.agents.networks import Actor, NetConfig, build_actor, build_critic
 from flipper_rl.agents.obs import ObsSpec
 from flipper_rl.agents.replay import ReplayBuffer
@@ -64,6 +66,12 @@ class TwinCritic(nn.Module):
         """Clipped double-Q estimate min(Q1, Q2), ``(B, 1)``: the overestimation-resistant value."""
         q1, q2 = self(obs, action)
         return torch.minimum(q1, q2)
+
+    def td_loss(self, obs: dict[str, torch.Tensor], action: torch.Tensor,
+                y: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Both critics' squared error to the one target, (Q1 - y)^2 + (Q2 - y)^2 averaged, and Q1."""
+        q1, q2 = self(obs, action)
+        return F.mse_loss(q1, y) + F.mse_loss(q2, y), q1
 
 
 class SquashedGaussianActor(nn.Module):
@@ -120,6 +128,43 @@ class SquashedGaussianActor(nn.Module):
     def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
         """Deterministic action tanh(mu(s)), ``(B, action_dim)``."""
         return self.mean_actor(obs)
+
+
+class Temperature:
+    """SAC's entropy temperature alpha = exp(log_alpha), tuned (``autotune``) so that the policy's
+    entropy tracks ``target_entropy`` = -action_dim: alpha falls while the entropy is above the
+    target and rises below it. log alpha (not alpha) is the variable, so its step size does not
+    shrink with alpha.
+
+    Args:
+        action_dim: Action components (the target entropy is minus this).
+        initial_alpha: alpha at the start (all along without ``autotune``).
+        lr: Adam learning rate of log alpha.
+        autotune: Tune alpha (False: it stays fixed, and :meth:`step` does nothing).
+        device: Torch device of log alpha.
+    """
+
+    def __init__(self, action_dim: int, initial_alpha: float, lr: float, autotune: bool,
+                 device: torch.device) -> None:
+        self.target_entropy = -float(action_dim)
+        self.log_alpha = torch.full((1,), math.log(initial_alpha), device=device, requires_grad=autotune)
+        self.opt = make_adam([self.log_alpha], lr) if autotune else None
+
+    @property
+    def alpha(self) -> torch.Tensor:
+        """alpha as a ``(1,)`` tensor without gradient."""
+        return self.log_alpha.detach().exp()
+
+    def step(self, logp: torch.Tensor, mean: Callable[[torch.Tensor], torch.Tensor] = torch.mean) -> dict:
+        """One step on -log_alpha (log pi(a~|s) + target_entropy), averaged by ``mean``; its loss as a
+        metric (nothing without ``autotune``)."""
+        if self.opt is None:
+            return {}
+        loss = -mean(self.log_alpha * (logp.detach() + self.target_entropy))
+        self.opt.zero_grad(set_to_none=True)
+        loss.backward()
+        self.opt.step()
+        return {"alpha_loss": loss.detach()}
 
 
 class UpdateSchedule:

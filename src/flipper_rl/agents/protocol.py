@@ -16,14 +16,17 @@ Checkpoints are written only at episode ends, so an agent's state never has to
 hold a half-finished episode of the env. An agent may end the run itself
 (``finished``: e.g. DAgger after its last round).
 
-An algorithm is one module with a config dataclass and a class implementing
-:class:`Agent`, registered by name in :mod:`flipper_rl.agents.registry`.
+An algorithm is one module with a config dataclass (an :class:`AgentConfig`) and a class
+implementing :class:`Agent`, registered by name in :mod:`flipper_rl.agents.registry`; a
+replay-based one subclasses :class:`~flipper_rl.agents.off_policy.OffPolicyAgent`, which
+implements all of this but the algorithm's own parts. The protocols declare every attribute the
+skeleton reads.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import gymnasium as gym
 import numpy as np
@@ -66,6 +69,16 @@ class Transition:
 
 
 @runtime_checkable
+class AgentConfig(Protocol):
+    """What the skeleton reads of an algorithm's config dataclass (besides its fields, which it
+    validates, saves in ``config.json`` and sets from ``--set``)."""
+
+    RESUME_MAY_CHANGE: ClassVar[tuple[str, ...]]
+    """Names of the fields a resumed run may change (e.g. DAgger's ``iterations``); every other
+    field of a resumed run must equal the saved one."""
+
+
+@runtime_checkable
 class Agent(Protocol):
     """What the run skeleton drives.
 
@@ -74,9 +87,15 @@ class Agent(Protocol):
     skeleton before construction, for network initialisation).
     """
 
-    ends_itself: bool
-    """Class attribute: the agent has a budget of its own and sets ``finished`` (the run may then
-    have no ``total_steps``)."""
+    ends_itself: ClassVar[bool]
+    """The agent has a budget of its own and sets ``finished`` (the run may then have no
+    ``total_steps``)."""
+    needs_env: ClassVar[bool]
+    """``act`` reads the unwrapped env (its true state) or ``begin_episode`` returns reset options:
+    the run steps one env in its own process."""
+    one_episode_at_a_time: ClassVar[bool]
+    """``act`` keeps state of the episode in progress (a recurrent memory) and is not told which
+    env an observation comes from: the run steps one env."""
     finished: bool
     """True once the agent's own budget is spent (the run then ends)."""
     milestone: bool

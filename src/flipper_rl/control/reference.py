@@ -53,7 +53,7 @@ class RandomController:
 class ScriptedController:
     """Phase logic on the true pose and the known terrain geometry, obstacle by obstacle.
 
-    The obstacle in charge is the first of the terrain's :class:`~flipper_rl.sim.terrain.stairs.Feature`
+    The obstacle in charge is the first of the terrain's :class:`~flipper_rl.sim.terrain.base.Feature`
     whose end the rear of the tracks has not passed (past the last one, still the last one), or
     the next one once the front of the tracks is past that end and within ``NEXT_LEAD_M`` of the next.
 

@@ -9,8 +9,15 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from flipper_rl.envs.options import (  # noqa: F401  (names re-exported: the env's documented constants)
+from flipper_rl.envs.observation import (  # noqa: F401  (FRAMES re-exported: a documented constant of the env)
     FRAMES,
+    SensorStacks,
+    flip_direction,
+    observation_space,
+    proprio_vector,
+    step_info,
+)
+from flipper_rl.envs.options import (  # noqa: F401  (names re-exported: the env's documented constants)
     MAX_START_X_JITTER_M,
     MAX_START_Y_JITTER_M,
     MAX_START_YAW_JITTER_DEG,
@@ -20,9 +27,11 @@ from flipper_rl.envs.options import (  # noqa: F401  (names re-exported: the env
     RESET_OPTIONS,
     TERRAIN_NAMES,
     TERRAIN_TYPES,
+    check_action,
+    check_start_jitter,
+    check_terrain,
     check_timing,
     episode_terrain,
-    observation_space,
 )
 from flipper_rl.sim.privileged import privileged_state
 from flipper_rl.sim.rendering import SceneRenderer
@@ -32,7 +41,7 @@ from flipper_rl.sim.scene import build_model
 from flipper_rl.sim.sensors import DepthCamera, DepthCameraSpec, Imu, ImuSpec
 from flipper_rl.sim.terrain.course import CourseSpec
 from flipper_rl.sim.terrain.stairs import StairDistribution, StairSpec
-from flipper_rl.validation import check_bool, check_choice, check_instance, check_number, check_typed, show
+from flipper_rl.validation import check_bool, check_choice, check_instance, check_number, check_typed
 
 
 class FlipperStairsEnv(gym.Env):
@@ -137,24 +146,15 @@ class FlipperStairsEnv(gym.Env):
     ):
         # Every keyword is checked here, before any work: a bad value must fail now, naming
         # itself, and not at reset or deep inside MuJoCo.
-        if not (isinstance(terrain, TERRAIN_TYPES) or (isinstance(terrain, str) and terrain in TERRAIN_NAMES)):
-            raise ValueError(f"terrain={show(terrain)}; allowed: {', '.join(TERRAIN_NAMES)}, a StairSpec or a "
-                             "CourseSpec")
-        check_instance("distribution", distribution, StairDistribution, optional=True)
-        if distribution is not None and terrain not in RANDOM_TERRAINS:
-            raise ValueError(f"distribution applies to the random flights up ({', '.join(RANDOM_TERRAINS)}), "
-                             f"not to terrain={show(terrain)}")
+        distribution = check_terrain(terrain, distribution)
         check_choice("render_mode", render_mode, (None, *self.metadata["render_modes"]))
         belt_speed_mps = check_number("belt_speed_mps", belt_speed_mps, ge=0.0, le=1.0)
         control_dt_s = check_number("control_dt_s", control_dt_s, ge=0.01, le=2.0)
         physics_dt_s = check_number("physics_dt_s", physics_dt_s, ge=1e-4, le=0.01)
         flip_tilt_deg = check_number("flip_tilt_deg", flip_tilt_deg, ge=30.0, le=180.0)
         self.n_substeps, self._chunks = check_timing(control_dt_s, physics_dt_s, imu_samples_per_step)
-        imu_samples_per_step = len(self._chunks)
-        start_x_jitter_m = check_number("start_x_jitter_m", start_x_jitter_m, ge=0.0, le=MAX_START_X_JITTER_M)
-        start_y_jitter_m = check_number("start_y_jitter_m", start_y_jitter_m, ge=0.0, le=MAX_START_Y_JITTER_M)
-        start_yaw_jitter_deg = check_number("start_yaw_jitter_deg", start_yaw_jitter_deg, ge=0.0,
-                                            le=MAX_START_YAW_JITTER_DEG)
+        self.imu_samples_per_step = len(self._chunks)
+        self.start_jitter = check_start_jitter(start_x_jitter_m, start_y_jitter_m, start_yaw_jitter_deg)
         check_instance("imu", imu, ImuSpec, optional=True)
         check_instance("camera", camera, DepthCameraSpec, optional=True)
         proprioception = check_bool("proprioception", proprioception)
@@ -162,17 +162,11 @@ class FlipperStairsEnv(gym.Env):
         render_width = check_typed("render_width", int, render_width, RENDER_PX_LIMITS)
         render_height = check_typed("render_height", int, render_height, RENDER_PX_LIMITS)
         self.terrain = terrain
-        if distribution is None:
-            distribution = StairDistribution(split=RANDOM_TERRAINS.get(terrain, "all")
-                                             if isinstance(terrain, str) else "all")
         self.distribution = distribution
         self.belt_speed_mps = float(belt_speed_mps)
         self.control_dt_s = float(control_dt_s)
         self.physics_dt_s = float(physics_dt_s)
-        self.imu_samples_per_step = imu_samples_per_step
         self.flip_tilt_rad = float(np.radians(flip_tilt_deg))
-        self.start_jitter = (float(start_x_jitter_m), float(start_y_jitter_m),
-                             float(np.radians(start_yaw_jitter_deg)))
         # RewardWeights checks its fields (and the variant, as ``reward``) under the env's keyword names.
         self.weights = RewardWeights(
             gyro_weight=gyro_weight, accel_weight=accel_weight, progress_weight=progress_weight,
@@ -186,8 +180,7 @@ class FlipperStairsEnv(gym.Env):
         self.render_mode = render_mode
         self._renderer = SceneRenderer(render_width, render_height)
 
-        self.observation_space = observation_space(self.camera_spec, self.imu.spec.bounds, self.proprioception,
-                                                   self.privileged)
+        self.observation_space = observation_space(self.camera_spec, self.imu.spec.bounds, proprioception, privileged)
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
 
         self.stairs: StairSpec | None = None
@@ -214,21 +207,14 @@ class FlipperStairsEnv(gym.Env):
         self._prev_action = np.zeros(2, dtype=np.float32)
         self._x_prev = float(self.robot.position[0])
         self._z0 = self._z_prev = float(self.robot.position[2])
-        front, back = self.front_cam.capture(self.data), self.back_cam.capture(self.data)
-        self._front = np.repeat(front[None], FRAMES, axis=0)
-        self._back = np.repeat(back[None], FRAMES, axis=0)
-        self._imu_hist = np.repeat(self._read_imu()[None], FRAMES, axis=0)
-        return self._observation(), self._info(np.zeros(3), {t: 0.0 for t in TERMS}, 0.0)
+        self._stacks = SensorStacks(self.front_cam.capture(self.data), self.back_cam.capture(self.data),
+                                    self._read_imu())
+        return self._report(np.zeros(3), {t: 0.0 for t in TERMS}, 0.0)
 
     def step(self, action):
         if self.model is None:
             raise RuntimeError("call reset() before step()")
-        act = np.asarray(action, dtype=np.float64)
-        if act.shape != (2,):
-            raise ValueError(f"action has shape {act.shape}; expected (2,) = (front, rear) in [-1, 1]")
-        if not np.all(np.isfinite(act)):
-            raise ValueError(f"action {show(action)} contains NaN or infinity; expected finite values in [-1, 1]")
-        act = np.clip(act, -1.0, 1.0)
+        act = check_action(action)
         self.robot.set_flipper_targets(act * FLIPPER_LIMIT_RAD)
 
         sq_gyro = np.zeros(3)
@@ -240,14 +226,9 @@ class FlipperStairsEnv(gym.Env):
         sq_gyro /= self.imu_samples_per_step
 
         self._steps += 1
-        # Shift the frame stacks in place (oldest first) and append the new frame.
-        self._front[:-1] = self._front[1:]
-        self._front[-1] = self.front_cam.capture(self.data)
-        self._back[:-1] = self._back[1:]
-        self._back[-1] = self.back_cam.capture(self.data)
+        front, back = self.front_cam.capture(self.data), self.back_cam.capture(self.data)
         imu_now = self._read_imu()
-        self._imu_hist[:-1] = self._imu_hist[1:]
-        self._imu_hist[-1] = imu_now
+        self._stacks.push(front, back, imu_now)
 
         x, _, z = self.robot.position
         delta = float(x - self._x_prev)
@@ -259,8 +240,8 @@ class FlipperStairsEnv(gym.Env):
         terms = self.weights.terms(sq_gyro, imu_now[3:], delta, flipped, goal, delta_z)
         reward = float(sum(terms.values()))
         self._prev_action = act.astype(np.float32)
-        info = self._info(sq_gyro, terms, delta, tilt)
-        return self._observation(), reward, bool(flipped or goal), False, info
+        obs, info = self._report(sq_gyro, terms, delta, tilt)
+        return obs, reward, bool(flipped or goal), False, info
 
     # --- helpers ---------------------------------------------------------------------
     def _load(self, stairs: StairSpec | CourseSpec) -> None:
@@ -280,47 +261,18 @@ class FlipperStairsEnv(gym.Env):
     def _read_imu(self) -> np.ndarray:
         return self.imu.read(self.robot.gyro, self.robot.accel, self.np_random)
 
-    def _observation(self) -> dict[str, np.ndarray]:
-        obs = {
-            "front_depth": self._front.copy(),
-            "back_depth": self._back.copy(),
-            "imu": self._imu_hist.mean(axis=0).astype(np.float32),
-        }
-        if self.proprioception:
-            angles = self.robot.flipper_angles_rad / FLIPPER_LIMIT_RAD
-            obs["proprio"] = np.clip(
-                np.concatenate([angles, self._prev_action]), -1.0, 1.0
-            ).astype(np.float32)
-        if self.privileged:
-            obs["privileged"] = privileged_state(self.robot, self.stairs)
-        return obs
-
-    def _info(self, sq_gyro: np.ndarray, terms: dict[str, float], delta: float, tilt: float | None = None
-              ) -> dict[str, Any]:
-        pos = self.robot.position
-        if isinstance(self.stairs, StairSpec):
-            climbed = (pos[2] - self._z0) / self.stairs.height_m
-        else:  # a course may go down: the share of the way to the goal line
-            climbed = self.stairs.progress(float(pos[0]))
-        info = {f"reward_{k}": v for k, v in terms.items()}
-        info.update(
-            x_m=float(pos[0]), z_m=float(pos[2]), progress_m=float(delta),
-            pitch_rad=self.robot.pitch_rad, tilt_rad=self.robot.tilt_rad if tilt is None else tilt,
-            flipper_angles_rad=self.robot.flipper_angles_rad,
-            climbed_fraction=float(np.clip(climbed, 0.0, 1.0)),
-            sq_gyro=float(sq_gyro.sum()), time_s=self._steps * self.control_dt_s,
-            flipped=terms["flip"] != 0.0, goal_reached=terms["goal"] != 0.0,
-            flip_direction=self._flip_direction() if terms["flip"] != 0.0 else None,
-            stairs=self.stairs, terrain=self.stairs, terrain_kind=self.stairs.kind,
-        )
-        return info
+    def _report(self, sq_gyro: np.ndarray, terms: dict[str, float], delta: float, tilt: float | None = None
+                ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """The observation and the info dict (:mod:`flipper_rl.envs.observation`) after a reset or a step."""
+        info = step_info(self.robot, self.stairs, self._z0, sq_gyro, terms, delta, self._steps * self.control_dt_s,
+                         tilt)
+        proprio = proprio_vector(self.robot, self._prev_action) if self.proprioception else None
+        privileged = privileged_state(self.robot, self.stairs) if self.privileged else None
+        return self._stacks.observation(proprio, privileged), info
 
     def _flip_direction(self) -> str:
         """Which way the chassis went over: its up axis leans back, forward or sideways."""
-        up = self.robot.rotation[:, 2]
-        if abs(up[1]) > abs(up[0]):
-            return "side"
-        return "back" if up[0] < 0 else "nose"
+        return flip_direction(self.robot.rotation)
 
     # --- ground truth for reference controllers (never part of the observation) ------
     def true_state(self) -> dict[str, Any]:
@@ -333,7 +285,7 @@ class FlipperStairsEnv(gym.Env):
 
     def depth_images(self) -> tuple[np.ndarray, np.ndarray]:
         """Latest front and back depth frames (34 x 34, metres)."""
-        return self._front[-1].copy(), self._back[-1].copy()
+        return self._stacks.front[-1].copy(), self._stacks.back[-1].copy()
 
     def render(self):
         if self.render_mode == "rgb_array":

@@ -1,5 +1,6 @@
-"""What the stairs env accepts, checked in one place: its terrain names, timing, reset options and
-observation layout (the env, :mod:`flipper_rl.envs.flipper`, keeps the physics and the episode)."""
+"""What the stairs env accepts, checked in one place: its terrain names, timing, start jitter and reset
+options (the env, :mod:`flipper_rl.envs.flipper`, keeps the physics and the episode; its observation
+layout is in :mod:`flipper_rl.envs.observation`)."""
 
 from __future__ import annotations
 
@@ -7,16 +8,13 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
-from gymnasium import spaces
 
-from flipper_rl.depth_codec import DEPTH_MAX_M
-from flipper_rl.sim.privileged import PRIVILEGED_BOUND, PRIVILEGED_FIELDS
 from flipper_rl.sim.robot import ROBOT_WIDTH_M
-from flipper_rl.sim.sensors import DepthCameraSpec
+from flipper_rl.sim.terrain.base import LIMITS
 from flipper_rl.sim.terrain.catalogue import TERRAINS
 from flipper_rl.sim.terrain.course import CourseSpec
-from flipper_rl.sim.terrain.stairs import LIMITS, StairDistribution, StairSpec
-from flipper_rl.validation import check_typed, show
+from flipper_rl.sim.terrain.stairs import StairDistribution, StairSpec
+from flipper_rl.validation import check_instance, check_number, check_typed, show
 
 RANDOM_TERRAINS = {name: e.split for name, e in TERRAINS.items() if e.random and e.kind == "stairs-up"}
 """Terrain names that draw a flight up per episode, and the distribution split each draws from."""
@@ -40,8 +38,56 @@ sideways by tan(yaw) per metre forward: at 30 deg, driving from the centre line 
 it meets the first riser 0.35 m off-centre, still within that flight's 0.40 m of lateral room."""
 RENDER_PX_LIMITS = {"ge": 16, "le": 4096}
 """Accepted ``render_width`` / ``render_height`` (px)."""
-FRAMES = 4
-"""Frames per camera in an observation, and IMU samples averaged (the paper's 4 x 0.25 s)."""
+
+
+def check_terrain(terrain: Any, distribution: Any) -> StairDistribution:
+    """The distribution the env's random flights up draw from, for a checked ``terrain`` and ``distribution``.
+
+    Returns:
+        ``distribution``, or without one the default distribution restricted to the split a random
+        terrain name draws from (every split for any other terrain).
+
+    Raises:
+        ValueError: A ``terrain`` that is not a known name or a terrain object; a ``distribution`` that
+            is not a StairDistribution, or given for a terrain other than the random flights up.
+    """
+    if not (isinstance(terrain, TERRAIN_TYPES) or (isinstance(terrain, str) and terrain in TERRAIN_NAMES)):
+        raise ValueError(f"terrain={show(terrain)}; allowed: {', '.join(TERRAIN_NAMES)}, a StairSpec or a "
+                         "CourseSpec")
+    check_instance("distribution", distribution, StairDistribution, optional=True)
+    if distribution is not None and terrain not in RANDOM_TERRAINS:
+        raise ValueError(f"distribution applies to the random flights up ({', '.join(RANDOM_TERRAINS)}), "
+                         f"not to terrain={show(terrain)}")
+    if distribution is None:
+        distribution = StairDistribution(split=RANDOM_TERRAINS.get(terrain, "all")
+                                         if isinstance(terrain, str) else "all")
+    return distribution
+
+
+def check_action(action: Any) -> np.ndarray:
+    """The (front, rear) flipper targets of a step's ``action`` (targets / 90 deg), clipped to [-1, 1].
+
+    Raises:
+        ValueError: An action of another shape than (2,), or with NaN or infinity.
+    """
+    act = np.asarray(action, dtype=np.float64)
+    if act.shape != (2,):
+        raise ValueError(f"action has shape {act.shape}; expected (2,) = (front, rear) in [-1, 1]")
+    if not np.all(np.isfinite(act)):
+        raise ValueError(f"action {show(action)} contains NaN or infinity; expected finite values in [-1, 1]")
+    return np.clip(act, -1.0, 1.0)
+
+
+def check_start_jitter(x_m: Any, y_m: Any, yaw_deg: Any) -> tuple[float, float, float]:
+    """The start jitter ``(x_m, y_m, yaw_rad)``: each within 0 and its ``MAX_START_*`` limit.
+
+    Raises:
+        ValueError: Naming the first value out of its range.
+    """
+    x_m = check_number("start_x_jitter_m", x_m, ge=0.0, le=MAX_START_X_JITTER_M)
+    y_m = check_number("start_y_jitter_m", y_m, ge=0.0, le=MAX_START_Y_JITTER_M)
+    yaw_deg = check_number("start_yaw_jitter_deg", yaw_deg, ge=0.0, le=MAX_START_YAW_JITTER_DEG)
+    return float(x_m), float(y_m), float(np.radians(yaw_deg))
 
 
 def check_timing(control_dt_s: float, physics_dt_s: float, imu_samples_per_step: Any) -> tuple[int, list[int]]:
@@ -102,19 +148,3 @@ def episode_terrain(options: Any, terrain: str | StairSpec | CourseSpec, distrib
     if not isinstance(spec, TERRAIN_TYPES):
         raise ValueError(f"options[{key!r}]={show(spec)} must be a StairSpec or a CourseSpec")
     return spec
-
-
-def observation_space(camera: DepthCameraSpec, imu_bound: np.ndarray, proprioception: bool,
-                      privileged: bool) -> spaces.Dict:
-    """The env's Dict observation space (the table in :class:`~flipper_rl.envs.flipper.FlipperStairsEnv`)."""
-    depth_box = spaces.Box(0.0, DEPTH_MAX_M, (FRAMES, camera.height_px, camera.width_px), np.float32)
-    obs = {
-        "front_depth": depth_box,
-        "back_depth": depth_box,
-        "imu": spaces.Box(-imu_bound, imu_bound, (6,), np.float32),
-    }
-    if proprioception:
-        obs["proprio"] = spaces.Box(-1.0, 1.0, (4,), np.float32)
-    if privileged:
-        obs["privileged"] = spaces.Box(-PRIVILEGED_BOUND, PRIVILEGED_BOUND, (len(PRIVILEGED_FIELDS),), np.float32)
-    return spaces.Dict(obs)

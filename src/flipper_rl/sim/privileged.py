@@ -18,7 +18,7 @@ so a deployed policy needs none of it. The vector, float32, in this order:
 | 21 | forward distance from the chassis centre to the goal line | m |
 | 22 | height of the chassis origin above the floor beneath it | m |
 
-The current obstacle is the first :class:`~flipper_rl.sim.terrain.stairs.Feature` of the terrain whose end
+The current obstacle is the first :class:`~flipper_rl.sim.terrain.base.Feature` of the terrain whose end
 the rear of the tracks has not passed (the last one once all are passed). On a flight of stairs
 up (:class:`StairSpec`) it is the flight: its start is the foot of the first riser, its end the
 top edge, a tread's depth past the last riser; a ramp has 0 steps and its length as tread.
@@ -31,7 +31,7 @@ from __future__ import annotations
 import numpy as np
 
 from flipper_rl.sim.robot import TRACK_HALF_LENGTH_M, RobotHandles
-from flipper_rl.sim.terrain.stairs import Feature
+from flipper_rl.sim.terrain.base import Feature
 
 PRIVILEGED_FIELDS = (
     "x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad", "vx_mps", "vy_mps", "vz_mps",

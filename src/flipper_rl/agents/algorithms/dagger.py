@@ -93,6 +93,8 @@ class DAgger:
     """The expert reads the env's true state and the agent picks flights: one env in this process."""
     ends_itself = True
     """The run ends after ``iterations`` rounds."""
+    one_episode_at_a_time = False
+    """The student acts on each observation alone (but ``needs_env`` keeps the run to one env)."""
 
     def __init__(self, config: DAggerConfig, spec: ObsSpec, action_space: spaces.Box,
                  seeds: np.random.SeedSequence, env_id: str = ENV_ID, device: str = "cpu") -> None:

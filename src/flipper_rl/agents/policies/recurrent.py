@@ -120,16 +120,8 @@ class RecurrentPolicy:
     Same interface as :class:`~flipper_rl.agents.policies.actor.Policy` (call, ``check_spaces``,
     payloads), plus ``reset()``, which forgets the episode (call it before each one).
 
-    Args:
-        actor: The recurrent actor.
-        spec: The env's observation layout (4-frame stacks as the env gives them).
-        action_low: Env action lower bounds.
-        action_high: Env action upper bounds.
-        network: Architecture of ``actor``.
-        algo: Algorithm that trained it.
-        env_id: Gymnasium id of the training env.
-        env_kwargs: Keyword arguments the training env was made with.
-        device: Torch device of ``actor``.
+    Args: as :class:`~flipper_rl.agents.policies.actor.Policy`'s, with ``actor`` the recurrent actor
+    and ``spec`` the env's observation layout (4-frame stacks as the env gives them).
     """
 
     kind = "recurrent"

@@ -19,12 +19,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from flipper_rl.sim.terrain.course import CURB_LIMITS_M, CourseSpec, Flat, Flight, Ramp, curb
-from flipper_rl.sim.terrain.stairs import LIMITS, PRESETS, StairDistribution, StairSpec, checker_cell
+from flipper_rl.sim.terrain.base import LIMITS, checker_cell
+from flipper_rl.sim.terrain.course import CourseSpec
+from flipper_rl.sim.terrain.sections import CURB_LIMITS_M, Flat, Flight, Ramp, curb
+from flipper_rl.sim.terrain.stairs import PRESETS, StairDistribution, StairSpec
 
-KINDS = ("stairs-up", "stairs-down", "curb", "ramp", "mixed")
-"""Terrain kinds (``multi`` mixes them per episode)."""
-SPLITS = ("all", "train", "heldout")
 CURB_FRICTION = (0.55, 0.95)
 """Friction range of random curbs: from where a 0.25 m curb needs the flippers to where a track climbs it."""
 RAMP_SLOPE_DEG = (5.0, 30.0)
@@ -106,7 +105,7 @@ def random_mixed(rng: np.random.Generator, split: str = "all") -> CourseSpec:
     for i in range(int(rng.integers(MIXED_OBSTACLES[0], MIXED_OBSTACLES[1] + 1))):
         if i:
             sections.append(Flat(float(rng.uniform(*MIXED_LANDING_M))))
-        kind = ("stairs-up", "stairs-down", "curb", "ramp")[int(rng.integers(4))]
+        kind = _OBSTACLE_KINDS[int(rng.integers(len(_OBSTACLE_KINDS)))]
         if kind.startswith("stairs"):
             s = _stair_flight(rng, split, MIXED_STEPS)
             sections.append(Flight(s.num_steps, s.rise_m, s.tread_m, down=kind == "stairs-down"))
@@ -122,10 +121,15 @@ def random_mixed(rng: np.random.Generator, split: str = "all") -> CourseSpec:
     return CourseSpec(tuple(sections), friction=friction, kind="mixed")
 
 
-_RANDOM_KINDS: dict[str, Callable[[np.random.Generator, str], object]] = {
+_RANDOM_KINDS: dict[str, Callable[[np.random.Generator, str], StairSpec | CourseSpec]] = {
     "stairs-up": _stair_flight, "stairs-down": random_stairs_down, "curb": random_curb,
     "ramp": random_ramp, "mixed": random_mixed,
 }
+"""Each terrain kind and its random draw ``draw(rng, split)``: the one list of the kinds."""
+KINDS = tuple(_RANDOM_KINDS)
+"""Terrain kinds (``multi`` mixes them per episode)."""
+_OBSTACLE_KINDS = tuple(kind for kind in KINDS if kind != "mixed")
+"""The kinds a random mixed course strings together (every kind but itself)."""
 
 
 def random_multi(rng: np.random.Generator, split: str = "all") -> StairSpec | CourseSpec:
@@ -174,7 +178,9 @@ class TerrainEntry:
         return {"kind": self.kind, "random": self.random, "split": self.split, "description": self.description}
 
 
-def _randoms(prefix: str, kind: str, draw: Callable, what: str) -> dict[str, TerrainEntry]:
+def _randoms(prefix: str, kind: str, what: str) -> dict[str, TerrainEntry]:
+    """The random terrains of ``kind`` (one of ``KINDS`` or ``"multi"``), one per split."""
+    draw = random_multi if kind == "multi" else _RANDOM_KINDS[kind]
     return {
         f"{prefix}random": TerrainEntry(kind, f"random {what} (every split)", draw=draw, split="all"),
         f"{prefix}train": TerrainEntry(kind, f"random {what}, training half of the split", draw=draw, split="train"),
@@ -186,26 +192,27 @@ def _randoms(prefix: str, kind: str, draw: Callable, what: str) -> dict[str, Ter
 TERRAINS: dict[str, TerrainEntry] = {
     "standard": TerrainEntry("stairs-up", "6 x 0.17 m rise, 0.29 m tread, friction 0.65: the paper's scene",
                              spec=PRESETS["standard"]),
-    **_randoms("", "stairs-up", _stair_flight, "flights up: rise 0.12-0.20 m, tread 0.25-0.35 m, 3-10 steps"),
+    **_randoms("", "stairs-up", "flights up: rise 0.12-0.20 m, tread 0.25-0.35 m, 3-10 steps"),
     "stairs-down": TerrainEntry("stairs-down", "the standard flight, descended from its top landing",
                                 spec=_descent(PRESETS["standard"])),
-    **_randoms("stairs-down-", "stairs-down", random_stairs_down, "flights down (the ascent's ranges)"),
+    **_randoms("stairs-down-", "stairs-down", "flights down (the ascent's ranges)"),
     "curb-up": TerrainEntry("curb", "one 0.15 m curb up, friction 0.65",
                             spec=CourseSpec((Flat(0.6), curb(0.15), Flat(1.5)), kind="curb")),
     "curb-down": TerrainEntry("curb", "one 0.15 m curb down, friction 0.65",
                               spec=CourseSpec((Flat(0.6), curb(0.15, down=True), Flat(1.5)), kind="curb")),
-    **_randoms("curb-", "curb", random_curb, "curbs up or down, 0.05-0.25 m, friction 0.55-0.95"),
+    **_randoms("curb-", "curb", "curbs up or down, 0.05-0.25 m, friction 0.55-0.95"),
     "ramp-up": TerrainEntry("ramp", "a 20 deg ramp up, 2 m long, friction 0.65",
                             spec=CourseSpec((Flat(0.6), Ramp(20.0, 2.0), Flat(1.5)), kind="ramp")),
     "ramp-down": TerrainEntry("ramp", "a 20 deg ramp down, 2 m long, friction 0.65",
                               spec=CourseSpec((Flat(0.6), Ramp(20.0, 2.0, down=True), Flat(1.5)), kind="ramp")),
-    **_randoms("ramp-", "ramp", random_ramp, "ramps up or down, 5-30 deg, friction 1.15-1.6 x tan(slope)"),
+    **_randoms("ramp-", "ramp", "ramps up or down, 5-30 deg, friction 1.15-1.6 x tan(slope)"),
     "mixed": TerrainEntry("mixed", "4 steps up, landing, 4 steps down, 0.12 m curb down, 15 deg ramp up",
                           spec=MIXED_PRESET),
-    **_randoms("mixed-", "mixed", random_mixed, "courses of 2-4 obstacles (flights, curbs, ramps)"),
-    **_randoms("multi-", "multi", random_multi, "terrain of a random kind per episode"),
+    **_randoms("mixed-", "mixed", "courses of 2-4 obstacles (flights, curbs, ramps)"),
+    **_randoms("multi-", "multi", "terrain of a random kind per episode"),
 }
 """Every terrain name the env's ``terrain`` argument and ``--terrain`` accept."""
+
 
 def env_id_for(name: str) -> str:
     """The env a named terrain runs on: a flight up on ``FlipperStairs-v0`` (150 steps, as every

@@ -3,7 +3,8 @@
 A flight is described by :class:`StairSpec` and turned into MJCF geoms by
 :func:`stairs_mjcf`. Course coordinates: the robot starts at x = 0 facing +x;
 the first riser stands ``approach_m`` ahead of the front of its tracks; the
-flight is centred on y = 0; z = 0 is the floor.
+flight is centred on y = 0; z = 0 is the floor. A :class:`StairSpec` is a
+:class:`~flipper_rl.sim.terrain.base.TerrainSpec`.
 """
 
 from __future__ import annotations
@@ -13,49 +14,9 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from flipper_rl.sim.robot import ROBOT_WIDTH_M, TRACK_HALF_LENGTH_M
+from flipper_rl.sim.robot import TRACK_HALF_LENGTH_M
+from flipper_rl.sim.terrain.base import LIMITS, MAX_SLOPE_DEG, NOSING_RADIUS_M, SPLITS, Feature, checker_cell
 from flipper_rl.validation import bounds, check_choice, check_number, validate_fields
-
-NOSING_RADIUS_M = 0.01
-"""Radius of the rounded step edges."""
-MAX_SLOPE_DEG = 40.0
-"""Steepest flight accepted (building codes stop near 42 deg; no tracked chair climbs more)."""
-
-# Allowed ranges, inclusive: (low, high). Checked by StairSpec.validate().
-LIMITS: dict[str, tuple[float, float]] = {
-    "num_steps": (1, 20),
-    "rise_m": (0.02, 0.25),
-    "tread_m": (0.15, 0.60),
-    "width_m": (ROBOT_WIDTH_M + 0.1, 4.0),
-    "approach_m": (0.1, 5.0),
-    "landing_m": (0.8, 5.0),
-    "goal_distance_m": (0.3, 4.5),
-    "friction": (0.05, 2.0),
-}
-
-
-@dataclass(frozen=True)
-class Feature:
-    """One obstacle of a terrain, for the scripted controller and the privileged state.
-
-    Attributes:
-        up: Climbs (True) or descends (False).
-        x_start: Course x where it starts: the first riser or drop, or the foot / top of a ramp (m).
-        x_end: Course x where it ends: one tread past the last riser going up, the last drop
-            going down, the end of a ramp (m).
-        slope_rad: Inclination of the flight (atan(rise / tread)) or of the ramp (rad).
-        rise_m: Height change per step (per ramp), negative going down (m).
-        tread_m: Tread of the flight (the ramp's length along x) (m).
-        num_steps: Steps of the flight (0 for a ramp).
-    """
-
-    up: bool
-    x_start: float
-    x_end: float
-    slope_rad: float
-    rise_m: float
-    tread_m: float
-    num_steps: int
 
 
 @dataclass(frozen=True)
@@ -138,7 +99,7 @@ class StairSpec:
     def to_dict(self) -> dict:
         return asdict(self)
 
-    # --- the terrain interface shared with flipper_rl.sim.terrain.course.CourseSpec ----------------
+    # --- the rest of flipper_rl.sim.terrain.base.TerrainSpec -----------------------------------
     kind = "stairs-up"
     start_height_m = 0.0
 
@@ -155,15 +116,6 @@ class StairSpec:
     def mjcf(self) -> str:
         """Worldbody MJCF of this flight (:func:`stairs_mjcf`)."""
         return stairs_mjcf(self)
-
-
-SPLITS = ("all", "train", "heldout")
-
-
-def checker_cell(value: float, lo_hi: tuple[float, float]) -> int:
-    """Which quarter (0-3) of the range ``lo_hi`` holds ``value``: one axis of a split's checkerboard."""
-    lo, hi = lo_hi
-    return min(int((value - lo) / (hi - lo) * 4), 3)
 
 
 def _range_bounds(name: str) -> dict:

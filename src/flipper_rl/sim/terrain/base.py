@@ -1,0 +1,105 @@
+"""What every terrain shares: the limits on its geometry, its obstacles, its splits and its interface.
+
+A terrain is any object that satisfies :class:`TerrainSpec`: today a flight of stairs
+(:class:`~flipper_rl.sim.terrain.stairs.StairSpec`) or a course of sections
+(:class:`~flipper_rl.sim.terrain.course.CourseSpec`). The env, the scene, the privileged state and
+the scripted controller read a terrain only through that interface. Course coordinates: the robot
+starts at x = 0 facing +x, the terrain is centred on y = 0 and its lowest surface is the floor z = 0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+from flipper_rl.sim.robot import ROBOT_WIDTH_M
+
+NOSING_RADIUS_M = 0.01
+"""Radius of the rounded step edges."""
+MAX_SLOPE_DEG = 40.0
+"""Steepest flight accepted (building codes stop near 42 deg; no tracked chair climbs more)."""
+
+# Allowed ranges, inclusive: (low, high). Checked by StairSpec.validate(), and for the fields they share by
+# the course sections and CourseSpec.
+LIMITS: dict[str, tuple[float, float]] = {
+    "num_steps": (1, 20),
+    "rise_m": (0.02, 0.25),
+    "tread_m": (0.15, 0.60),
+    "width_m": (ROBOT_WIDTH_M + 0.1, 4.0),
+    "approach_m": (0.1, 5.0),
+    "landing_m": (0.8, 5.0),
+    "goal_distance_m": (0.3, 4.5),
+    "friction": (0.05, 2.0),
+}
+
+SPLITS = ("all", "train", "heldout")
+"""Splits of every random terrain: all of its draws, or one colour of its checkerboard of cells."""
+
+
+def checker_cell(value: float, lo_hi: tuple[float, float]) -> int:
+    """Which quarter (0-3) of the range ``lo_hi`` holds ``value``: one axis of a split's checkerboard."""
+    lo, hi = lo_hi
+    return min(int((value - lo) / (hi - lo) * 4), 3)
+
+
+@dataclass(frozen=True)
+class Feature:
+    """One obstacle of a terrain, for the scripted controller and the privileged state.
+
+    Attributes:
+        up: Climbs (True) or descends (False).
+        x_start: Course x where it starts: the first riser or drop, or the foot / top of a ramp (m).
+        x_end: Course x where it ends: one tread past the last riser going up, the last drop
+            going down, the end of a ramp (m).
+        slope_rad: Inclination of the flight (atan(rise / tread)) or of the ramp (rad).
+        rise_m: Height change per step (per ramp), negative going down (m).
+        tread_m: Tread of the flight (the ramp's length along x) (m).
+        num_steps: Steps of the flight (0 for a ramp).
+    """
+
+    up: bool
+    x_start: float
+    x_end: float
+    slope_rad: float
+    rise_m: float
+    tread_m: float
+    num_steps: int
+
+
+@runtime_checkable
+class TerrainSpec(Protocol):
+    """The read-only interface of a terrain: all that the env, the scene, the privileged state, the
+    scripted controller and the evaluation read from one.
+
+    ``isinstance(obj, TerrainSpec)`` checks only that every member is present, not their types.
+    ``goal_x`` keeps its historic name; like every x here it is a course position in metres.
+    """
+
+    @property
+    def kind(self) -> str:
+        """Label of the terrain (``"stairs-up"``, ``"stairs-down"``, ``"curb"``, ``"ramp"``, ``"mixed"``, ...)."""
+
+    @property
+    def friction(self) -> float:
+        """Sliding friction coefficient of every surface of the terrain."""
+
+    @property
+    def start_height_m(self) -> float:
+        """Height of the surface the robot starts on (m)."""
+
+    @property
+    def goal_x(self) -> float:
+        """Course x of the goal line (m): reached when the chassis centre crosses it."""
+
+    @property
+    def goal_height_m(self) -> float:
+        """Height of the surface under the goal line (m): the chassis centre must be above it."""
+
+    def floor_height(self, x_m: float) -> float:
+        """Height of the terrain surface under course position ``x_m`` (m)."""
+
+    def features(self) -> tuple[Feature, ...]:
+        """The obstacles in driving order (at least one)."""
+
+    def mjcf(self) -> str:
+        """Worldbody MJCF of the terrain: its geoms and the ``goal`` site."""
