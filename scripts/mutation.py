@@ -42,6 +42,8 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     "replay": ("src/flipper_rl/agents/replay.py", ("tests/agents/test_replay.py", "tests/agents/test_targets.py")),
     "terrain": ("src/flipper_rl/sim/terrain/stairs.py",
                 ("tests/test_terrain.py", "tests/test_terrain_mutants.py", "tests/test_env_rules.py")),
+    "terrain_base": ("src/flipper_rl/sim/terrain/base.py",
+                     ("tests/test_terrain.py", "tests/test_terrain_mutants.py", "tests/test_course.py")),
     "evaluation": ("src/flipper_rl/control/evaluation.py",
                    ("tests/test_evaluation.py", "tests/test_cli_eval.py", "tests/agents/test_run.py",
                     "tests/test_controllers.py")),
@@ -55,6 +57,19 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
               "tests/agents/test_run.py::test_ddpg_without_random_warm_up_follows_the_policy_from_the_first_step",
               "tests/agents/test_run.py::test_ddpg_exploring_action_is_the_policy_plus_noise_clipped",
               "tests/agents/test_run.py::test_ddpg_updates_once_the_buffer_holds_a_batch_and_averages_the_step_metrics")),
+    # off_policy: the base every replay-based agent runs on (warm-up, the update guard and schedule,
+    # augmentation, checkpoints); the unit tests of test_off_policy.py and the DDPG tests above that
+    # reach it, not its whole-run resume tests (seconds a mutant).
+    "off_policy": ("src/flipper_rl/agents/off_policy.py",
+                   ("tests/test_ddpg_mutants.py", "tests/agents/test_update_direction.py",
+                    "tests/agents/test_run.py::test_ddpg_warm_up_acts_uniformly_until_learning_starts_then_follows_the_policy",
+                    "tests/agents/test_run.py::test_ddpg_without_random_warm_up_follows_the_policy_from_the_first_step",
+                    "tests/agents/test_run.py::test_ddpg_exploring_action_is_the_policy_plus_noise_clipped",
+                    "tests/agents/test_run.py::test_ddpg_updates_once_the_buffer_holds_a_batch_and_averages_the_step_metrics",
+                    "tests/agents/test_off_policy.py::test_every_replay_based_algorithm_is_one_base_with_one_shared_config",
+                    "tests/agents/test_off_policy.py::test_a_shared_setting_an_algorithm_cannot_use_is_refused_by_name",
+                    "tests/agents/test_off_policy.py::test_augmentation_shifts_every_sampled_batch_from_the_agents_saved_generator",
+                    "tests/agents/test_pre_layout_runs.py::test_an_old_checkpoint_loads_into_todays_agent_and_saves_back_bit_for_bit")),
     "sensors": ("src/flipper_rl/sim/sensors.py", ("tests/test_sensors.py", "tests/test_sensors_mutants.py")),
     # imitation and dagger: the fast tests only. The three whole-run tests of test_imitation.py (a
     # DAgger run, its resume, the CLI; ~7 s each) would run for every mutant of a function they reach,
