@@ -15,7 +15,7 @@ import torch
 import flipper_rl
 from flipper_rl.agents.algorithms import dagger as dagger_module
 from flipper_rl.agents.algorithms.dagger import DAgger, DAggerConfig
-from flipper_rl.agents.networks import NetConfig
+from flipper_rl.agents.net_config import NetConfig
 from flipper_rl.agents.obs import ObsSpec
 from flipper_rl.agents.protocol import Transition
 from flipper_rl.sim.terrain.stairs import PRESETS

@@ -9,7 +9,8 @@ import torch
 import flipper_rl
 from flipper_rl.agents.algorithms.dagger import DAgger, DAggerConfig
 from flipper_rl.agents.imitation import DemoDataset, bc_epoch
-from flipper_rl.agents.networks import NetConfig, build_actor
+from flipper_rl.agents.net_config import NetConfig
+from flipper_rl.agents.networks import build_actor
 from flipper_rl.agents.obs import ObsSpec
 from flipper_rl.agents.protocol import Transition
 from flipper_rl.depth_codec import decode_depth, encode_depth

@@ -50,7 +50,8 @@ def test_asymmetric_critic_without_privileged_obs_is_a_clear_error(tmp_path, syn
 
 
 def test_state_only_critic_reads_no_camera(synth_config):
-    from flipper_rl.agents.networks import NetConfig, build_critic
+    from flipper_rl.agents.net_config import NetConfig
+    from flipper_rl.agents.networks import build_critic
     from flipper_rl.agents.obs import ObsSpec
 
     space = gym.make("FlipperSynthetic-v0", privileged=True).observation_space

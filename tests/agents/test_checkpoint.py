@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from flipper_rl.agents.networks import NetConfig, build_actor
+from flipper_rl.agents.net_config import NetConfig
+from flipper_rl.agents.networks import build_actor
 from flipper_rl.agents.obs import ObsSpec, obs_to_tensors
 from flipper_rl.agents.policies.actor import Policy, PolicyController, load_policy, scale_action
 from flipper_rl.control.evaluation import evaluate

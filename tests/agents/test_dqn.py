@@ -9,7 +9,7 @@ from gymnasium import spaces
 
 from flipper_rl.agents.algorithms.dqn import DQN, DQNConfig
 from flipper_rl.agents.batch import Batch
-from flipper_rl.agents.networks import NetConfig
+from flipper_rl.agents.net_config import NetConfig
 from flipper_rl.agents.obs import BOX_KEY, ObsSpec
 from flipper_rl.agents.policies.actor import Policy, PolicyController, load_policy
 from flipper_rl.agents.policies.discrete import DiscretePolicy, build_q_network

@@ -9,7 +9,7 @@ from gymnasium import spaces
 
 from flipper_rl.agents.algorithms.naf import NAF, NAFConfig, naf_q
 from flipper_rl.agents.batch import Batch
-from flipper_rl.agents.networks import NetConfig
+from flipper_rl.agents.net_config import NetConfig
 from flipper_rl.agents.obs import BOX_KEY, ObsSpec
 from flipper_rl.agents.policies.actor import PolicyController, load_policy
 from flipper_rl.control.evaluation import evaluate

@@ -11,7 +11,8 @@ import torch
 from gymnasium import spaces
 from torch import nn
 
-from flipper_rl.agents.networks import ConvBranch, NetConfig, ObsEncoder, build_actor, build_critic
+from flipper_rl.agents.net_config import NetConfig
+from flipper_rl.agents.networks import ConvBranch, ObsEncoder, build_actor, build_critic
 from flipper_rl.agents.obs import ObsSpec, obs_to_tensors
 
 

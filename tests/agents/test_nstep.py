@@ -25,7 +25,7 @@ from flipper_rl.agents.algorithms.sac import SAC, SACConfig
 from flipper_rl.agents.algorithms.td3 import TD3, TD3Config
 from flipper_rl.agents.batch import Batch
 from flipper_rl.agents.common import td_target
-from flipper_rl.agents.networks import NetConfig
+from flipper_rl.agents.net_config import NetConfig
 from flipper_rl.agents.obs import BOX_KEY, ObsSpec
 from flipper_rl.agents.replay import ReplayBuffer
 from flipper_rl.depth_codec import encode_depth

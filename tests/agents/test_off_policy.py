@@ -18,7 +18,7 @@ from flipper_rl.agents.algorithms.dqn import DQN, DQNConfig
 from flipper_rl.agents.algorithms.naf import NAF, NAFConfig
 from flipper_rl.agents.algorithms.rsac import RSACConfig
 from flipper_rl.agents.batch import Batch
-from flipper_rl.agents.networks import NetConfig
+from flipper_rl.agents.net_config import NetConfig
 from flipper_rl.agents.obs import PRIVILEGED_KEY, ObsSpec
 from flipper_rl.agents.off_policy import OffPolicyAgent, OffPolicyConfig
 from flipper_rl.agents.protocol import Transition

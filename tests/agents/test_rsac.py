@@ -15,7 +15,7 @@ from state_compare import assert_state_equal
 
 from flipper_rl.agents.algorithms import rsac as rsac_module
 from flipper_rl.agents.algorithms.rsac import RSAC, RSACConfig
-from flipper_rl.agents.networks import NetConfig
+from flipper_rl.agents.net_config import NetConfig
 from flipper_rl.agents.obs import PRIVILEGED_KEY, ObsSpec, obs_to_tensors
 from flipper_rl.agents.policies.actor import Policy, PolicyController, load_policy
 from flipper_rl.agents.policies.recurrent import MEMORY_KEY, RecurrentPolicy, newest_frames

@@ -76,7 +76,7 @@ def _ddpg(**overrides):
     import gymnasium as gym
 
     from flipper_rl.agents.algorithms.ddpg import DDPG, DDPGConfig
-    from flipper_rl.agents.networks import NetConfig
+    from flipper_rl.agents.net_config import NetConfig
 
     env = gym.make("Pendulum-v1")
     torch.manual_seed(0)

@@ -15,7 +15,8 @@ from torch.distributions import Normal, TanhTransform, TransformedDistribution
 
 from flipper_rl.agents.algorithms.sac import SAC, SACConfig
 from flipper_rl.agents.heads import LOG_STD_MAX, LOG_STD_MIN, SquashedGaussianActor
-from flipper_rl.agents.networks import Actor, NetConfig, build_actor
+from flipper_rl.agents.net_config import NetConfig
+from flipper_rl.agents.networks import Actor, build_actor
 from flipper_rl.agents.obs import BOX_KEY, PRIVILEGED_KEY, ObsSpec
 from flipper_rl.agents.policies.actor import Policy, PolicyController, load_policy
 from flipper_rl.control.evaluation import evaluate

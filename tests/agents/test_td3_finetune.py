@@ -9,7 +9,7 @@ from gymnasium import spaces
 
 from flipper_rl.agents.algorithms.td3 import TD3, TD3Config
 from flipper_rl.agents.batch import Batch
-from flipper_rl.agents.networks import NetConfig
+from flipper_rl.agents.net_config import NetConfig
 from flipper_rl.agents.obs import BOX_KEY, ObsSpec
 from flipper_rl.storage import save_checkpoint
 

@@ -23,7 +23,7 @@ from flipper_rl.agents.algorithms.ddpg import DDPG, DDPGConfig
 from flipper_rl.agents.algorithms.sac import SAC, SACConfig
 from flipper_rl.agents.algorithms.td3 import TD3, TD3Config
 from flipper_rl.agents.batch import Batch
-from flipper_rl.agents.networks import NetConfig
+from flipper_rl.agents.net_config import NetConfig
 from flipper_rl.agents.obs import BOX_KEY, ObsSpec
 
 OBS_SPACE = spaces.Box(-1.0, 1.0, (3,), np.float32)

@@ -22,7 +22,8 @@ from torch import nn
 
 from flipper_rl.agents.batch import Batch
 from flipper_rl.agents.common import make_adam
-from flipper_rl.agents.networks import Actor, NetConfig, build_actor, build_critic
+from flipper_rl.agents.net_config import NetConfig
+from flipper_rl.agents.networks import Actor, build_actor, build_critic
 from flipper_rl.agents.obs import ObsSpec
 from flipper_rl.agents.replay import ReplayBuffer
 

@@ -34,61 +34,13 @@ slower in NCHW on this CPU (measured in the project's simulation findings).
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Sequence
-from dataclasses import dataclass, field
-from typing import Any, Literal
 
 import torch
 from torch import nn
 
+from flipper_rl.agents.net_config import NetConfig
 from flipper_rl.agents.obs import PRIVILEGED_KEY, ObsSpec
-from flipper_rl.validation import bounds, validate_fields
-
-NETS = ("2d", "3d")
-"""Conv-branch variants."""
-
-
-@dataclass
-class NetConfig:
-    """Architecture of every network an agent builds (the one place it is chosen and validated).
-
-    The defaults are the paper's layout sized for 34x34 depth on a 2-core CPU (module docstring).
-    """
-
-    net: Literal["2d", "3d"] = "2d"
-    """Conv branches: ``2d`` (frames as channels) or ``3d`` (time kept to the dense layers)."""
-    conv_filters: tuple[int, ...] = field(default=(16, 32), metadata=bounds(ge=1, le=256, min_len=1, max_len=4))
-    """Filters of each conv layer (stride 2; kernels 4, then 3). A 34x34 input takes at most 4
-    layers (34 -> 16 -> 7 -> 3 -> 1)."""
-    vector_dim: int = field(default=64, metadata=bounds(ge=1, le=4096))
-    """Width of the dense branches for IMU / proprio / Box observations and the action."""
-    hidden: tuple[int, ...] = field(default=(256, 256, 128), metadata=bounds(ge=1, le=4096, min_len=1, max_len=6))
-    """Widths of the dense LeakyReLU layers after the branches are concatenated."""
-    leaky_slope: float = field(default=0.01, metadata=bounds(ge=0, le=1))
-    """Negative slope of every LeakyReLU."""
-    critic_depth: bool = True
-    """Critics read the depth stacks. False: critics read only the vector entries; with an asymmetric
-    critic the privileged state (which holds the flight's geometry) then stands in for the cameras,
-    and the critic is a small MLP (much cheaper to train on a CPU)."""
-
-    twin_shared_encoder: bool = False
-    """Twin critics (TD3, SAC) share one encoder, trained by both critics' losses, and encode each
-    batch once (Stable-Baselines3's and DrQ-v2's layout). False: each critic has its own encoder,
-    as in the TD3 paper (twice the encoder work per update)."""
-
-    def __post_init__(self) -> None:
-        validate_fields(self)
-
-    def to_json(self) -> dict[str, Any]:
-        """JSON-able dict (tuples become lists)."""
-        return dataclasses.asdict(self)
-
-    @classmethod
-    def from_json(cls, data: dict[str, Any]) -> NetConfig:
-        """Inverse of :meth:`to_json` (reads only the architecture fields of ``data``)."""
-        names = {f.name for f in dataclasses.fields(cls)}
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items() if k in names})
 
 
 def input_memory_format(net: str) -> torch.memory_format:

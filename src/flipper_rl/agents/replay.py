@@ -1,40 +1,18 @@
-"""Replay memory that stores every depth frame once, as uint8.
+"""Replay memory that stores every depth frame once, as uint8 (the full account: docs/replay.md).
 
-Consecutive observations of a frame-stacking env share all but one frame
-(``obs_{t+1}[key][:3] == obs_t[key][1:]``), so storing 4-frame stacks for
-``obs`` and again for ``next_obs`` would keep each frame 8 times. Here every
-camera has a ring of uint8 frames (depth codec, 17.6 mm steps) and each
-transition holds only the frame slots of its two stacks (``T`` int32 each);
-stacks are gathered back at sampling with torch index ops. At reset the env
-repeats the first frame, which is stored once and referenced ``T`` times.
-
-Reuse is *verified*, not assumed: a stack is linked to the previous one only
-when its frames equal the stored ones, otherwise its frames are stored fresh,
-so any observation sequence is reproduced bit-exactly (just less compactly).
-
-Several envs (a vectorised run) interleave their transitions: each :meth:`ReplayBuffer.add`
-names its ``stream`` (the env's index), and "the previous one" is that stream's previous
-transition, so two interleaved envs store one new frame per step each, as one env does, and
-n-step windows follow each env's own episode.
-
-Vector keys (IMU, proprio, a plain Box observation) are stored as float32 for
-``obs`` and ``next_obs``. Sampling fills pre-allocated float tensors (depth in
-metres, optionally channels_last) and returns ``terminated`` (never
-``truncated``) as the bootstrapping mask. Batch tensors are overwritten by the
-next :meth:`ReplayBuffer.sample` call.
-
-n-step returns (``n_step > 1``): each step also records its successor, the id of the next
-transition of its stream (-1 where the episode ended, terminated or truncated, or the next step
-has not come yet), and a sample of transition t reads its window forward along those links
-(:mod:`flipper_rl.agents.nstep`: the discounted reward sum, the window's last step's ``next_obs``
-and ``terminated``, and the per-sample discount gamma^m); at the buffer head a window takes the
-steps stored so far. ``n_step = 1`` samples and stores exactly what it always did.
-
-Memory: ``frame_capacity`` defaults to ``capacity * 17/16`` (+ a few), so
-episodes of >= 16 steps never shorten the transition capacity; shorter
-episodes evict the oldest transitions early rather than overflow. For the
-flipper observations (2 cameras 4x34x34, IMU 6) this is about 2.6 kB per
-transition, 115 MB for 45000 (float32 stacks would take 3.2 GB).
+Consecutive observations of a frame-stacking env share all but one frame, so every camera has a
+ring of uint8 frames (depth codec, 17.6 mm steps) and each transition holds only the frame slots of
+its two stacks (``T`` int32 each); stacks are gathered back at sampling with torch index ops.
+Reuse is *verified*, not assumed: a stack is linked to the previous one only when its frames equal
+the stored ones, so any observation sequence is reproduced bit-exactly (just less compactly).
+Each :meth:`ReplayBuffer.add` names its ``stream`` (the env of a vectorised run), and "the previous
+one" is that stream's previous transition. Vector keys are stored as float32. Sampling fills
+pre-allocated float tensors (depth in metres, optionally channels_last; overwritten by the next
+:meth:`ReplayBuffer.sample`) and returns ``terminated`` (never ``truncated``) as the bootstrapping
+mask. With ``n_step > 1`` each step also records its stream's successor, and a sample reads its
+window forward along those links (:mod:`flipper_rl.agents.nstep`); ``n_step = 1`` samples and stores
+exactly what it always did. The frame ring holds ``capacity * 17/16`` frames (+ a few): about
+2.6 kB per flipper transition, 115 MB for 45000.
 """
 
 from __future__ import annotations

@@ -29,7 +29,8 @@ from gymnasium import spaces
 from flipper_rl import ENV_ID, TERRAIN_ENV_ID
 from flipper_rl.agents.common import make_adam
 from flipper_rl.agents.imitation import DemoDataset, bc_epoch
-from flipper_rl.agents.networks import NetConfig, build_actor
+from flipper_rl.agents.net_config import NetConfig
+from flipper_rl.agents.networks import build_actor
 from flipper_rl.agents.obs import ObsSpec, obs_to_tensors
 from flipper_rl.agents.policies.actor import Policy, action_bounds
 from flipper_rl.agents.protocol import Transition

@@ -45,7 +45,7 @@ import torch
 from flipper_rl.agents.algorithms.sac import SAC, SACConfig
 from flipper_rl.agents.common import descend, frozen, make_adam, make_target, soft_update, td_target
 from flipper_rl.agents.heads import SquashedGaussianActor, Temperature, TwinCritic
-from flipper_rl.agents.networks import NetConfig
+from flipper_rl.agents.net_config import NetConfig
 from flipper_rl.agents.obs import PRIVILEGED_KEY, obs_to_tensors
 from flipper_rl.agents.policies.recurrent import (
     MEMORY_KEY,

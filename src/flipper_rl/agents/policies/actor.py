@@ -27,7 +27,8 @@ import numpy as np
 import torch
 from gymnasium import spaces
 
-from flipper_rl.agents.networks import Actor, NetConfig, build_actor
+from flipper_rl.agents.net_config import NetConfig
+from flipper_rl.agents.networks import Actor, build_actor
 from flipper_rl.agents.obs import PRIVILEGED_KEY, ObsSpec, obs_to_tensors
 from flipper_rl.agents.policies.discrete import discrete_actions
 from flipper_rl.storage import CheckpointError, find_checkpoint, load_checkpoint
