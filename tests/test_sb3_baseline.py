@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import sys
+import types
+import zipfile
+
 import numpy as np
 import pytest
 
@@ -21,6 +25,40 @@ def test_a_baseline_logs_the_project_metrics_and_resumes(tmp_path):
     steps, returns = read_metrics(tmp_path)["eval/return"]
     assert steps.tolist() == [100, 200, 300] and np.all(np.isfinite(returns))
     assert "perf/wall_s" in read_metrics(tmp_path)
+
+
+def test_a_model_saved_before_the_extractor_moved_still_resumes(tmp_path, monkeypatch):
+    """A model.zip written while the extractor lived at flipper_rl.sb3 (it pickles the class by module
+    path, and that module is gone) continues."""
+    from stable_baselines3 import SAC
+
+    from flipper_rl.integrations.sb3 import extractor
+
+    old = types.ModuleType("flipper_rl.sb3")
+
+    class FlipperFeaturesExtractor(extractor.FlipperFeaturesExtractor):  # pickled as flipper_rl.sb3's class
+        pass
+
+    FlipperFeaturesExtractor.__module__ = old.__name__
+    FlipperFeaturesExtractor.__qualname__ = "FlipperFeaturesExtractor"
+    old.FlipperFeaturesExtractor = FlipperFeaturesExtractor
+    with monkeypatch.context() as before_the_move:
+        before_the_move.setitem(sys.modules, old.__name__, old)
+        before_the_move.setattr(extractor, "FlipperFeaturesExtractor", FlipperFeaturesExtractor)
+        assert train_sb3(SB3Config(total_steps=100, **TINY), tmp_path)["steps"] == 100
+    assert b"flipper_rl.sb3" in zipfile.ZipFile(tmp_path / MODEL).read("data")
+    with pytest.raises(ModuleNotFoundError, match="flipper_rl.sb3"):
+        SAC.load(tmp_path / MODEL)  # what a plain load does with it
+    resumed = train_sb3(SB3Config(total_steps=200, **TINY), tmp_path)
+    assert resumed["steps"] == 200
+    assert type(resumed["model"].model.policy.actor.features_extractor) is extractor.FlipperFeaturesExtractor
+
+
+def test_the_extractor_is_exported_by_the_package_on_first_use():
+    from flipper_rl.integrations.sb3 import FlipperFeaturesExtractor
+    from flipper_rl.integrations.sb3.extractor import FlipperFeaturesExtractor as defined
+
+    assert FlipperFeaturesExtractor is defined
 
 
 @pytest.mark.parametrize("bad, message", [

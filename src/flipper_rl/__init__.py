@@ -2,20 +2,23 @@
 
 Importing the package registers ``flipper_rl/FlipperStairs-v0`` (a flight up, 150 steps) and
 ``flipper_rl/FlipperTerrain-v0`` (every terrain, default the ``mixed`` course, 400 steps) with Gymnasium.
+
+The registration waits for Gymnasium: done at once if it is imported already, else as soon as
+anything imports it, before that import returns. Importing Gymnasium (and NumPy with it) takes
+about half the start-up of ``flipper-rl --help``, which needs neither.
 """
 
-from gymnasium.envs.registration import register
+from __future__ import annotations
+
+import importlib.abc
+import importlib.util
+import sys
+from typing import Any
 
 __version__ = "0.1.0"
 
 ENV_ID = "flipper_rl/FlipperStairs-v0"
 MAX_EPISODE_STEPS = 150
-
-register(
-    id=ENV_ID,
-    entry_point="flipper_rl.envs.flipper:FlipperStairsEnv",
-    max_episode_steps=MAX_EPISODE_STEPS,
-)
 
 TERRAIN_ENV_ID = "flipper_rl/FlipperTerrain-v0"
 """The same env for the multi-terrain courses: a mixed course is several flights long."""
@@ -24,15 +27,45 @@ TERRAIN_MAX_EPISODE_STEPS = 400
 DISCRETE_ENV_ID = "flipper_rl/FlipperStairsDiscrete-v0"
 """The stairs env with the paper's future-work discrete actions: 9 moves of the two flipper targets."""
 
-register(
-    id=DISCRETE_ENV_ID,
-    entry_point="flipper_rl.envs.discrete:make_discrete_env",
-    max_episode_steps=MAX_EPISODE_STEPS,
-)
+_ENVS: dict[str, dict[str, Any]] = {
+    ENV_ID: dict(entry_point="flipper_rl.envs.flipper:FlipperStairsEnv", max_episode_steps=MAX_EPISODE_STEPS),
+    DISCRETE_ENV_ID: dict(entry_point="flipper_rl.envs.discrete:make_discrete_env",
+                          max_episode_steps=MAX_EPISODE_STEPS),
+    TERRAIN_ENV_ID: dict(entry_point="flipper_rl.envs.flipper:FlipperStairsEnv",
+                         max_episode_steps=TERRAIN_MAX_EPISODE_STEPS, kwargs={"terrain": "mixed"}),
+}
+"""Gymnasium id -> ``register`` arguments of every env of the package."""
 
-register(
-    id=TERRAIN_ENV_ID,
-    entry_point="flipper_rl.envs.flipper:FlipperStairsEnv",
-    max_episode_steps=TERRAIN_MAX_EPISODE_STEPS,
-    kwargs={"terrain": "mixed"},
-)
+
+def _register_envs() -> None:
+    from gymnasium.envs.registration import register, registry
+
+    for env_id, spec in _ENVS.items():
+        if env_id not in registry:
+            register(id=env_id, **spec)
+
+
+class _RegisterWithGymnasium(importlib.abc.MetaPathFinder):
+    """Finds ``gymnasium`` as the other finders do, and registers the envs once its package has run."""
+
+    def find_spec(self, name: str, path: Any = None, target: Any = None) -> Any:
+        if name != "gymnasium":
+            return None
+        sys.meta_path.remove(self)  # once, and so that the lookup below finds the real spec
+        spec = importlib.util.find_spec(name)
+        if spec is None or spec.loader is None:
+            return spec
+        exec_module = spec.loader.exec_module
+
+        def exec_then_register(module: Any) -> None:
+            exec_module(module)
+            _register_envs()
+
+        spec.loader.exec_module = exec_then_register
+        return spec
+
+
+if "gymnasium" in sys.modules:
+    _register_envs()
+else:
+    sys.meta_path.insert(0, _RegisterWithGymnasium())

@@ -8,8 +8,10 @@ import json
 
 import pytest
 
-from flipper_rl.agents.registry import ALGORITHMS, PRESETS, algorithm
-from flipper_rl.training.config import RunConfig, apply_sets, make_config
+from flipper_rl.agents.registry import ALGORITHMS, algorithm
+from flipper_rl.training.config import RunConfig, make_config
+from flipper_rl.training.overrides import apply_sets
+from flipper_rl.training.presets import PRESETS
 
 
 def test_presets():
@@ -62,7 +64,9 @@ def _text(value) -> str:
 def test_every_field_documented_and_settable_by_path_and_by_name(algo):
     cfg = make_config(algo=algo)
     for path, (owner, f) in cfg.leaves().items():
-        source = inspect.getsource(type(owner))
+        # the class that declares the field: a shared base (e.g. the off-policy config) or the config itself
+        declaring = next(c for c in type(owner).__mro__ if f.name in vars(c).get("__annotations__", {}))
+        source = inspect.getsource(declaring)
         after = source.split(f"    {f.name}:", 1)[1].split("\n", 2)[1]
         assert after.strip().startswith('"""'), f"field {path} lacks a docstring"
         value = getattr(owner, f.name)

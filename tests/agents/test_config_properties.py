@@ -20,7 +20,8 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from flipper_rl.agents.registry import ALGORITHMS
-from flipper_rl.training.config import make_config, replace_fields
+from flipper_rl.training.config import make_config
+from flipper_rl.training.overrides import replace_fields
 from flipper_rl.training.run import train
 from flipper_rl.validation import field_bounds, optional_inner
 

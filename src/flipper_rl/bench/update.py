@@ -22,7 +22,7 @@ import torch
 from gymnasium import spaces
 
 from flipper_rl.agents.common import set_torch_threads
-from flipper_rl.agents.networks import NetConfig
+from flipper_rl.agents.net_config import NetConfig
 from flipper_rl.agents.obs import ObsSpec
 from flipper_rl.agents.registry import algorithm
 from flipper_rl.agents.replay import ReplayBuffer

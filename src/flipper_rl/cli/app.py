@@ -10,15 +10,12 @@ from typing import Annotated
 
 import typer
 
+from flipper_rl.cli.common import fail
+
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="Learned flipper control for a tracked wheelchair on stairs (MuJoCo + Gymnasium).")
 bench_app = typer.Typer(no_args_is_help=True, help="Speed benchmarks (JSON with --json).")
 app.add_typer(bench_app, name="bench")
-
-
-def _fail(message: str) -> None:
-    typer.secho(f"error: {message}", fg=typer.colors.RED, err=True)
-    raise typer.Exit(2)
 
 
 def _terrain(terrain: str, rise_m, tread_m, num_steps, friction) -> tuple[str, dict]:
@@ -30,12 +27,12 @@ def _terrain(terrain: str, rise_m, tread_m, num_steps, friction) -> tuple[str, d
     from flipper_rl.sim.terrain.catalogue import TERRAINS, env_id_for, with_overrides
 
     if terrain not in TERRAINS:
-        _fail(f"--terrain {terrain!r} is not known; allowed: {', '.join(TERRAINS)} (flipper-rl terrains lists them)")
+        fail(f"--terrain {terrain!r} is not known; allowed: {', '.join(TERRAINS)} (flipper-rl terrains lists them)")
     try:
         spec = with_overrides(terrain, rise_m=rise_m, tread_m=tread_m, num_steps=num_steps, friction=friction)
     except ValueError as exc:
-        _fail(str(exc).replace("rise_m", "--rise-m").replace("tread_m", "--tread-m")
-              .replace("num_steps", "--num-steps").replace("friction", "--friction"))
+        fail(str(exc).replace("rise_m", "--rise-m").replace("tread_m", "--tread-m")
+             .replace("num_steps", "--num-steps").replace("friction", "--friction"))
     return env_id_for(terrain), {"terrain": spec}
 
 
@@ -51,10 +48,10 @@ def _controller_factory(policy: str, env_id: str | None = None):
     except (FileNotFoundError, CheckpointError) as exc:
         from flipper_rl.agents.policies.load import shipped_policies
 
-        _fail(f"--policy {policy!r}: {exc}. Allowed: {', '.join([*REFERENCE_CONTROLLERS, *shipped_policies()])}, "
-              "a run directory or a checkpoint file")
+        fail(f"--policy {policy!r}: {exc}. Allowed: {', '.join([*REFERENCE_CONTROLLERS, *shipped_policies()])}, "
+             "a run directory or a checkpoint file")
     except (ValueError, RuntimeError) as exc:
-        _fail(f"--policy {policy!r}: {exc}")
+        fail(f"--policy {policy!r}: {exc}")
 
 
 @app.command("eval")
@@ -85,7 +82,7 @@ def eval_cmd(
         where = f"{terrain} ({env_id})"
     else:
         if terrain != "standard" or any(v is not None for v in (rise_m, tread_m, num_steps, friction)):
-            _fail(f"--terrain/--rise-m/--tread-m/--num-steps/--friction apply to the flipper envs, not --env {env}")
+            fail(f"--terrain/--rise-m/--tread-m/--num-steps/--friction apply to the flipper envs, not --env {env}")
         env_id, where, terrain_kwargs = env, env, {}
     factory, needs = _controller_factory(policy, env_id)
     env_kwargs = {**terrain_kwargs, **needs}
@@ -111,10 +108,10 @@ def bench_env_cmd(
     from flipper_rl.bench.env import bench_env, bench_vector_env
 
     if envs == 1 and all_info:
-        _fail("--all-info applies to --envs N with N > 1")
+        fail("--all-info applies to --envs N with N > 1")
     if envs > 1:
         if physics_dt_s is not None:
-            _fail("--physics-dt-s applies to the one-env benchmark, not to --envs")
+            fail("--physics-dt-s applies to the one-env benchmark, not to --envs")
         kwargs = {"info_keys": None} if all_info else {}
         result = bench_vector_env(num_envs=envs, steps=min(steps, 300), repeats=min(repeats, 3), **kwargs)
         typer.echo(f"{envs} envs: {result['vector_env_steps_per_s']:.0f} steps/s, one env "
@@ -156,7 +153,7 @@ def video(
         result = record_episode(controller, out, seed=seed, env_kwargs=env_kwargs, width=width, height=height,
                                 env_id=env_id, speedup=speedup)
     except (ValueError, OSError) as exc:
-        _fail(str(exc))
+        fail(str(exc))
     outcome = "reached the goal" if result.success else "flipped over" if result.flipped else "did not finish"
     typer.echo(f"wrote {out}: {policy} {outcome} in {result.steps * 0.25:.2f} s simulated "
                f"(climbed {result.climbed_fraction:.0%})")

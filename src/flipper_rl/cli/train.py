@@ -1,27 +1,28 @@
-"""Command-line hooks: ``train``, ``plot`` and ``bench update``.
+"""Command-line hooks: ``train``, ``plot``, ``curves``, ``sweep``, ``report`` and ``bench update``.
 
 Mount them on the project's CLI with :func:`register`::
 
     app = typer.Typer(); bench_app = typer.Typer(); app.add_typer(bench_app, name="bench")
     register(app, bench_app)
+
+Each command imports what it runs (torch, MuJoCo, Ray, matplotlib) when it runs, so that
+``flipper-rl --help`` and every ``--help`` stay fast.
 """
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from flipper_rl.agents.registry import ALGORITHMS, PRESETS
-from flipper_rl.storage import CONFIG, CheckpointError
-from flipper_rl.training.config import RunConfig, apply_sets, make_config, replace_fields
+from flipper_rl.agents.registry import ALGORITHMS
+from flipper_rl.cli.common import fail
+from flipper_rl.training.presets import PRESETS
 
-
-def _fail(message: str) -> None:
-    typer.echo(f"error: {message}", err=True)
-    raise typer.Exit(code=2)
+if TYPE_CHECKING:
+    from flipper_rl.training.config import RunConfig
 
 
 def build_train_config(preset: str | None, algo: str | None, net: str | None, total_steps: int | None,
@@ -31,6 +32,10 @@ def build_train_config(preset: str | None, algo: str | None, net: str | None, to
     Raises:
         ValueError: Bad preset, algorithm, field or value; a resume dir without config.json.
     """
+    from flipper_rl.storage import CONFIG
+    from flipper_rl.training.config import RunConfig, make_config
+    from flipper_rl.training.overrides import apply_sets, replace_fields
+
     direct = {k: v for k, v in (("net", net), ("total_steps", total_steps), ("seed", seed),
                                 ("env_id", env)) if v is not None}
     if resume is None:
@@ -68,17 +73,18 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         progress: Annotated[bool, typer.Option(help="Show the progress bar.")] = True,
     ) -> None:
         """Train an agent (DDPG as in Paolo, Tai & Liu 2017; DAgger with --preset climb; ...)."""
+        from flipper_rl.storage import CheckpointError
         from flipper_rl.training.run import train
 
         if out is None and resume is None:
-            _fail("give --out DIR for a new run or --resume DIR to continue one")
+            fail("give --out DIR for a new run or --resume DIR to continue one")
         if out is not None and resume is not None and out.resolve() != resume.resolve():
-            _fail("--out and --resume name different directories")
+            fail("--out and --resume name different directories")
         try:
             cfg = build_train_config(preset, algo, net, total_steps, seed, env, set_ or [], resume)
             summary = train(cfg, resume or out, resume=resume is not None, progress=progress)
         except (ValueError, CheckpointError, FileExistsError) as exc:
-            _fail(str(exc))
+            fail(str(exc))
         typer.echo(summary.pop("note"), err=True)
         summary["last_eval"] = None if summary["last_eval"] is None else {
             k: v for k, v in summary["last_eval"].items() if k in ("success_rate", "flip_rate", "mean_return")}
@@ -96,7 +102,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         try:
             typer.echo(str(plot_runs(runs, out)))
         except (FileNotFoundError, ValueError) as exc:
-            _fail(str(exc))
+            fail(str(exc))
 
     @app.command("curves")
     def curves_cmd(
@@ -110,7 +116,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         try:
             typer.echo(str(plot_curves(runs, out, metric or ("eval/success_rate", "eval/return"))))
         except (FileNotFoundError, ValueError) as exc:
-            _fail(str(exc))
+            fail(str(exc))
 
     @app.command("sweep")
     def sweep_cmd(
@@ -125,14 +131,14 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         try:
             sweep = load_sweep(spec, out)
         except (FileNotFoundError, ValueError) as exc:
-            _fail(str(exc))
+            fail(str(exc))
         out.mkdir(parents=True, exist_ok=True)
         statuses = run_sweep(sweep, address, progress)
         for status in statuses:
             typer.echo(f"{status['run']}: {status['status']}")
         failed = [s["run"] for s in statuses if s["status"].startswith("failed")]
         if failed:
-            _fail(f"{len(failed)} run(s) failed: {', '.join(failed)}; the same command retries them")
+            fail(f"{len(failed)} run(s) failed: {', '.join(failed)}; the same command retries them")
 
     @app.command("report")
     def report_cmd(
@@ -146,7 +152,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         try:
             table = report(sweep_dir, figure)
         except (FileNotFoundError, ValueError) as exc:
-            _fail(str(exc))
+            fail(str(exc))
         typer.echo(table)
         if out is not None:
             out.parent.mkdir(parents=True, exist_ok=True)
@@ -173,7 +179,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                                   amp_bf16=bf16, include_sb3=sb3, buffer_size=buffer_size, algo=algo,
                                   shared_twin_encoder=shared_twin_encoder)
         except ValueError as exc:
-            _fail(str(exc))
+            fail(str(exc))
         if not json_out:
             for key, value in result.items():
                 typer.echo(f"{key}: {value}")

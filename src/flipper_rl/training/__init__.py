@@ -1,1 +1,1 @@
-"""Training loop, checkpoints, logs, plots and benchmarks for :mod:`flipper_rl.agents`."""
+"""The run skeleton for :mod:`flipper_rl.agents`: configs and presets, checkpoints, logs, sweeps, plots."""

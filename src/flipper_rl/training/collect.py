@@ -40,7 +40,7 @@ STEP_INFO_KEYS = (*SUCCESS_KEYS, *FLIP_KEYS, "curriculum_level")
 step (the episode's outcome, the curriculum level). The rest stays in the worker: Gymnasium pickles
 every entry of every env's info through a pipe and merges them into arrays in the main process on
 every step, while the workers wait for their next action (the flipper env's 22 entries cost about
-0.5 ms of a 13 ms vector step, profiled in session 8)."""
+0.5 ms of a 13 ms vector step, profiled on 2026-12-16)."""
 
 
 class InfoSubset(gym.Wrapper):
@@ -109,6 +109,13 @@ class SingleEnv:
         self.obs = None if t.done else next_obs
         return [(0, t)]
 
+    def curriculum_states(self, states: list[dict[str, Any]] | None = None) -> list[dict[str, Any]]:
+        """The env's curriculum level and window (a one-element list); with ``states``, set them."""
+        if states is None:
+            return [self.env.get_wrapper_attr("curriculum_state")]
+        self.env.set_wrapper_attr("curriculum_state", states[0])
+        return states
+
     def close(self) -> None:
         self.env.close()
 
@@ -123,8 +130,9 @@ class VectorEnvs:
 
     def __init__(self, make: Callable[[], gym.Env], num_envs: int, rng: np.random.Generator,
                  to_env: Callable[[np.ndarray], Any], agent) -> None:
-        for flag, why in SINGLE_ENV_ONLY.items():
-            if getattr(agent, flag, False):
+        for refused, why in ((agent.needs_env, SINGLE_ENV_ONLY["needs_env"]),
+                             (agent.one_episode_at_a_time, SINGLE_ENV_ONLY["one_episode_at_a_time"])):
+            if refused:
                 raise ValueError(f"num_envs={num_envs}: {type(agent).__name__} {why}, which only works with "
                                  "num_envs=1")
         self.num_envs, self.to_env = num_envs, to_env
@@ -168,6 +176,14 @@ class VectorEnvs:
             self.obs[i], self.first[i] = self._one(next_obs, i), done
             out.append((i, t))
         return out
+
+    def curriculum_states(self, states: list[dict[str, Any]] | None = None) -> list[dict[str, Any]]:
+        """Each env's curriculum level and window; with ``states``, set them (a resume: the episodes
+        in flight, drawn before, do not count)."""
+        if states is None:
+            return list(self.envs.get_attr("curriculum_state"))
+        self.envs.set_attr("curriculum_state", list(states))
+        return states
 
     def close(self) -> None:
         self.envs.close()

@@ -1,28 +1,29 @@
-"""Run configuration: the env, loop and algorithm parts of a run, presets, ``field=value`` overrides.
+"""Run configuration: the env, loop and algorithm parts of a run, built from presets and overrides.
 
 A :class:`RunConfig` holds an :class:`EnvConfig`, a :class:`LoopConfig` and the
 algorithm's own config dataclass (e.g. :class:`~flipper_rl.agents.algorithms.ddpg.DDPGConfig`,
-which nests a :class:`~flipper_rl.agents.networks.NetConfig`). Every field of
+which nests a :class:`~flipper_rl.agents.net_config.NetConfig`). Every field of
 every part is validated on construction by :mod:`flipper_rl.validation`
 (a ValueError naming the field, the bad value and what is allowed), can be set
 from the command line with ``--set name=value`` (a leaf field's name, unique
-across the parts, or its dotted path such as ``agent.network.hidden``), and is
-stored in the run's ``config.json``.
+across the parts, or its dotted path such as ``agent.network.hidden``:
+:mod:`flipper_rl.training.overrides`), and is stored in the run's ``config.json``.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 import typing
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import torch
 
-from flipper_rl.agents.registry import PRESETS, algorithm
+from flipper_rl.agents.registry import algorithm
 from flipper_rl.training.curriculum import CurriculumParams
-from flipper_rl.validation import bounds, describe_type, optional_inner, validate_fields
+from flipper_rl.training.overrides import apply_sets, is_tuple, replace_fields
+from flipper_rl.training.presets import PRESETS
+from flipper_rl.validation import bounds, validate_fields
 
 FLIPPER_ENV_ID = "flipper_rl/FlipperStairs-v0"
 """Gymnasium id of the stairs environment."""
@@ -178,7 +179,7 @@ class RunConfig:
 
     def resume_may_change(self) -> tuple[str, ...]:
         """Dotted paths of the fields a resume may change."""
-        extra = getattr(type(self.agent), "RESUME_MAY_CHANGE", ())
+        extra = type(self.agent).RESUME_MAY_CHANGE
         return (*RESUME_MAY_CHANGE, *(f"agent.{name}" for name in extra))
 
 
@@ -197,13 +198,8 @@ def _from_dict(cls: type, data: dict[str, Any], where: str) -> Any:
         if dataclasses.is_dataclass(tp):
             values[k] = _from_dict(tp, v, f"{where}.{k}")
         else:
-            values[k] = tuple(v) if _is_tuple(tp) and isinstance(v, list) else v
+            values[k] = tuple(v) if is_tuple(tp) and isinstance(v, list) else v
     return cls(**values)
-
-
-def _is_tuple(tp: Any) -> bool:
-    inner = optional_inner(tp)
-    return typing.get_origin(inner if inner is not None else tp) is tuple
 
 
 def make_config(preset: str | None = None, algo: str | None = None, overrides: dict[str, Any] | None = None,
@@ -230,94 +226,3 @@ def make_config(preset: str | None = None, algo: str | None = None, overrides: d
     cfg = RunConfig(algo, EnvConfig(), LoopConfig(), config_cls(), preset)
     cfg = replace_fields(cfg, {**values, **(overrides or {})})
     return apply_sets(cfg, sets or [])
-
-
-def resolve(cfg: RunConfig, name: str) -> str:
-    """The dotted path of field ``name`` (a path, or a leaf name unique across the sections).
-
-    Raises:
-        ValueError: An unknown or ambiguous name, listing the allowed ones.
-    """
-    leaves = cfg.leaves()
-    if name in leaves:
-        return name
-    matches = [path for path in leaves if path.rsplit(".", 1)[-1] == name]
-    if len(matches) == 1:
-        return matches[0]
-    if matches:
-        raise ValueError(f"config field {name!r} is ambiguous: use one of {matches}")
-    short = sorted({p.rsplit(".", 1)[-1] for p in leaves})
-    raise ValueError(f"unknown config field {name!r} for algo={cfg.algo!r}; allowed: {', '.join(short)}")
-
-
-def replace_fields(cfg: RunConfig, changes: dict[str, Any]) -> RunConfig:
-    """A copy of ``cfg`` with typed ``changes`` (by name or dotted path), re-validated."""
-    by_path = {resolve(cfg, name): value for name, value in changes.items()}
-
-    def rebuild(obj: Any, prefix: str) -> Any:
-        updates = {}
-        for f in dataclasses.fields(obj):
-            value = getattr(obj, f.name)
-            path = prefix + f.name
-            if dataclasses.is_dataclass(value):
-                if any(p.startswith(path + ".") for p in by_path):
-                    updates[f.name] = rebuild(value, path + ".")
-            elif path in by_path:
-                updates[f.name] = by_path[path]
-        return dataclasses.replace(obj, **updates) if updates else obj
-
-    return dataclasses.replace(cfg, env=rebuild(cfg.env, "env."), loop=rebuild(cfg.loop, "loop."),
-                               agent=rebuild(cfg.agent, "agent."))
-
-
-def apply_sets(cfg: RunConfig, sets: list[str]) -> RunConfig:
-    """Apply ``["name=value", ...]`` (values parsed by the field's type) to a copy of ``cfg``."""
-    leaves = cfg.leaves()
-    changes: dict[str, Any] = {}
-    for item in sets:
-        name, sep, text = item.partition("=")
-        if not sep:
-            raise ValueError(f"--set expects name=value, got {item!r}")
-        path = resolve(cfg, name.strip())
-        owner, f = leaves[path]
-        changes[path] = parse_value(path, typing.get_type_hints(type(owner))[f.name], text.strip())
-    return replace_fields(cfg, changes)
-
-
-def parse_value(name: str, tp: Any, text: str) -> Any:
-    """Parse command-line ``text`` as field ``name`` of type ``tp`` (range checks come after).
-
-    Raises:
-        ValueError: Naming the field, the text and the expected type.
-    """
-    inner = optional_inner(tp)
-    if inner is not None:
-        return None if text.lower() in ("none", "null") else parse_value(name, inner, text)
-    try:
-        if typing.get_origin(tp) is Literal:
-            if text not in typing.get_args(tp):
-                raise ValueError
-            return text
-        if tp is bool:
-            lowered = text.lower()
-            if lowered not in ("true", "false", "1", "0", "yes", "no"):
-                raise ValueError
-            return lowered in ("true", "1", "yes")
-        if tp is int:
-            number = float(text.replace("_", ""))
-            if not number.is_integer():
-                raise ValueError
-            return int(number)
-        if tp is float:
-            return float(text)
-        if _is_tuple(tp):
-            elem = typing.get_args(tp)[0] if typing.get_args(tp) else int
-            return tuple(elem(x) for x in text.split(",") if x.strip())
-        if tp is dict or typing.get_origin(tp) is dict:
-            value = json.loads(text)
-            if not isinstance(value, dict):
-                raise ValueError
-            return value
-        return text
-    except (ValueError, OverflowError):
-        raise ValueError(f"config field {name!r}: cannot use {text!r}; expected {describe_type(tp)}") from None

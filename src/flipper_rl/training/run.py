@@ -9,19 +9,16 @@ atomically, and resume. The algorithm is an :class:`~flipper_rl.agents.protocol.
 
 Checkpoints (``last.pt``) are written at episode ends when ``checkpoint_every``
 steps or ``checkpoint_every_s`` seconds have passed or the agent reached a
-milestone, and at the end; they hold
-the agent's full state, every RNG and a curriculum's levels, so a resumed run continues exactly as
-the uninterrupted one would. A run killed before its first checkpoint resumes
-from its ``config.json`` (from step 0). A run continued past its ``total_steps``
-starts a new episode.
+milestone, and at the end; they hold what :mod:`flipper_rl.training.state` lists,
+so a resumed run continues exactly as the uninterrupted one would. A run killed
+before its first checkpoint resumes from its ``config.json`` (from step 0). A run
+continued past its ``total_steps`` starts a new episode.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -49,22 +46,7 @@ from flipper_rl.training.config import RunConfig
 from flipper_rl.training.envs import make_env
 from flipper_rl.training.logger import RunLogger
 from flipper_rl.training.rundir import open_run_dir
-
-
-@dataclass
-class RunState:
-    """Counters of a run (saved in ``last.pt``)."""
-
-    step: int = 0
-    episode: int = 0
-    updates: int = 0
-    wall_s: float = 0.0
-    next_eval: int | None = None
-    next_checkpoint: int | None = None
-    last_eval_step: int = -1
-    best_key: list[float] | None = None
-    last_eval: dict[str, Any] | None = None
-    finished: bool = False
+from flipper_rl.training.state import RunState, last_checkpoint, restore
 
 
 class _Window:
@@ -114,7 +96,7 @@ def train(cfg: RunConfig, out_dir: Path | str, resume: bool = False, progress: b
     """
     out = Path(out_dir)
     _, agent_cls = algorithm(cfg.algo)
-    if cfg.loop.total_steps is None and not getattr(agent_cls, "ends_itself", False):
+    if cfg.loop.total_steps is None and not agent_cls.ends_itself:
         raise ValueError(f"total_steps=None: {cfg.algo} runs until total_steps; give a number")
     ckpt, note = open_run_dir(cfg, out, resume)
     out.mkdir(parents=True, exist_ok=True)
@@ -154,10 +136,7 @@ class Run:
         self.rng = np.random.default_rng(env_ss)
         self.state = RunState(next_eval=cfg.loop.eval_every, next_checkpoint=cfg.loop.checkpoint_every)
         if ckpt is not None:
-            self.agent.load_state_dict(ckpt["agent"])
-            self.state = RunState(**ckpt["run"])
-            self.rng.bit_generator.state = ckpt["rng"]
-            torch.set_rng_state(ckpt["torch_rng"])
+            self.state = restore(ckpt, self.agent, self.rng)
         self.resumed = ckpt is not None
         self._curriculum_ckpt = ckpt.get("curriculum") if ckpt is not None else None
         self.logger: RunLogger | None = None
@@ -200,8 +179,8 @@ class Run:
                 self.env.close()  # the workers make their own
                 self.collector = VectorEnvs(lambda: make_env(cfg.env), cfg.loop.num_envs, self.rng, self.to_env,
                                             self.agent)
-            if self._curriculum_ckpt is not None:
-                self.curriculum_states(self._curriculum_ckpt)
+            if self._curriculum_ckpt is not None and cfg.env.curriculum:
+                self.collector.curriculum_states(self._curriculum_ckpt)
             returns = np.zeros(self.collector.num_envs)
             lengths = np.zeros(self.collector.num_envs, int)
             while not self.done():
@@ -284,30 +263,13 @@ class Run:
             save_checkpoint(self.out / BEST, {"kind": "best", **payload})
 
     def save_last(self) -> None:
-        """Write ``last.pt``: config, policy, the agent's full state, counters and every RNG."""
+        """Write ``last.pt``: config, policy, the agent's full state, counters, every RNG, curricula."""
         self._clock()
-        save_checkpoint(self.out / LAST, {
-            "kind": "last", "config": self.cfg.to_json(), "policy": self.policy().to_payload(),
-            "agent": self.agent.state_dict(), "run": dataclasses.asdict(self.state),
-            "rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
-            "curriculum": self.curriculum_states()})
+        curriculum = self.cfg.env.curriculum and self.collector is not None
+        curricula = self.collector.curriculum_states() if curriculum else None
+        save_checkpoint(self.out / LAST, last_checkpoint(self.cfg.to_json(), self.policy().to_payload(), self.agent,
+                                                         self.state, self.rng, curricula))
         self.last_save_t = time.monotonic()
-
-    def curriculum_states(self, states: list[dict[str, Any]] | None = None) -> list[dict[str, Any]] | None:
-        """Each training env's curriculum level and window (None without a curriculum); with
-        ``states``, set them (a resume: with ``num_envs`` > 1 the episodes in flight, drawn before,
-        do not count)."""
-        if not self.cfg.env.curriculum or self.collector is None:
-            return None
-        if isinstance(self.collector, VectorEnvs):
-            if states is None:
-                return list(self.collector.envs.get_attr("curriculum_state"))
-            self.collector.envs.set_attr("curriculum_state", list(states))
-        elif states is None:
-            return [self.env.get_wrapper_attr("curriculum_state")]
-        else:
-            self.env.set_wrapper_attr("curriculum_state", states[0])
-        return states
 
     def close(self) -> None:
         if self.logger is not None:

@@ -12,9 +12,7 @@ from typing import Any
 from flipper_rl.storage import BEST, CONFIG, EVALS, LAST, SUMMARY, CheckpointError, load_checkpoint
 from flipper_rl.training.config import RunConfig
 from flipper_rl.training.logger import CSV_NAME
-
-RESUME_KEYS = ("config", "agent", "run", "rng", "torch_rng")
-"""Entries of ``last.pt``."""
+from flipper_rl.training.state import RESUME_KEYS
 
 
 def check_resume(given: RunConfig, saved: RunConfig) -> None:

@@ -44,7 +44,8 @@ from pathlib import Path
 from typing import Any
 
 from flipper_rl.storage import CONFIG, LAST, write_json
-from flipper_rl.training.config import RunConfig, make_config, replace_fields
+from flipper_rl.training.config import RunConfig, make_config
+from flipper_rl.training.overrides import replace_fields
 
 FINAL_EVAL = "final_eval.json"
 """Written last by a sweep run: its final evaluation (the run is done)."""

@@ -75,21 +75,28 @@ class SB3Controller:
         return action
 
 
+def _policy_kwargs(cfg: SB3Config) -> dict[str, Any]:
+    from flipper_rl.integrations.sb3.extractor import FlipperFeaturesExtractor
+
+    return {"features_extractor_class": FlipperFeaturesExtractor, "net_arch": list(cfg.net_arch),
+            "features_extractor_kwargs": {"conv_filters": cfg.conv_filters, "vector_dim": cfg.vector_dim,
+                                          # faster; PPO's orthogonal init needs the plain layout
+                                          "channels_last": cfg.algo != "PPO"}}
+
+
 def _model(cfg: SB3Config, env: gym.Env, out: Path):
     import stable_baselines3 as sb3
 
-    from flipper_rl.integrations.sb3.extractor import FlipperFeaturesExtractor
-
     cls = getattr(sb3, cfg.algo)
+    policy_kwargs = _policy_kwargs(cfg)
     if (out / MODEL).is_file():
-        model = cls.load(out / MODEL, env=env, device="cpu")
+        # model.zip pickles policy_kwargs with the extractor class by module path; one saved before the
+        # extractor moved (from flipper_rl.sb3) would not unpickle. The run's config rebuilds the same
+        # kwargs, and SB3 takes custom_objects' entry instead of unpickling its own.
+        model = cls.load(out / MODEL, env=env, device="cpu", custom_objects={"policy_kwargs": policy_kwargs})
         if cfg.algo != "PPO" and (out / REPLAY).is_file():
             model.load_replay_buffer(out / REPLAY)
         return model
-    policy_kwargs = {"features_extractor_class": FlipperFeaturesExtractor, "net_arch": list(cfg.net_arch),
-                     "features_extractor_kwargs": {"conv_filters": cfg.conv_filters, "vector_dim": cfg.vector_dim,
-                                                   # faster; PPO's orthogonal init needs the plain layout
-                                                   "channels_last": cfg.algo != "PPO"}}
     extra = {} if cfg.algo == "PPO" else {"buffer_size": cfg.buffer_size, "learning_starts": cfg.learning_starts}
     policy = "MultiInputPolicy" if isinstance(env.observation_space, gym.spaces.Dict) else "MlpPolicy"
     return cls(policy, env, seed=cfg.seed, policy_kwargs=policy_kwargs, device="cpu", verbose=0, **extra)

@@ -7,7 +7,7 @@ This extractor is the project's own observation encoder (:func:`~flipper_rl.agen
 a conv branch per camera, a dense branch per vector entry), sized for 34x34 depth on a CPU::
 
     from stable_baselines3 import SAC
-    from flipper_rl.integrations.sb3.extractor import FlipperFeaturesExtractor
+    from flipper_rl.integrations.sb3 import FlipperFeaturesExtractor
 
     model = SAC("MultiInputPolicy", env, policy_kwargs={
         "features_extractor_class": FlipperFeaturesExtractor,
@@ -27,7 +27,8 @@ import torch
 from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
-from flipper_rl.agents.networks import NetConfig, build_encoder
+from flipper_rl.agents.net_config import NetConfig
+from flipper_rl.agents.networks import build_encoder
 from flipper_rl.agents.obs import PRIVILEGED_KEY, ObsSpec
 
 
@@ -39,7 +40,7 @@ class FlipperFeaturesExtractor(BaseFeaturesExtractor):
         channels_last: Conv weights and inputs in channels_last layout: faster on CPUs, but PPO's and
             A2C's orthogonal initialisation (``ortho_init``) cannot write such weights, so the
             default is SB3's usual layout; SAC and TD3 may pass True.
-        **network: :class:`~flipper_rl.agents.networks.NetConfig` fields (``net``, ``conv_filters``,
+        **network: :class:`~flipper_rl.agents.net_config.NetConfig` fields (``net``, ``conv_filters``,
             ``vector_dim``, ...); the trunk after the extractor is SB3's ``net_arch``.
     """
 

@@ -1,0 +1,74 @@
+"""The named presets of ``flipper-rl train --preset NAME``: an algorithm and the fields it changes.
+
+A preset is applied on the algorithm's defaults (:func:`~flipper_rl.training.config.make_config`).
+docs/algorithms.md lists them with the runs each one was made for; the docs page named beside each
+has its results. A preset whose runs are reported keeps its values: a variant is a new preset.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+# TD3+BC fine-tuning from the shipped DAgger controller, asymmetric critic, gyro term weighted up:
+# `pretrained-finetune` (docs/results.md). actor_lr is small on purpose: at 3e-4 ten actor steps
+# took `standard` success from 1.00 to 0.00.
+_FINETUNE: dict[str, Any] = dict(
+    env_kwargs={"terrain": "train", "proprioception": True, "privileged": True, "gyro_weight": [20.0, 20.0, 20.0]},
+    eval_env_kwargs={"terrain": "standard"}, reward="paper", init_policy="pretrained-dagger",
+    bc_alpha=0.2, actor_lr=1e-5, actor_delay_updates=2000, asymmetric_critic=True, critic_depth=False,
+    vector_dim=32, hidden=(256, 256), exploration_std=0.05, random_warmup=False,
+    batch_size=64, buffer_size=100_000, learning_starts=1000, updates_per_step=0.5,
+    total_steps=30_000, eval_every=5000, eval_episodes=10, checkpoint_every=None,
+    checkpoint_every_s=600, log_every=500, num_envs=1, torch_threads=1)
+"""The ``finetune`` preset's fields (``finetune-qf`` changes a few)."""
+
+# SAC from scratch with a camera-free asymmetric critic and the shaped reward: `pretrained-rl`
+# (docs/results.md).
+_SCRATCH: dict[str, Any] = dict(
+    env_kwargs={"terrain": "train", "proprioception": True, "privileged": True},
+    eval_env_kwargs={"terrain": "standard"}, reward="shaped", asymmetric_critic=True,
+    critic_depth=False, conv_filters=(8, 16), vector_dim=32, hidden=(128, 128),
+    batch_size=64, buffer_size=100_000, learning_starts=2000, total_steps=400_000,
+    eval_every=5000, eval_episodes=5, checkpoint_every=None, checkpoint_every_s=600,
+    log_every=500, num_envs=2, torch_threads=1)
+"""The ``scratch`` preset's fields (``scratch-fast`` changes three)."""
+
+PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
+    # The paper's DDPG learning setup; what it leaves open uses the DDPG paper's values
+    # (docs/paper-reproduction.md; `ddpg-paper` in docs/benchmark.md).
+    "paper": ("ddpg", dict(actor_lr=1e-6, critic_lr=1e-6, tau=1e-5, buffer_size=45000, noise="ou",
+                           noise_sigma=0.2, noise_theta=0.15, noise_dt=1.0, max_episode_steps=150,
+                           reward="paper", batch_size=64, learning_starts=64, random_warmup=False)),
+    # DDPG with usual learning rates, for CPU-time experiments (docs/benchmark.md, `ddpg-fast`).
+    "fast": ("ddpg", dict(actor_lr=1e-4, critic_lr=1e-3, tau=5e-3, buffer_size=45000, noise="ou",
+                          noise_sigma=0.2, noise_theta=0.15, noise_dt=1.0, reward="paper",
+                          batch_size=64, learning_starts=1000, random_warmup=True)),
+    # DAgger from the scripted expert on the stairs: `pretrained-dagger` (docs/results.md).
+    "climb": ("dagger", dict(env_kwargs={"terrain": "train", "proprioception": True},
+                             eval_env_kwargs={"terrain": "standard"}, total_steps=None, eval_every=None,
+                             checkpoint_every=None, eval_episodes=10, eval_seed=10_000_000, torch_threads=1)),
+    # DAgger on every terrain kind, evaluated on the mixed course: `pretrained-multi` (docs/terrains.md).
+    "climb-multi": ("dagger", dict(env_id="flipper_rl/FlipperTerrain-v0",
+                                   env_kwargs={"terrain": "multi-train", "proprioception": True},
+                                   eval_env_kwargs={"terrain": "mixed"}, total_steps=None, eval_every=None,
+                                   checkpoint_every=None, eval_episodes=5, eval_seed=10_000_000, torch_threads=1,
+                                   iterations=16, episodes_per_iteration=30, standard_fraction=0.15,
+                                   capacity=400_000)),
+    "finetune": ("td3", _FINETUNE),
+    # `finetune` with the Q-filter on its BC term, twice the exploration noise and in-run evaluations
+    # on the training flights (docs/results-history.md: two tries, both collapse).
+    "finetune-qf": ("td3", {**_FINETUNE, "bc_q_filter": True, "exploration_std": 0.1,
+                            "eval_env_kwargs": {"terrain": "train"}, "eval_every": 2500, "eval_episodes": 20}),
+    "scratch": ("sac", _SCRATCH),
+    # `scratch` with 3-step returns, one env and a 20k-step budget (docs/results.md).
+    "scratch-fast": ("sac", dict(_SCRATCH, n_step=3, num_envs=1, total_steps=20_000)),
+    # The recurrent counterpart of `scratch`: recurrent SAC with an LSTM actor on one depth frame per
+    # camera per step, one env (docs/benchmark.md, `rsac-lstm`).
+    "recurrent": ("rsac", dict(env_kwargs={"terrain": "train", "proprioception": True, "privileged": True},
+                               eval_env_kwargs={"terrain": "standard"}, reward="shaped", critic_depth=False,
+                               conv_filters=(8, 16), vector_dim=32, hidden=(128, 128), buffer_size=100_000,
+                               learning_starts=2000, total_steps=400_000, eval_every=5000, eval_episodes=5,
+                               checkpoint_every=None, checkpoint_every_s=600, log_every=500, num_envs=1,
+                               torch_threads=1)),
+}
+"""name -> (algorithm, field overrides by field name); applied on the algorithm's defaults."""
