@@ -59,7 +59,7 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
               "tests/agents/test_run.py::test_ddpg_updates_once_the_buffer_holds_a_batch_and_averages_the_step_metrics")),
     # off_policy: the base every replay-based agent runs on (warm-up, the update guard and schedule,
     # augmentation, checkpoints); the unit tests of test_off_policy.py and the DDPG tests above that
-    # reach it, not its whole-run resume tests (seconds a mutant).
+    # reach it, not the whole-run tests of test_off_policy.py (names with _run_; seconds a mutant).
     "off_policy": ("src/flipper_rl/agents/off_policy.py",
                    ("tests/test_ddpg_mutants.py", "tests/agents/test_update_direction.py",
                     "tests/agents/test_run.py::test_ddpg_warm_up_acts_uniformly_until_learning_starts_then_follows_the_policy",
@@ -68,7 +68,13 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
                     "tests/agents/test_run.py::test_ddpg_updates_once_the_buffer_holds_a_batch_and_averages_the_step_metrics",
                     "tests/agents/test_off_policy.py::test_every_replay_based_algorithm_is_one_base_with_one_shared_config",
                     "tests/agents/test_off_policy.py::test_a_shared_setting_an_algorithm_cannot_use_is_refused_by_name",
+                    "tests/agents/test_off_policy.py::test_naf_and_dqn_bootstrap_an_n_step_batch_with_its_per_sample_discount",
+                    "tests/agents/test_off_policy.py::test_naf_asymmetric_head_reads_the_privileged_state_and_its_policy_does_not",
                     "tests/agents/test_off_policy.py::test_augmentation_shifts_every_sampled_batch_from_the_agents_saved_generator",
+                    "tests/agents/test_off_policy.py::test_observe_hands_the_replay_every_field_of_the_transition",
+                    "tests/agents/test_off_policy.py::test_an_episode_starts_with_the_noise_reset_and_no_reset_options",
+                    "tests/agents/test_off_policy.py::test_the_shifts_come_from_the_agents_own_generator_not_torchs_global_one",
+                    "tests/agents/test_nstep.py::test_agents_take_n_step_and_their_critic_loss_falls",
                     "tests/agents/test_pre_layout_runs.py::test_an_old_checkpoint_loads_into_todays_agent_and_saves_back_bit_for_bit")),
     "sensors": ("src/flipper_rl/sim/sensors.py", ("tests/test_sensors.py", "tests/test_sensors_mutants.py")),
     # imitation and dagger: the fast tests only. The three whole-run tests of test_imitation.py (a

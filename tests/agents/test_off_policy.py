@@ -163,3 +163,51 @@ def test_a_run_with_every_shared_feature_on_resumes_bit_exactly(tmp_path, algo, 
     if env_id == SYNTH_ID:  # CartPole's episodes end anywhere; its split is mid-episode
         assert_state_equal(a["agent"], b["agent"], "agent")
     assert "augment_gen" in a["agent"] and a["agent"]["n_updates"] == b["agent"]["n_updates"] > 0
+
+
+def test_observe_hands_the_replay_every_field_of_the_transition(monkeypatch):
+    spec, seeds = _box_args()
+    agent = NAF(NAFConfig(network=NET), spec, spaces.Box(-1.0, 1.0, (2,), np.float32), seeds)
+    calls = []
+    monkeypatch.setattr(agent.buffer, "add", lambda *args: calls.append(args))
+    obs, nxt, action = np.zeros(3, np.float32), np.ones(3, np.float32), np.full(2, 0.5, np.float32)
+    agent.observe(Transition(obs, action, 2, nxt, False, True, {}, env_index=1, first=True))
+    assert calls == [(obs, action, 2.0, nxt, False, True, 1, True)] and type(calls[0][2]) is float
+    assert agent.steps == 1
+
+
+@pytest.mark.parametrize("algo", ["sac", "dqn", "ddpg"])
+def test_an_episode_starts_with_the_noise_reset_and_no_reset_options(algo, monkeypatch):
+    spec, seeds = _box_args()
+    space = spaces.Discrete(3) if algo == "dqn" else spaces.Box(-1.0, 1.0, (2,), np.float32)
+    config_cls, agent_cls = algorithm(algo)
+    agent = agent_cls(config_cls(network=NET), spec, space, seeds)
+    assert (agent.noise is None) is (algo != "ddpg")
+    if agent.noise is not None:
+        resets = []
+        monkeypatch.setattr(agent.noise, "reset", lambda: resets.append(1))
+        assert agent.begin_episode() is None and resets == [1]
+    else:
+        assert agent.begin_episode() is None
+
+
+@pytest.mark.parametrize(("algo", "generator"), [("ddpg", "augment_gen"), ("td3", "smooth_gen"), ("sac", "gen")])
+def test_the_shifts_come_from_the_agents_own_generator_not_torchs_global_one(algo, generator, monkeypatch):
+    cfg = make_config(algo=algo, overrides=dict(
+        env_id=SYNTH_ID, env_kwargs={"episode_len": 20, "size": 16}, total_steps=1, learning_starts=8,
+        batch_size=4, buffer_size=50, conv_filters=(4,), hidden=(16,), vector_dim=8, augment_shift_px=2))
+    env = make_env(cfg.env)
+    _, agent_cls = algorithm(algo)
+    agent = agent_cls(cfg.agent, ObsSpec.from_space(env.observation_space), env.action_space,
+                      np.random.SeedSequence(0), SYNTH_ID)
+    obs, _ = env.reset(seed=0)
+    for _ in range(10):
+        nxt, r, term, trunc, info = env.step(env.action_space.sample())
+        agent.observe(Transition(obs, np.zeros(2, np.float32), r, nxt, term, trunc, info))
+        obs = nxt
+    env.close()
+    monkeypatch.setattr(agent_cls, "gradient_step", lambda self, batch: {})
+    before, global_before = getattr(agent, generator).get_state(), torch.get_rng_state()
+    agent.update()
+    assert not torch.equal(getattr(agent, generator).get_state(), before)  # the shifts drew from it
+    assert torch.equal(torch.get_rng_state(), global_before)  # and not from torch's global RNG

@@ -100,8 +100,6 @@ def _saved(obj: Any) -> Any:
         return obj.state_dict()
     if isinstance(obj, torch.Generator):
         return obj.get_state()
-    if isinstance(obj, np.random.Generator):
-        return obj.bit_generator.state
     if isinstance(obj, torch.Tensor):
         return obj.detach().clone()
     return obj.state_dict()  # exploration noise, replay
@@ -115,8 +113,6 @@ def _restore(obj: Any, state: Any) -> None:
         obj.load_state_dict(copy.deepcopy(state))
     elif isinstance(obj, torch.Generator):
         obj.set_state(state)
-    elif isinstance(obj, np.random.Generator):
-        obj.bit_generator.state = state
     elif isinstance(obj, torch.Tensor):
         with torch.no_grad():
             obj.copy_(state)
@@ -153,16 +149,17 @@ class OffPolicyAgent:
     """Attribute name of the algorithm's own torch generator that draws the DrQ shifts too (None:
     the base makes ``augment_gen`` from the ``augment`` stream when augmentation is on, and saves it)."""
     SAVED: ClassVar[tuple[str, ...]] = ()
-    """Attributes a checkpoint holds by name besides the replay, ``rng`` and the counters:
-    modules, optimisers, noise, torch generators, tensors (None entries are saved as None)."""
+    """Attributes a checkpoint holds by name besides the replay, the warm-up generator ``rng`` and
+    the counters: modules, optimisers, noise, torch generators, tensors (None entries are saved as None)."""
 
     def __init__(self, config: OffPolicyConfig, spec: ObsSpec, action_space: spaces.Space,
                  seeds: np.random.SeedSequence, env_id: str = "", device: str = "cpu") -> None:
         self.cfg, self.spec, self.env_id, self.action_space = config, spec, env_id, action_space
         self.device = torch.device(device)
         self.action_dim = self.action_layout(action_space)
-        self.streams = dict(zip((*self.SEED_STREAMS, "augment"), seeds.spawn(len(self.SEED_STREAMS) + 1),
-                                strict=True))
+        names = (*self.SEED_STREAMS, "augment")
+        children = seeds.spawn(len(names))
+        self.streams = {name: children[i] for i, name in enumerate(names)}
         self.noise = None  # exploration noise, reset at every episode start where an algorithm has one
         self.build()
         self.buffer = self.make_replay()
