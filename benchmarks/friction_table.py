@@ -1,7 +1,7 @@
 """Why flippers matter: success of each reference controller on `standard` across friction.
 
 Run: .venv/bin/python benchmarks/friction_table.py [--episodes 10]
-Prints a Markdown table (success rate over seeded episodes 0..N-1) for the README.
+Prints a Markdown table (success rate over seeded episodes 0..N-1) for docs/simulation.md ("Why flippers matter").
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The results table of docs/results.md: every controller on `standard` and on the held-out flights.
+"""A results table (docs/results-history.md holds the first one): every controller on `standard` and on the held-out flights.
 
 Run: .venv/bin/python benchmarks/results_table.py NAME=POLICY ... [--episodes 100] [--out docs/results.json]
 POLICY is what `flipper-rl eval --policy` takes (a reference name, 'pretrained', a run dir or a

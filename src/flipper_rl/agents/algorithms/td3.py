@@ -28,7 +28,7 @@ actor's, min(Q1, Q2)(s, pi_0(s)) > min(Q1, Q2)(s, mu(s)) (the Q-filter of Nair e
 actor may leave the teacher where the critics have found better, and is pulled back where it has
 drifted to worse. The clipped double-Q value, not Q1: the actor climbs Q1's errors, so a filter on
 Q1 alone rated the drifting actor above the teacher on 90-95 % of the samples while its success fell
-from 1.00 to 0.10 (docs/results.md).
+from 1.00 to 0.10 (docs/results-history.md).
 ``actor_delay_updates`` critic
 steps come first, with the actor frozen: a fresh critic's gradient would otherwise first undo
 what the starting policy knows.
