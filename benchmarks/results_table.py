@@ -1,4 +1,4 @@
-"""A results table (docs/results-history.md holds the first one): every controller on `standard` and on the held-out flights.
+"""A results table, every controller on `standard` and on the held-out flights (the first one: docs/results-history.md).
 
 Run: .venv/bin/python benchmarks/results_table.py NAME=POLICY ... [--episodes 100] [--out docs/results.json]
 POLICY is what `flipper-rl eval --policy` takes (a reference name, 'pretrained', a run dir or a

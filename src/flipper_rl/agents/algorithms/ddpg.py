@@ -5,13 +5,13 @@ n-step returns, augmentation and the asymmetric critic, are
 :class:`~flipper_rl.agents.off_policy.OffPolicyConfig`'s); the agent, which builds an actor
 mu(s) and a critic Q(s, a), each with its own observation encoder, their target copies
 (theta' = theta at start), one Adam optimiser each and the exploration noise. It explores with
-mu(s) + noise (:meth:`DDPG.explore`; uniform random before ``learning_starts``, in the
+mu(s) + noise (the base's ``explore``; uniform random before ``learning_starts``, in the
 :class:`~flipper_rl.agents.off_policy.OffPolicyAgent` base, which also stores transitions and
 runs ``updates_per_step`` gradient steps per env step). One gradient step
 (:meth:`DDPG.gradient_step`):
 
-1. critic: minimise (Q(s, a) - y)^2 with y = r + gamma (1 - terminated) Q'(s', mu'(s')),
-   where truncated transitions (time limit) keep bootstrapping;
+1. critic: minimise (Q(s, a) - y)^2 with y = r + gamma^m (1 - terminated) Q'(s', mu'(s')) (m = 1, or
+   the n-step window's length), where truncated transitions (time limit) keep bootstrapping;
 2. actor: maximise Q(s, mu(s)) (gradients flow through the critic to the
    action only; the critic's weights are frozen for this backward);
 3. targets: theta' <- tau theta + (1 - tau) theta' for both networks.
