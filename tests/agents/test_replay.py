@@ -134,7 +134,7 @@ def test_state_dict_round_trip(stacking_env_cls):
 
 def test_empty_buffer_refuses_to_sample(stacking_env_cls):
     env = stacking_env_cls()
-    with pytest.raises(ValueError, match="empty"):
+    with pytest.raises(ValueError, match="^cannot sample from an empty replay buffer$"):
         ReplayBuffer(ObsSpec.from_space(env.observation_space), 2, 10).sample(4)
 
 
@@ -417,3 +417,64 @@ def test_checkpoints_of_another_layout_are_refused(stacking_env_cls):
     other = ObsSpec.from_space(stacking_env_cls(size=9).observation_space)
     with pytest.raises(ValueError, match=r"replay array frames/\w+: saved shape \(6, 8, 8\) does not fit \(31, 9, 9\)"):
         ReplayBuffer(other, 2, 20).load_state_dict(state)
+
+
+# --- the per-stream bookkeeping: defaults, episode ends and starts, checkpoints from before streams ------
+
+def _stacked(stacking_env_cls, n_step=2, capacity=20):
+    env = stacking_env_cls(episode_len=5)
+    return env, ReplayBuffer(ObsSpec.from_space(env.observation_space), 2, capacity, n_step=n_step)
+
+
+def _step(env, obs):
+    nxt, r, term, trunc, _ = env.step(np.zeros(2, np.float32))
+    return nxt, r, term, trunc
+
+
+def test_the_n_step_setting_is_checked_and_gamma_and_stream_have_their_documented_defaults(stacking_env_cls):
+    env, buf = _stacked(stacking_env_cls)
+    with pytest.raises(ValueError, match=r"^replay n_step must be >= 1, got 0$"):
+        ReplayBuffer(buf.spec, 2, 10, n_step=0)
+    assert buf.gamma == 0.99
+    obs, _ = env.reset(seed=0)
+    nxt, r, *_ = _step(env, obs)
+    buf.add(obs, np.zeros(2, np.float32), r, nxt, False, False)  # no stream named: stream 0
+    state = buf.state_dict()
+    assert state["last"] == {0: 0} and list(state["open"]) == [0]
+
+
+def test_an_episode_end_closes_its_streams_tail_and_a_first_step_forgets_it(stacking_env_cls):
+    env, buf = _stacked(stacking_env_cls)
+    obs, _ = env.reset(seed=0)
+    nxt, r, *_ = _step(env, obs)
+    buf.add(obs, np.zeros(2, np.float32), r, nxt, False, False, stream=3, first=True)  # a fresh stream
+    buf.add(nxt, np.zeros(2, np.float32), r, nxt, True, False, stream=3)  # ends the episode
+    assert 3 not in buf.state_dict()["open"] and 3 not in buf.state_dict()["last"]
+    # a first step on a stream whose episode is in progress: its frames are not reused from that episode
+    grown = {}
+    for first in (False, True):
+        env, buf = _stacked(stacking_env_cls)
+        obs, _ = env.reset(seed=1)
+        nxt, r, *_ = _step(env, obs)
+        buf.add(obs, np.zeros(2, np.float32), r, nxt, False, False, stream=5)
+        frames = buf.state_dict()["fcount"]
+        buf.add(nxt, np.zeros(2, np.float32), r, nxt, False, False, stream=5, first=first)
+        grown[first] = buf.state_dict()["fcount"] - frames
+        assert buf.state_dict()["last"] == {5: 1}
+    assert grown[False] == 0 and grown[True] > 0  # continued: every frame shared; first: stored afresh
+
+
+@pytest.mark.parametrize("tails", ["list", None])
+def test_a_checkpoint_from_before_streams_loads_its_one_tail_as_stream_0(stacking_env_cls, tails):
+    env, buf = _stacked(stacking_env_cls, n_step=1)
+    obs, _ = env.reset(seed=0)
+    nxt, r, *_ = _step(env, obs)
+    buf.add(obs, np.zeros(2, np.float32), r, nxt, False, False)
+    state = buf.state_dict()
+    tail = state["open"][0]
+    state["open"] = list(tail) if tails == "list" else None  # the one-env format: a list, or no tail
+    del state["last"]  # it had no successor bookkeeping either
+    other = _stacked(stacking_env_cls, n_step=1)[1]
+    other.load_state_dict(state)
+    assert other.state_dict()["open"] == ({0: list(tail)} if tails == "list" else {})
+    assert other.state_dict()["last"] == {}
