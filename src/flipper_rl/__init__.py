@@ -6,14 +6,34 @@ Importing the package registers ``flipper_rl/FlipperStairs-v0`` (a flight up, 15
 The registration waits for Gymnasium: done at once if it is imported already, else as soon as
 anything imports it, before that import returns. Importing Gymnasium (and NumPy with it) takes
 about half the start-up of ``flipper-rl --help``, which needs neither.
+
+On Linux without a display (no ``DISPLAY`` / ``WAYLAND_DISPLAY``) and without ``MUJOCO_GL``, importing
+the package sets ``MUJOCO_GL=egl``: MuJoCo picks its OpenGL backend once, when it is first imported,
+and its default (GLFW) cannot render without a display. A ``MUJOCO_GL`` already set is kept.
 """
 
 from __future__ import annotations
 
 import importlib.abc
 import importlib.util
+import os
 import sys
 from typing import Any
+
+
+def _default_gl() -> None:
+    """Set ``MUJOCO_GL=egl`` where GLFW cannot work (headless Linux) and the user has chosen nothing.
+
+    Here, before any module of the package imports ``mujoco``: MuJoCo reads the variable on import,
+    so setting it later (when a renderer is made) comes too late. With a display GLFW is kept, and
+    EGL does not exist off Linux.
+    """
+    headless = not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    if sys.platform.startswith("linux") and headless and "MUJOCO_GL" not in os.environ:
+        os.environ["MUJOCO_GL"] = "egl"
+
+
+_default_gl()
 
 __version__ = "0.1.0"
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -142,7 +141,6 @@ def video(
     speedup: Annotated[int, typer.Option(min=1, max=64, help="Play N times faster (every N-th frame).")] = 1,
 ) -> None:
     """Write a video of one episode: chase camera with both depth images beside it."""
-    os.environ.setdefault("MUJOCO_GL", "egl")
     from flipper_rl.control.video import record_episode
 
     env_id, terrain_kwargs = _terrain(terrain, rise_m, tread_m, num_steps, friction)

@@ -73,7 +73,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         progress: Annotated[bool, typer.Option(help="Show the progress bar.")] = True,
     ) -> None:
         """Train an agent (DDPG as in Paolo, Tai & Liu 2017; DAgger with --preset climb; ...)."""
-        from flipper_rl.storage import CheckpointError
+        from flipper_rl.storage import CheckpointError, StorageError
         from flipper_rl.training.run import train
 
         if out is None and resume is None:
@@ -83,7 +83,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         try:
             cfg = build_train_config(preset, algo, net, total_steps, seed, env, set_ or [], resume)
             summary = train(cfg, resume or out, resume=resume is not None, progress=progress)
-        except (ValueError, CheckpointError, FileExistsError) as exc:
+        except (ValueError, CheckpointError, FileExistsError, StorageError) as exc:
             fail(str(exc))
         typer.echo(summary.pop("note"), err=True)
         summary["last_eval"] = None if summary["last_eval"] is None else {
@@ -97,11 +97,12 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         out: Annotated[Path, typer.Option(help="Output PNG.")],
     ) -> None:
         """Critic loss / Q value (paper figs 4-5), episode return and success per run, seeds as mean and band."""
+        from flipper_rl.storage import StorageError
         from flipper_rl.training.plot import plot_runs
 
         try:
             typer.echo(str(plot_runs(runs, out)))
-        except (FileNotFoundError, ValueError) as exc:
+        except (FileNotFoundError, ValueError, StorageError) as exc:
             fail(str(exc))
 
     @app.command("curves")
@@ -111,11 +112,12 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         metric: Annotated[list[str] | None, typer.Option(help="eval/* metric (repeatable).")] = None,
     ) -> None:
         """Learning curves: evaluation metrics against env steps and wall-clock, seeds as mean and band."""
+        from flipper_rl.storage import StorageError
         from flipper_rl.training.curves import plot_curves
 
         try:
             typer.echo(str(plot_curves(runs, out, metric or ("eval/success_rate", "eval/return"))))
-        except (FileNotFoundError, ValueError) as exc:
+        except (FileNotFoundError, ValueError, StorageError) as exc:
             fail(str(exc))
 
     @app.command("sweep")
@@ -126,14 +128,18 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
     ) -> None:
         """Run a grid of training runs as Ray tasks; restarted, it skips done runs and resumes the rest."""
-        from flipper_rl.training.sweep import load_sweep, run_sweep
+        from flipper_rl.storage import StorageError
+        from flipper_rl.training.sweep import run_sweep
+        from flipper_rl.training.sweep_spec import load_sweep
 
         try:
             sweep = load_sweep(spec, out)
         except (FileNotFoundError, ValueError) as exc:
             fail(str(exc))
-        out.mkdir(parents=True, exist_ok=True)
-        statuses = run_sweep(sweep, address, progress)
+        try:
+            statuses = run_sweep(sweep, address, progress)
+        except (ValueError, StorageError) as exc:  # e.g. a run asking more CPUs than a local Ray has
+            fail(str(exc))
         for status in statuses:
             typer.echo(f"{status['run']}: {status['status']}")
         failed = [s["run"] for s in statuses if s["status"].startswith("failed")]
@@ -147,16 +153,16 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         figure: Annotated[Path | None, typer.Option(help="Learning-curve figure (PNG).")] = None,
     ) -> None:
         """A sweep's Markdown table (final evaluations, steps and wall-clock to 0.95) and its curves."""
+        from flipper_rl.storage import StorageError, write_text
         from flipper_rl.training.report import report
 
         try:
             table = report(sweep_dir, figure)
-        except (FileNotFoundError, ValueError) as exc:
+            if out is not None:
+                write_text(out, table + "\n", "table")
+        except (FileNotFoundError, ValueError, StorageError) as exc:
             fail(str(exc))
         typer.echo(table)
-        if out is not None:
-            out.parent.mkdir(parents=True, exist_ok=True)
-            out.write_text(table + "\n")
 
     @bench_app.command("update")
     def bench_update_cmd(

@@ -10,6 +10,7 @@ import numpy as np
 
 from flipper_rl import ENV_ID
 from flipper_rl.control.evaluation import EpisodeResult, run_episode
+from flipper_rl.storage import atomic_path
 from flipper_rl.validation import check_number
 
 
@@ -24,6 +25,7 @@ def record_episode(controller, out_path: str | Path, seed: int = 0, env_kwargs: 
     Raises:
         ValueError: Before any simulation, when ``out_path`` has another suffix or cannot be
             written (naming the path and the OS's reason), or an env argument is bad.
+        StorageError: Writing the video failed after all (a full disk), naming the path and the reason.
     """
     out_path = Path(out_path)
     if out_path.suffix.lower() not in (".mp4", ".gif"):
@@ -47,12 +49,15 @@ def record_episode(controller, out_path: str | Path, seed: int = 0, env_kwargs: 
     base.substep_hook = grab
     result = run_episode(env, controller, seed)
     env.close()
-    if out_path.suffix.lower() == ".gif":
-        imageio.mimsave(out_path, frames[:: 2 * speedup], duration=2 / fps, loop=0)
-    else:
-        # Width and height must be even for H.264; 640 + panel width is made even here.
-        frames = [f[: f.shape[0] // 2 * 2, : f.shape[1] // 2 * 2] for f in frames[::speedup]]
-        imageio.mimsave(out_path, frames, fps=fps, codec="libx264", quality=7, macro_block_size=1)
+    # Written beside the output and moved over it at the end: a failure (a full disk) leaves the
+    # previous video, not a truncated one, and no temporary file.
+    with atomic_path(out_path, "video", keep_suffix=True) as tmp:
+        if out_path.suffix.lower() == ".gif":
+            imageio.mimsave(tmp, frames[:: 2 * speedup], duration=2 / fps, loop=0)
+        else:
+            # Width and height must be even for H.264; 640 + panel width is made even here.
+            frames = [f[: f.shape[0] // 2 * 2, : f.shape[1] // 2 * 2] for f in frames[::speedup]]
+            imageio.mimsave(tmp, frames, fps=fps, codec="libx264", quality=7, macro_block_size=1)
     return result
 
 

@@ -2,21 +2,18 @@
 
 Training never renders (depth comes from ray casting); this module is only
 for ``render_mode``, videos and docs. MuJoCo's renderer needs an OpenGL
-context: headless, set MUJOCO_GL=egl (or osmesa). The renderer is created on
+context: headless, MUJOCO_GL=egl (or osmesa), which importing :mod:`flipper_rl` sets
+on a headless Linux machine where it is unset. The renderer is created on
 first use, so environments that never render never need OpenGL.
 """
 
 from __future__ import annotations
-
-import os
 
 import matplotlib
 import mujoco
 import numpy as np
 
 from flipper_rl.depth_codec import DEPTH_MAX_M
-
-os.environ.setdefault("MUJOCO_GL", "egl")
 
 
 def depth_to_rgb(depth_m: np.ndarray, scale: int = 6) -> np.ndarray:

@@ -17,6 +17,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from flipper_rl.storage import save_figure
 from flipper_rl.training.logger import read_metrics
 
 SEED_SUFFIX = re.compile(r"[_-](s|seed)\d+$")
@@ -78,19 +79,30 @@ def band(xs: list[np.ndarray], ys: list[np.ndarray]) -> tuple[np.ndarray, np.nda
     return grid, np.nanmean(stack, 0), np.nanmin(stack, 0), np.nanmax(stack, 0)
 
 
+def runs_figure(run_dirs: Sequence[Path | str], figsize: tuple[float, float], what: str,
+                labels: Sequence[str] | None = None) -> tuple[dict[str, list[Path]], Figure]:
+    """The groups of ``run_dirs`` (:func:`group_runs`) and an empty figure to draw them on.
+
+    Raises:
+        ValueError: No run given (naming ``what`` asked for one), or labels of the wrong length.
+    """
+    if not run_dirs:
+        raise ValueError(f"{what} needs at least one run directory")
+    fig = Figure(figsize=figsize, layout="constrained")
+    FigureCanvasAgg(fig)
+    return group_runs(run_dirs, labels), fig
+
+
 def plot_curves(run_dirs: Sequence[Path | str], out_png: Path | str, metrics: Sequence[str] = (
         "eval/success_rate", "eval/return")) -> Path:
     """One row per metric, columns: against env steps, against wall-clock minutes.
 
     Raises:
         FileNotFoundError: A run directory without ``metrics.csv``.
+        StorageError: ``out_png`` cannot be written (naming it and the OS's reason).
         ValueError: No run given, or a run without the metric.
     """
-    if not run_dirs:
-        raise ValueError("plot_curves needs at least one run directory")
-    groups = group_runs(run_dirs)
-    fig = Figure(figsize=(12, 4 * len(metrics)), layout="constrained")
-    FigureCanvasAgg(fig)
+    groups, fig = runs_figure(run_dirs, (12, 4 * len(metrics)), "plot_curves")
     axes = np.atleast_2d(fig.subplots(len(metrics), 2))
     for row, metric in enumerate(metrics):
         for i, (name, runs) in enumerate(groups.items()):
@@ -113,7 +125,4 @@ def plot_curves(run_dirs: Sequence[Path | str], out_png: Path | str, metrics: Se
             ax.grid(alpha=0.3)
             if ax.get_legend_handles_labels()[0]:
                 ax.legend(fontsize=8)
-    out = Path(out_png)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    return out
+    return save_figure(fig, out_png, dpi=110)

@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from flipper_rl.storage import atomic_write_bytes
+from flipper_rl.storage import METRICS, TENSORBOARD, atomic_write_bytes, writing
 
-CSV_NAME = "metrics.csv"
+CSV_NAME = METRICS
 HEADER = ["step", "key", "value", "wall_time"]
 RENAMED = {"losses/critic": "train/critic_loss", "losses/actor": "train/actor_loss",
            "losses/q_mean": "train/q_mean", "losses/bc": "train/bc_loss",
@@ -40,37 +40,55 @@ class RunLogger:
 
     def __init__(self, run_dir: Path, resume_step: int | None = None,
                  tensorboard: bool = True) -> None:
-        Path(run_dir).mkdir(parents=True, exist_ok=True)
         self.path = Path(run_dir) / CSV_NAME
-        if resume_step is not None and self.path.exists():
-            _truncate_csv(self.path, resume_step)
-        new = not self.path.exists()
-        self._file = open(self.path, "a", newline="")  # closed in close()
-        self._csv = csv.writer(self._file, lineterminator="\n")
-        if new:
-            self._csv.writerow(HEADER)
+        with writing(self.path, "log"):
+            Path(run_dir).mkdir(parents=True, exist_ok=True)
+            if resume_step is not None and self.path.exists():
+                _truncate_csv(self.path, resume_step)
+            new = not self.path.exists()
+            self._file = open(self.path, "a", newline="")  # closed in close()
+            self._csv = csv.writer(self._file, lineterminator="\n")
+            if new:
+                self._csv.writerow(HEADER)
         self.tb = None
         if tensorboard:
             from torch.utils.tensorboard import SummaryWriter  # slow import: only when used
 
             purge = None if resume_step is None else resume_step + 1
-            self.tb = SummaryWriter(str(Path(run_dir) / "tb"), purge_step=purge, flush_secs=10)
+            try:
+                with writing(Path(run_dir) / TENSORBOARD, "TensorBoard log"):
+                    self.tb = SummaryWriter(str(Path(run_dir) / TENSORBOARD), purge_step=purge, flush_secs=10)
+            except BaseException:
+                self._file.close()
+                raise
 
     def log(self, step: int, scalars: dict[str, float]) -> None:
-        """Record ``scalars`` at env step ``step`` (non-finite values are kept in the CSV)."""
+        """Record ``scalars`` at env step ``step`` (non-finite values are kept in the CSV).
+
+        Raises:
+            StorageError: The OS refused the write (a full disk, ...).
+        """
         now = time.time()
-        for key, value in scalars.items():
-            value = float(value)
-            self._csv.writerow([step, key, repr(value), f"{now:.3f}"])
-            if self.tb is not None and math.isfinite(value):
-                self.tb.add_scalar(key, value, step)
-        self._file.flush()
+        with writing(self.path, "log"):
+            for key, value in scalars.items():
+                value = float(value)
+                self._csv.writerow([step, key, repr(value), f"{now:.3f}"])
+                if self.tb is not None and math.isfinite(value):
+                    self.tb.add_scalar(key, value, step)
+            self._file.flush()
 
     def close(self) -> None:
-        """Flush and close both outputs."""
-        self._file.close()
-        if self.tb is not None:
-            self.tb.close()
+        """Flush and close both outputs.
+
+        Raises:
+            StorageError: The OS refused the last rows (a full disk, ...).
+        """
+        try:
+            with writing(self.path, "log"):
+                self._file.close()
+        finally:
+            if self.tb is not None:
+                self.tb.close()
 
 
 def _parse(row: list[str]) -> tuple[int, str, float] | None:

@@ -11,10 +11,9 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 
-from flipper_rl.training.curves import band, group_runs, group_style
+from flipper_rl.storage import save_figure
+from flipper_rl.training.curves import band, group_style, runs_figure
 from flipper_rl.training.logger import read_metrics
 
 PANELS = (
@@ -57,13 +56,10 @@ def plot_runs(run_dirs: Sequence[Path | str], out_png: Path | str,
 
     Raises:
         FileNotFoundError: A run directory without ``metrics.csv``.
+        StorageError: ``out_png`` cannot be written (naming it and the OS's reason).
         ValueError: No run given, or labels of the wrong length.
     """
-    if not run_dirs:
-        raise ValueError("plot_runs needs at least one run directory")
-    groups = group_runs(run_dirs, labels)
-    fig = Figure(figsize=(12, 8), layout="constrained")
-    FigureCanvasAgg(fig)
+    groups, fig = runs_figure(run_dirs, (12, 8), "plot_runs", labels)
     axes = fig.subplots(2, 2).ravel()
     for i, (label, runs) in enumerate(groups.items()):
         all_metrics = [read_metrics(run) for run in runs]
@@ -97,7 +93,4 @@ def plot_runs(run_dirs: Sequence[Path | str], out_png: Path | str,
             ax.legend(fontsize=8)
         else:
             ax.text(0.5, 0.5, "no data", ha="center", va="center", transform=ax.transAxes)
-    out = Path(out_png)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    return out
+    return save_figure(fig, out_png, dpi=110)

@@ -8,11 +8,16 @@ wall-clock (mean over seeds, and the lowest-highest seed; time to goal over the 
 reached it, "-" if none did). The figure is the learning
 curves of every group (:func:`~flipper_rl.training.curves.plot_curves`); a run that has not
 evaluated yet is left out of it, and a line under the table names it.
+
+A result file that cannot be read (a ``final_eval.json`` truncated or of another shape, a
+``metrics.csv`` that is not text) is skipped with a one-line warning on stderr naming it: its run
+counts as not done (or as not evaluated), and the rest of the sweep is tabulated.
 """
 
 from __future__ import annotations
 
-import json
+import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +25,7 @@ import numpy as np
 
 from flipper_rl.training.curves import group_name, plot_curves
 from flipper_rl.training.logger import read_metrics
-from flipper_rl.training.sweep import FINAL_EVAL
+from flipper_rl.training.sweep import read_final_eval
 
 TARGET = 0.95
 """Success rate whose first crossing the table reports."""
@@ -53,14 +58,31 @@ def _spread(values: list[float], fmt: str) -> str:
     return f"{fmt.format(np.mean(values))} ({fmt.format(min(values))}-{fmt.format(max(values))})"
 
 
-def collect(sweep_dir: Path) -> dict[str, list[dict[str, Any]]]:
+def print_warning(message: str) -> None:
+    """The warning line of a result file skipped (stderr: the table on stdout stays a table)."""
+    print(f"warning: {message}", file=sys.stderr)
+
+
+def collect(sweep_dir: Path, warn: Callable[[str], None] = print_warning) -> dict[str, list[dict[str, Any]]]:
     """Every run directory of the sweep, grouped by setting: its final evaluation (or None), its
-    first reach of the target (or None) and the metric keys it has logged (each log read once)."""
+    first reach of the target (or None) and the metric keys it has logged (each log read once).
+
+    A result file that cannot be read is passed over as if absent, with a ``warn`` line naming it.
+    """
     groups: dict[str, list[dict[str, Any]]] = {}
     for run in sorted(p for p in Path(sweep_dir).iterdir()
                       if (p / "config.json").is_file() or (p / "sb3_config.json").is_file()):
-        final = json.loads((run / FINAL_EVAL).read_text()) if (run / FINAL_EVAL).is_file() else None
-        metrics = read_metrics(run) if (run / "metrics.csv").is_file() else {}
+        try:
+            final = read_final_eval(run)
+        except ValueError as exc:
+            warn(f"{exc}; skipped: {run.name} counts as not done")
+            final = None
+        try:
+            metrics = read_metrics(run) if (run / "metrics.csv").is_file() else {}
+        except (OSError, ValueError) as exc:  # ValueError: UnicodeDecodeError of a file that is not text
+            warn(f"{run / 'metrics.csv'}: cannot be read ({' '.join(str(exc).split())}); skipped: {run.name} "
+                 "has no curve")
+            metrics = {}
         groups.setdefault(group_name(run), []).append({"dir": run, "final": final, "reach": first_reach(metrics),
                                                        "logged": set(metrics)})
     return groups
@@ -71,7 +93,10 @@ def report(sweep_dir: Path | str, figure: Path | str | None = None) -> str:
 
     Raises:
         ValueError: A directory with no run in it.
+        FileNotFoundError: No directory there.
     """
+    if not Path(sweep_dir).is_dir():
+        raise FileNotFoundError(f"{sweep_dir}: no such directory")
     groups = collect(Path(sweep_dir))
     if not groups:
         raise ValueError(f"{sweep_dir} holds no run directory (none has a config.json)")

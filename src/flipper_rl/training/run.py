@@ -32,20 +32,12 @@ from flipper_rl.agents.policies.actor import PolicyController, env_action_fn
 from flipper_rl.agents.protocol import Agent
 from flipper_rl.agents.registry import algorithm
 from flipper_rl.control.evaluation import FLIP_KEYS, SUCCESS_KEYS, evaluate_env, info_flag
-from flipper_rl.storage import (
-    BEST,
-    CONFIG,
-    EVALS,
-    LAST,
-    SUMMARY,
-    save_checkpoint,
-    write_json,
-)
+from flipper_rl.storage import BEST, EVALS, LAST, SUMMARY, save_checkpoint, write_json, writing
 from flipper_rl.training.collect import SingleEnv, VectorEnvs
 from flipper_rl.training.config import RunConfig
 from flipper_rl.training.envs import make_env
 from flipper_rl.training.logger import RunLogger
-from flipper_rl.training.rundir import open_run_dir
+from flipper_rl.training.rundir import RunDirLock, claim_run_dir, open_run_dir
 from flipper_rl.training.state import RunState, last_checkpoint, restore
 
 
@@ -91,23 +83,29 @@ def train(cfg: RunConfig, out_dir: Path | str, resume: bool = False, progress: b
 
     Raises:
         CheckpointError: ``resume`` of a directory with nothing to resume, or a corrupt checkpoint.
-        FileExistsError: ``out_dir`` already holds a run and ``resume`` is False.
+        RunDirError: ``out_dir`` already holds a run (of any kind) and ``resume`` is False, holds
+            another kind of run, or another process is training it (a ``FileExistsError``).
+        StorageError: The OS refused a write (a full disk, ...), naming the file.
         ValueError: A resume config that changes fixed fields; a config the env or agent refuses.
     """
     out = Path(out_dir)
     _, agent_cls = algorithm(cfg.algo)
     if cfg.loop.total_steps is None and not agent_cls.ends_itself:
         raise ValueError(f"total_steps=None: {cfg.algo} runs until total_steps; give a number")
-    ckpt, note = open_run_dir(cfg, out, resume)
-    out.mkdir(parents=True, exist_ok=True)
-    write_json(out / CONFIG, cfg.to_json())
-    run = Run(cfg, out, agent_cls, ckpt)
-    try:
-        if run.state.finished and run.done():
-            return {**run.summary(), "note": f"{out} is already complete at step {run.state.step}; nothing to do"}
-        run.loop(progress)
-    finally:
-        run.close()
+    with RunDirLock(out) as lock:
+        if resume and out.is_dir():
+            lock.acquire()  # before reading: a live run's files are its own
+        ckpt, note = open_run_dir(cfg, out, resume)
+        # The envs (training and evaluation) and the agent are built before any file is written:
+        # a request one of them refuses leaves the directory as it was.
+        run = Run(cfg, out, agent_cls, ckpt)
+        try:
+            claim_run_dir(cfg, out, lock, resume, ckpt)
+            if run.state.finished and run.done():
+                return {**run.summary(), "note": f"{out} is already complete at step {run.state.step}; nothing to do"}
+            run.loop(progress)
+        finally:
+            run.close()
     return {**run.summary(), "note": note}
 
 
@@ -116,15 +114,28 @@ class Run:
 
     Args:
         cfg: Run configuration.
-        out: Run directory (exists, with its ``config.json``).
+        out: Run directory (written only once the run is claimed: :func:`~flipper_rl.training.rundir.claim_run_dir`).
         agent_cls: The algorithm's agent class.
         ckpt: The ``last.pt`` contents to continue from, or None to start at step 0.
     """
 
     def __init__(self, cfg: RunConfig, out: Path, agent_cls: type, ckpt: dict[str, Any] | None) -> None:
         self.cfg, self.out = cfg, out
+        self.logger: RunLogger | None = None
+        self.collector, self.eval_env = None, None
+        self.env = make_env(cfg.env)
+        try:
+            # Built now, not at the first evaluation: eval_env_kwargs the env refuses are a refusal of
+            # the request, before the run has written anything, not a crash after its first steps.
+            self.eval_env = make_env(cfg.env, evaluation=True)
+            self._build(agent_cls, ckpt)
+        except BaseException:
+            self.close()
+            raise
+
+    def _build(self, agent_cls: type, ckpt: dict[str, Any] | None) -> None:
+        cfg = self.cfg
         torch_ss, env_ss, agent_ss = np.random.SeedSequence(cfg.loop.seed).spawn(3)
-        self.env, self.eval_env, self.collector = make_env(cfg.env), None, None
         self.spec = ObsSpec.from_space(self.env.observation_space)
         self.to_env = env_action_fn(self.env.action_space)
         # auto = 1 thread: a 2nd thread speeds conv updates 1.6x on an idle 2-core machine but
@@ -139,7 +150,6 @@ class Run:
             self.state = restore(ckpt, self.agent, self.rng)
         self.resumed = ckpt is not None
         self._curriculum_ckpt = ckpt.get("curriculum") if ckpt is not None else None
-        self.logger: RunLogger | None = None
         self.session_t0, self.wall_at_start = time.monotonic(), self.state.wall_s
         self.last_save_t = time.monotonic()
         self.window = _Window()
@@ -240,7 +250,6 @@ class Run:
     def evaluate(self) -> None:
         """Score the deterministic policy on the eval env; log it, snapshot it, keep the best."""
         cfg, state = self.cfg, self.state
-        self.eval_env = self.eval_env or make_env(cfg.env, evaluation=True)
         self._clock()
         deployed = self.policy()
         result, _ = evaluate_env(self.eval_env, PolicyController(deployed), cfg.loop.eval_episodes,
@@ -255,7 +264,8 @@ class Run:
         state.last_eval, state.last_eval_step = result, state.step
         payload = {"policy": deployed.to_payload(), "eval": result, "step": state.step,
                    "wall_s": state.wall_s, "episodes": state.episode}
-        (self.out / EVALS).mkdir(exist_ok=True)
+        with writing(self.out / EVALS, "evaluation snapshots"):
+            (self.out / EVALS).mkdir(exist_ok=True)
         save_checkpoint(self.out / EVALS / f"step_{state.step:09d}.pt", {"kind": "eval", **payload})
         key = [result["success_rate"] or 0.0, -(result["flip_rate"] or 0.0), result["mean_return"]]
         if state.best_key is None or key > state.best_key:
@@ -272,11 +282,13 @@ class Run:
         self.last_save_t = time.monotonic()
 
     def close(self) -> None:
-        if self.logger is not None:
-            self.logger.close()
-        (self.collector or self.env).close()
-        if self.eval_env is not None:
-            self.eval_env.close()
+        try:
+            if self.logger is not None:
+                self.logger.close()  # may fail (a full disk): the envs and their workers are closed anyway
+        finally:
+            (self.collector or self.env).close()
+            if self.eval_env is not None:
+                self.eval_env.close()
 
 
 def _finite(data: Any) -> Any:

@@ -24,13 +24,24 @@ from typing import Any
 
 import gymnasium as gym
 
-from flipper_rl.storage import write_json
+from flipper_rl.storage import (
+    SB3_CONFIG,
+    SB3_MODEL,
+    SB3_REPLAY,
+    SB3_STATE,
+    RunDirError,
+    atomic_path,
+    write_json,
+    writing,
+)
+from flipper_rl.training.rundir import RunDirLock, check_run_dir, clear_run, create_exclusive
 from flipper_rl.validation import bounds, check_choice, validate_fields
 
-SB3_CONFIG = "sb3_config.json"
-MODEL = "model.zip"
-REPLAY = "replay.pkl"
+MODEL = SB3_MODEL
+REPLAY = SB3_REPLAY
 ALGOS = ("PPO", "SAC", "TD3")
+RESUME_MAY_CHANGE = ("total_steps", "eval_every", "eval_episodes", "torch_threads")
+"""Fields a continued baseline run may change (a longer run, another evaluation schedule)."""
 
 
 @dataclass
@@ -102,22 +113,71 @@ def _model(cfg: SB3Config, env: gym.Env, out: Path):
     return cls(policy, env, seed=cfg.seed, policy_kwargs=policy_kwargs, device="cpu", verbose=0, **extra)
 
 
+def _claim(cfg: SB3Config, out: Path, lock: RunDirLock) -> None:
+    """Take ``out`` for ``cfg``'s run: a new one, the same run continued, or one that never saved a model
+    started again (with ``cfg``, which may differ); anything else there is refused.
+
+    Raises:
+        RunDirError: ``out`` holds another kind of run, this kind with another config and a model,
+            or another process is training it.
+        StorageError: The OS refused a write.
+    """
+    config = json.loads(json.dumps({"kind": "sb3", **asdict(cfg)}))  # tuples as the saved file has them: lists
+    with writing(out, "run directory"):
+        out.mkdir(parents=True, exist_ok=True)
+    lock.acquire()
+    held = check_run_dir(out, SB3_CONFIG)
+    if not held:
+        create_exclusive(out / SB3_CONFIG, json.dumps(config, indent=2).encode() + b"\n", "run config")
+        return
+    if SB3_MODEL in held:
+        with writing(out / SB3_CONFIG, "run config"):
+            saved = json.loads((out / SB3_CONFIG).read_text())
+        diff = sorted(k for k in {*saved, *config} if saved.get(k) != config.get(k) and k not in RESUME_MAY_CHANGE)
+        if diff:
+            raise RunDirError(f"{out} already holds an SB3 baseline run with another config ({', '.join(diff)} "
+                              f"differ; only {', '.join(RESUME_MAY_CHANGE)} may change); pick a new directory")
+    else:  # killed before its first model: nothing to continue, and its logs would mix with the new ones
+        clear_run(out, keep=(SB3_CONFIG,))
+    write_json(out / SB3_CONFIG, config)
+
+
 def train_sb3(cfg: SB3Config, out: Path | str, progress: bool = False) -> dict[str, Any]:
-    """Train (or continue) an SB3 baseline in ``out``; returns ``steps``, ``wall_s``, ``last_eval``."""
+    """Train (or continue) an SB3 baseline in ``out``; returns ``steps``, ``wall_s``, ``last_eval``.
+
+    Raises:
+        RunDirError: ``out`` holds another run (see :func:`~flipper_rl.training.rundir.check_run_dir`).
+        StorageError: The OS refused a write (a full disk, ...), naming the file.
+        ValueError: Env arguments the env refuses (before anything is written).
+    """
     import torch
+
+    out = Path(out)
+    check_run_dir(out, SB3_CONFIG)  # refused before the envs are built; claimed once they are
+    torch.set_num_threads(cfg.torch_threads)
+    # Both envs first: env arguments either refuses are a refusal of the request, before any file is written.
+    env = gym.make(cfg.env_id, **cfg.env_kwargs)
+    eval_env = None
+    try:
+        eval_env = gym.make(cfg.env_id, **{**cfg.env_kwargs, **cfg.eval_env_kwargs})
+        with RunDirLock(out) as lock:
+            _claim(cfg, out, lock)
+            return _learn(cfg, out, env, eval_env, progress)
+    finally:
+        env.close()
+        if eval_env is not None:
+            eval_env.close()
+
+
+def _learn(cfg: SB3Config, out: Path, env: gym.Env, eval_env: gym.Env, progress: bool) -> dict[str, Any]:
+    """The training of :func:`train_sb3` in its claimed directory: from its model, or from scratch."""
     from stable_baselines3.common.callbacks import BaseCallback
 
     from flipper_rl.control.evaluation import evaluate_env
     from flipper_rl.training.logger import RunLogger
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    write_json(out / SB3_CONFIG, {"kind": "sb3", **asdict(cfg)})
-    torch.set_num_threads(cfg.torch_threads)
-    env = gym.make(cfg.env_id, **cfg.env_kwargs)
-    eval_env = gym.make(cfg.env_id, **{**cfg.env_kwargs, **cfg.eval_env_kwargs})
     model = _model(cfg, env, out)
-    state_path = out / "sb3_state.json"
+    state_path = out / SB3_STATE
     state = json.loads(state_path.read_text()) if state_path.is_file() else {"wall_s": 0.0, "last_eval": None}
     start_step = int(model.num_timesteps)
     logger = RunLogger(out, resume_step=start_step if start_step else None)
@@ -131,9 +191,12 @@ def train_sb3(cfg: SB3Config, out: Path | str, progress: bool = False) -> dict[s
             if result[key] is not None:
                 row[f"eval/{name}"] = result[key]
         logger.log(step, row)
-        model.save(out / MODEL)
+        # beside the file, then moved over it: a kill or a full disk mid-save keeps the previous model
+        with atomic_path(out / MODEL, "model", keep_suffix=True) as tmp:
+            model.save(tmp)
         if cfg.algo != "PPO":
-            model.save_replay_buffer(out / REPLAY)
+            with atomic_path(out / REPLAY, "replay buffer", keep_suffix=True) as tmp:
+                model.save_replay_buffer(tmp)
         write_json(state_path, {"wall_s": wall, "last_eval": result, "step": step})
 
     class EveryN(BaseCallback):
@@ -150,8 +213,6 @@ def train_sb3(cfg: SB3Config, out: Path | str, progress: bool = False) -> dict[s
                 evaluate_and_save(int(model.num_timesteps))
     finally:
         logger.close()
-        env.close()
-        eval_env.close()
     state = json.loads(state_path.read_text())
     return {"algo": f"sb3-{cfg.algo.lower()}", "steps": int(model.num_timesteps), "wall_s": round(state["wall_s"], 1),
             "last_eval": state["last_eval"], "model": SB3Controller(model)}
