@@ -149,7 +149,9 @@ def test_dagger_run_resume_continues_and_missing_checkpoint_errors(tmp_path):
     with pytest.raises(CheckpointError, match="neither"):
         train(make_config("climb", sets=sets), tmp_path / "nothing", resume=True, progress=False)
     with pytest.raises(ValueError, match="dagger needs"):
-        train(make_config("climb", sets=["env_id=Pendulum-v1", "env_kwargs={}"]), tmp_path / "pend", progress=False)
+        # the preset's evaluation terrain emptied too, so that the agent's own check is the one reached
+        cfg = make_config("climb", sets=["env_id=Pendulum-v1", "env_kwargs={}", "eval_env_kwargs={}"])
+        train(cfg, tmp_path / "pend", progress=False)
 
 
 def test_train_preset_climb_from_the_cli(tmp_path):
