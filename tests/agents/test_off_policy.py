@@ -110,13 +110,13 @@ def test_naf_asymmetric_head_reads_the_privileged_state_and_its_policy_does_not(
         assert PRIVILEGED_KEY not in {k.name for k in agent.policy().spec.keys}
 
 
-@pytest.mark.parametrize("algo", ["ddpg", "td3", "sac", "naf"])
-def test_augmentation_shifts_every_sampled_batch_from_the_agents_saved_generator(algo, monkeypatch):
+def _augmenting_agent(algo: str):
+    """An ``algo`` agent with DrQ shifts of 2 px on the synthetic depth env, 10 steps stored (one batch due)."""
     cfg = make_config(algo=algo, overrides=dict(
         env_id=SYNTH_ID, env_kwargs={"episode_len": 20, "size": 16}, total_steps=1, learning_starts=8,
         batch_size=4, buffer_size=50, conv_filters=(4,), hidden=(16,), vector_dim=8, augment_shift_px=2))
     env = make_env(cfg.env)
-    config_cls, agent_cls = algorithm(algo)
+    _, agent_cls = algorithm(algo)
     agent = agent_cls(cfg.agent, ObsSpec.from_space(env.observation_space), env.action_space,
                       np.random.SeedSequence(0), SYNTH_ID)
     obs, _ = env.reset(seed=0)
@@ -125,6 +125,12 @@ def test_augmentation_shifts_every_sampled_batch_from_the_agents_saved_generator
         agent.observe(Transition(obs, np.zeros(2, np.float32), r, nxt, term, trunc, info))
         obs = nxt
     env.close()
+    return cfg, agent, agent_cls
+
+
+@pytest.mark.parametrize("algo", ["ddpg", "td3", "sac", "naf"])
+def test_augmentation_shifts_every_sampled_batch_from_the_agents_saved_generator(algo, monkeypatch):
+    cfg, agent, agent_cls = _augmenting_agent(algo)
     seen = []
     monkeypatch.setattr(agent_cls, "gradient_step", lambda self, batch: seen.append(batch) or {})
     state = agent.state_dict()
@@ -193,19 +199,7 @@ def test_an_episode_starts_with_the_noise_reset_and_no_reset_options(algo, monke
 
 @pytest.mark.parametrize(("algo", "generator"), [("ddpg", "augment_gen"), ("td3", "smooth_gen"), ("sac", "gen")])
 def test_the_shifts_come_from_the_agents_own_generator_not_torchs_global_one(algo, generator, monkeypatch):
-    cfg = make_config(algo=algo, overrides=dict(
-        env_id=SYNTH_ID, env_kwargs={"episode_len": 20, "size": 16}, total_steps=1, learning_starts=8,
-        batch_size=4, buffer_size=50, conv_filters=(4,), hidden=(16,), vector_dim=8, augment_shift_px=2))
-    env = make_env(cfg.env)
-    _, agent_cls = algorithm(algo)
-    agent = agent_cls(cfg.agent, ObsSpec.from_space(env.observation_space), env.action_space,
-                      np.random.SeedSequence(0), SYNTH_ID)
-    obs, _ = env.reset(seed=0)
-    for _ in range(10):
-        nxt, r, term, trunc, info = env.step(env.action_space.sample())
-        agent.observe(Transition(obs, np.zeros(2, np.float32), r, nxt, term, trunc, info))
-        obs = nxt
-    env.close()
+    _, agent, agent_cls = _augmenting_agent(algo)
     monkeypatch.setattr(agent_cls, "gradient_step", lambda self, batch: {})
     before, global_before = getattr(agent, generator).get_state(), torch.get_rng_state()
     agent.update()

@@ -140,14 +140,12 @@ def _check_dir(run: SweepRun, cfg) -> None:
     if run.done:
         return
     if run.sb3 is not None:
-        from flipper_rl.integrations.sb3.baseline import RESUME_MAY_CHANGE
+        from flipper_rl.integrations.sb3.baseline import RESUME_MAY_CHANGE, resume_changes
 
         held = check_run_dir(run.out, SB3_CONFIG)
         saved = _saved(run.out / SB3_CONFIG, dict) if SB3_MODEL in held else None
-        config = json.loads(json.dumps({"kind": "sb3", **dataclasses.asdict(cfg)}))  # as the saved file has it
         # the rule train_sb3 applies to a directory with a model, before Ray has started
-        diff = sorted(k for k in {*saved, *config} if saved.get(k) != config.get(k)
-                      and k not in RESUME_MAY_CHANGE) if saved is not None else []
+        diff = resume_changes(saved, cfg) if saved is not None else []
         if diff:
             raise ValueError(f"{run.out} holds a model of another config ({', '.join(diff)} differ; only "
                              f"{', '.join(RESUME_MAY_CHANGE)} may change); allowed: the run's settings as they "

@@ -113,6 +113,18 @@ def _model(cfg: SB3Config, env: gym.Env, out: Path):
     return cls(policy, env, seed=cfg.seed, policy_kwargs=policy_kwargs, device="cpu", verbose=0, **extra)
 
 
+def saved_form(cfg: SB3Config) -> dict[str, Any]:
+    """``cfg`` as ``sb3_config.json`` holds it (tuples as lists, and its ``kind``)."""
+    return json.loads(json.dumps({"kind": "sb3", **asdict(cfg)}))
+
+
+def resume_changes(saved: dict[str, Any], cfg: SB3Config) -> list[str]:
+    """The fields in which ``cfg`` differs from a saved run's config beyond :data:`RESUME_MAY_CHANGE`
+    (none: ``cfg`` may continue that run)."""
+    config = saved_form(cfg)
+    return sorted(k for k in {*saved, *config} if saved.get(k) != config.get(k) and k not in RESUME_MAY_CHANGE)
+
+
 def _claim(cfg: SB3Config, out: Path, lock: RunDirLock) -> None:
     """Take ``out`` for ``cfg``'s run: a new one, the same run continued, or one that never saved a model
     started again (with ``cfg``, which may differ); anything else there is refused.
@@ -122,7 +134,7 @@ def _claim(cfg: SB3Config, out: Path, lock: RunDirLock) -> None:
             or another process is training it.
         StorageError: The OS refused a write.
     """
-    config = json.loads(json.dumps({"kind": "sb3", **asdict(cfg)}))  # tuples as the saved file has them: lists
+    config = saved_form(cfg)
     with writing(out, "run directory"):
         out.mkdir(parents=True, exist_ok=True)
     lock.acquire()
@@ -133,7 +145,7 @@ def _claim(cfg: SB3Config, out: Path, lock: RunDirLock) -> None:
     if SB3_MODEL in held:
         with writing(out / SB3_CONFIG, "run config"):
             saved = json.loads((out / SB3_CONFIG).read_text())
-        diff = sorted(k for k in {*saved, *config} if saved.get(k) != config.get(k) and k not in RESUME_MAY_CHANGE)
+        diff = resume_changes(saved, cfg)
         if diff:
             raise RunDirError(f"{out} already holds an SB3 baseline run with another config ({', '.join(diff)} "
                               f"differ; only {', '.join(RESUME_MAY_CHANGE)} may change); pick a new directory")
