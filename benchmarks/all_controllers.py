@@ -9,6 +9,11 @@ source says which): the reference and DAgger rows from `benchmarks/results_table
 terrains from their `flipper-rl eval --json` records (`docs/runs/finetune_tries/`), and the benchmark settings from the
 sweep's `final_eval.json` files (`docs/runs/future_work/`, mean over the seeds done). All are 100
 seeded episodes (seeds 0-99) per terrain.
+
+The comfort columns (ISO 2631-1 at the seat, docs/comfort.md) come from the committed robustness
+matrices named in ``COMFORT``: every controller whose weights are kept, on its own robot with a seat
+cushion at the 1.25 ms physics step where the seat's figures converge. Rows whose weights were not kept
+(the tries and the benchmark runs keep their records only) have none.
 """
 
 from __future__ import annotations
@@ -47,6 +52,39 @@ FINETUNE_ROWS = (  # (run, snapshot step, how it was made): fine-tuning tries sc
 )
 
 
+COMFORT = (  # (matrix under docs/, cell, the table's terrain); the first record of a controller wins
+    ("comfort/comfort-b-free-100", "standard_cushion", "standard"),
+    ("comfort/comfort-b-free-100", "heldout_cushion", "heldout"),
+    # the passenger controller runs on its own robot only: tracked-chair-cushion, 80 kg, flights up
+    ("comfort/comfort-chair-100", "heldout_80kg_cushion", "heldout"),
+)
+COMFORT_COLUMNS = ("standard a_v (m/s^2)", "heldout a_v (m/s^2)", "heldout VDV z (m/s^1.75)",
+                   "heldout peak jerk (m/s^3)", "heldout largest seat pitch (deg)")
+
+
+def comfort_records() -> dict[tuple[str, str], dict]:
+    """(controller as the matrix names it, terrain) -> its robustness record, over ``COMFORT``."""
+    out: dict[tuple[str, str], dict] = {}
+    for folder, cell, terrain in COMFORT:
+        for result in json.loads((DOCS / folder / "matrix.json").read_text())["results"]:
+            if result["cell"] == cell:
+                out.setdefault((result["controller"], terrain), result)
+    return out
+
+
+def _comfort_cells(names: list[str], records: dict[tuple[str, str], dict]) -> list[str]:
+    """The comfort columns of the controller known by any of ``names`` ("-" where none was measured)."""
+    def find(terrain: str) -> dict | None:
+        return next((records[(n, terrain)] for n in names if (n, terrain) in records), None)
+
+    def fmt(record: dict | None, key: str, spec: str) -> str:
+        return spec.format(record[key]) if record and record.get(key) is not None else "-"
+    standard, heldout = find("standard"), find("heldout")
+    return [fmt(standard, "mean_comfort_av_mps2", "{:.2f}"), fmt(heldout, "mean_comfort_av_mps2", "{:.2f}"),
+            fmt(heldout, "mean_comfort_vdv_z_mps175", "{:.1f}"), fmt(heldout, "mean_peak_jerk_mps3", "{:.0f}"),
+            fmt(heldout, "max_seat_pitch_deg", "{:.0f}")]
+
+
 def _cells(evals: list[dict]) -> list[str]:
     """success / flips / time / sq gyro of one terrain, as the mean over ``evals`` (seeds)."""
     def mean(key: str, fmt: str) -> str:
@@ -56,38 +94,44 @@ def _cells(evals: list[dict]) -> list[str]:
             mean("mean_sq_gyro", "{:.4f}")]
 
 
-def rows() -> list[tuple[str, str, str, list[dict], list[dict]]]:
-    """(controller, how it was made, source, standard evals, held-out evals) of every row."""
+def rows() -> list[tuple[str, str, str, list[dict], list[dict], list[str]]]:
+    """(controller, how it was made, source, standard evals, held-out evals, the names its comfort records
+    may have) of every row."""
     out = []
     for file, key, label, how in REFERENCE_ROWS:
         record = json.loads((DOCS / file).read_text())[key]
-        out.append((label, how, f"docs/{file}", [record["standard"]], [record["heldout"]]))
+        out.append((label, how, f"docs/{file}", [record["standard"]], [record["heldout"]], [label]))
     for card_path in sorted(CARDS.glob("*.json")):
         card = json.loads(card_path.read_text())
         names = ", ".join([card["name"], *card.get("aliases", [])])
         ev = card["eval"]
         how = card["algorithm"].split(";")[0].split(":")[0]
-        out.append((f"`{names}` (shipped)", how, f"pretrained/{card_path.name}", [ev["standard"]], [ev["heldout"]]))
+        out.append((f"`{names}` (shipped)", how, f"pretrained/{card_path.name}", [ev["standard"]], [ev["heldout"]],
+                    [card["name"], *card.get("aliases", [])]))
     for run, step, how in FINETUNE_ROWS:
         base = DOCS / "runs" / "finetune_tries" / run
         evals = [json.loads((base / f"eval_{step}_{t}.json").read_text()) for t in TERRAINS]
-        out.append((f"{run} step {step} (not shipped)", how, f"docs/runs/finetune_tries/{run}", [evals[0]], [evals[1]]))
+        out.append((f"{run} step {step} (not shipped)", how, f"docs/runs/finetune_tries/{run}", [evals[0]], [evals[1]],
+                    []))
     for name, runs in collect(DOCS / "runs" / "future_work").items():  # the benchmark report's grouping
         finals = [r["final"] for r in runs if r["final"]]
         if not finals:
             continue
         out.append((f"{name} (benchmark, {len(finals)} seed{'s' * (len(finals) > 1)})",
                     f"{finals[0]['algo']}, {finals[0]['steps']:,} env steps", "docs/runs/future_work",
-                    [f["eval"]["standard"] for f in finals], [f["eval"]["heldout"] for f in finals]))
+                    [f["eval"]["standard"] for f in finals], [f["eval"]["heldout"] for f in finals], []))
     return out
 
 
 def table() -> str:
     head = ["controller", "how it was made"] + [f"{t} {c}" for t in TERRAINS
-                                                for c in ("success", "flips", "time (s)", "sq gyro")] + ["source"]
+                                                for c in ("success", "flips", "time (s)", "sq gyro")]
+    head += [*COMFORT_COLUMNS, "source"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for label, how, source, standard, heldout in rows():
-        lines.append("| " + " | ".join([label, how, *_cells(standard), *_cells(heldout), source]) + " |")
+    records = comfort_records()
+    for label, how, source, standard, heldout, names in rows():
+        lines.append("| " + " | ".join([label, how, *_cells(standard), *_cells(heldout),
+                                        *_comfort_cells(names, records), source]) + " |")
     return "\n".join(lines)
 
 

@@ -26,10 +26,12 @@ from flipper_rl.sim.terrain.base import Feature, TerrainSpec
 from flipper_rl.sim.terrain.catalogue import (
     CURB_FRICTION,
     KINDS,
+    MIXTURES,
     RAMP_FRICTION_RATIO,
     RAMP_SLOPE_DEG,
     TERRAINS,
     random_curb,
+    random_flights,
     random_ramp,
     random_stairs_down,
     with_overrides,
@@ -173,6 +175,24 @@ def test_train_and_heldout_draw_from_opposite_cells(draw, colour):
     assert both == {0, 1}
 
 
+def _ascent_colour(spec: StairSpec) -> int:
+    return (_quarter(spec.rise_m, 0.12, 0.20) + _quarter(spec.tread_m, 0.25, 0.35)
+            + _quarter(spec.friction / (spec.rise_m / spec.tread_m), 1.08, 1.30)) % 2
+
+
+def test_flights_draw_up_and_down_each_from_its_split():
+    rng, colours = np.random.default_rng(0), {}
+    for split in ("train", "heldout"):
+        drawn = [random_flights(rng, split) for _ in range(60)]
+        kinds = [spec.kind for spec in drawn]
+        assert 20 <= kinds.count("stairs-up") <= 40 and set(kinds) == {"stairs-up", "stairs-down"}
+        # flights up and down share one checkerboard: a split is one colour of it, either way
+        colours[split] = {_ascent_colour(s) if s.kind == "stairs-up" else _descent_colour(s) for s in drawn}
+        assert len(colours[split]) == 1
+    assert colours["train"] != colours["heldout"]
+    assert TERRAINS["flights-heldout"].kind == "flights" and MIXTURES["flights"][0] is random_flights
+
+
 @settings(max_examples=25, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), name=st.sampled_from([n for n, e in TERRAINS.items() if e.random]))
 def test_every_random_terrain_is_valid_and_seeded(seed, name):
@@ -180,7 +200,7 @@ def test_every_random_terrain_is_valid_and_seeded(seed, name):
     a, b = entry.sample(np.random.default_rng(seed)), entry.sample(np.random.default_rng(seed))
     assert a == b
     assert a.kind in KINDS and a.goal_x > 0 and a.friction > 0
-    assert (entry.kind == "multi") or a.kind == entry.kind
+    assert a.kind in (MIXTURES[entry.kind][1] if entry.kind in MIXTURES else (entry.kind,))
     xml = a.mjcf()
     assert xml.count('name="goal"') == 1
     model = build_model(a)  # compiles (a 5 mm platform once did not)

@@ -443,3 +443,26 @@ def test_an_episode_at_a_coarse_physics_step_is_evaluated_without_comfort_figure
     result = run_episode(env, ScriptedController(), seed=0)
     assert result.comfort_av_mps2 is None and result.comfort_vdv_z_mps175 is None
     env.close()
+
+
+@settings(max_examples=50, deadline=None)
+@given(needs=st.dictionaries(st.sampled_from(["actions", "robot", "proprioception"]),
+                             st.sampled_from([True, "b-free", ("flippers", "speed"), ["flippers"]]), max_size=3),
+       given_kwargs=st.dictionaries(st.sampled_from(["actions", "robot", "terrain"]),
+                                    st.sampled_from([True, "b-free", ["flippers", "speed"], ("flippers",)]),
+                                    max_size=3))
+def test_with_needs_merges_agreeing_keywords_and_names_each_clash(needs, given_kwargs):
+    from flipper_rl.validation import with_needs
+
+    def plain(v):
+        return list(v) if isinstance(v, tuple | list) else v
+
+    clash = sorted(k for k in set(needs) & set(given_kwargs) if plain(needs[k]) != plain(given_kwargs[k]))
+    if clash:
+        with pytest.raises(ValueError) as err:
+            with_needs(needs, given_kwargs, "cell 'x'")
+        assert str(err.value).startswith("cell 'x' sets ") and all(f"{k}=" in str(err.value) for k in clash)
+        return
+    merged = with_needs(needs, given_kwargs)
+    assert set(merged) == set(needs) | set(given_kwargs)
+    assert all(plain(merged[k]) == plain(v) for d in (needs, given_kwargs) for k, v in d.items())

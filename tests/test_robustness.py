@@ -237,3 +237,41 @@ def test_cli_resumes_the_matrix_and_prints_json(base, tmp_path):
 def test_cli_errors(tmp_path, argv, message):
     result = CliRunner().invoke(_app(), ["robustness", "--out", str(tmp_path / "o"), *argv])
     assert result.exit_code == 2 and "error:" in result.output and message in result.output, result.output
+
+
+def _speed_policy(tmp_path: Path) -> Path:
+    """An untrained small actor saved as a checkpoint, trained (it says) with the speed action."""
+    import gymnasium as gym
+    import numpy as np
+    import torch
+
+    import flipper_rl
+    from flipper_rl.agents.net_config import NetConfig
+    from flipper_rl.agents.networks import build_actor
+    from flipper_rl.agents.obs import ObsSpec
+    from flipper_rl.agents.policies.actor import Policy
+    from flipper_rl.storage import save_checkpoint
+
+    env_kwargs = {"proprioception": True, "actions": ["flippers", "speed"]}
+    env = gym.make(flipper_rl.ENV_ID, **env_kwargs)
+    spec, space = ObsSpec.from_space(env.observation_space), env.action_space
+    env.close()
+    torch.manual_seed(0)
+    cfg = NetConfig(conv_filters=(4, 8), vector_dim=16, hidden=(32, 32))
+    policy = Policy(build_actor(spec, 3, cfg).eval(), spec, np.asarray(space.low), np.asarray(space.high), cfg,
+                    "td3", flipper_rl.ENV_ID, env_kwargs)
+    save_checkpoint(tmp_path / "speed.pt", {"kind": "policy", "policy": policy.to_payload()})
+    return tmp_path / "speed.pt"
+
+
+def test_a_cell_may_set_what_the_controller_needs_alike_but_not_otherwise(tmp_path):
+    # A policy that needs the speed action, in a cell that also gives it: one merge of the two (the
+    # chunk runner once passed both to gym.make and failed with "multiple values for keyword 'actions'").
+    path = str(_speed_policy(tmp_path))
+    cell = Cell("speed", "standard", {"actions": ("flippers", "speed"), "max_episode_steps": 3}, "with speed")
+    report = run_matrix([cell], [path], episodes=1, seed=0, out_dir=tmp_path / "out", workers=1, progress=False)
+    assert report["results"][0]["episodes"] == 1
+    clash = Cell("flippers", "standard", {"actions": ["flippers"], "max_episode_steps": 3}, "flippers only")
+    with pytest.raises(ValueError, match=r"cell 'flippers'.*actions=\['flippers'\].*needs actions=\['flippers', 'speed'\]"):
+        run_matrix([clash], [path], episodes=1, seed=0, out_dir=tmp_path / "out2", workers=1, progress=False)
+    assert not (tmp_path / "out2").exists()

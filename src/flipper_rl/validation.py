@@ -229,3 +229,21 @@ def validate_fields(obj: Any) -> None:
     for f in dataclasses.fields(obj):
         value = check_typed(f.name, hints[f.name], getattr(obj, f.name), field_bounds(f))
         object.__setattr__(obj, f.name, value)  # also works for frozen dataclasses
+
+
+def with_needs(needs: dict, env_kwargs: dict, where: str = "the env") -> dict:
+    """``env_kwargs`` plus the keywords a controller ``needs``
+    (:func:`flipper_rl.agents.policies.load.controller_factory`): the one merge of the two, so that a
+    keyword both give is accepted where they agree and refused where not.
+
+    Raises:
+        ValueError: A keyword both give with different values, naming it, both values and ``where``.
+    """
+    def same(a, b) -> bool:  # a tuple and a list of the same items agree (JSON configs give lists)
+        return list(a) == list(b) if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)) else a == b
+
+    clash = sorted(k for k in set(needs) & set(env_kwargs) if not same(needs[k], env_kwargs[k]))
+    if clash:
+        raise ValueError(f"{where} sets {', '.join(f'{k}={env_kwargs[k]!r}' for k in clash)}, but the controller "
+                         f"needs {', '.join(f'{k}={needs[k]!r}' for k in clash)}")
+    return {**env_kwargs, **needs}

@@ -54,9 +54,15 @@ def test_presets():
     assert comfort.agent.init_policy == "pretrained-passenger" and comfort.env.reward == "comfort"
     assert comfort.env.env_kwargs["robot"] == comfort.env.eval_env_kwargs["robot"] == "tracked-chair-cushion"
     assert comfort.env.env_kwargs["physics_dt_s"] == comfort.env.eval_env_kwargs["physics_dt_s"] == 0.00125
+    ride = make_config("climb-comfort")
+    assert ride.env.env_kwargs["terrain"] == "flights-train" and ride.env.env_kwargs["actions"] == ["flippers", "speed"]
+    assert ride.env.eval_env_kwargs["randomization"] is None  # the 80 kg check is not redrawn
+    speed = make_config("finetune-comfort-speed")
+    assert speed.agent.init_policy == "docs/comfort/climb-comfort-run/student.pt" and speed.env.reward == "comfort"
+    assert speed.env.env_kwargs["actions"] == ride.env.env_kwargs["actions"]  # the student's action space
     assert set(PRESETS) == {"paper", "fast", "climb", "scratch", "scratch-fast", "climb-multi", "climb-passenger",
-                            "finetune", "finetune-qf", "finetune-comfort", "recurrent", "teacher-student",
-                            "teacher-student-multi"}
+                            "climb-comfort", "finetune", "finetune-qf", "finetune-comfort", "finetune-comfort-speed",
+                            "recurrent", "teacher-student", "teacher-student-multi"}
     assert make_config() == fast  # no preset and no algo: fast
     assert make_config(algo="ddpg").agent.actor_lr == 1e-4
 

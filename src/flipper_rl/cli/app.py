@@ -81,6 +81,16 @@ def _controller_factory(policy: str, env_id: str | None = None, robot: str | Non
         fail(f"--policy {policy!r}: {exc}")
 
 
+def _with_needs(needs: dict, env_kwargs: dict) -> dict:
+    """The options' env keywords plus those the controller needs, refused where they disagree."""
+    from flipper_rl.validation import with_needs
+
+    try:
+        return with_needs(needs, env_kwargs, "the options")
+    except ValueError as exc:
+        fail(f"--policy: {exc}")
+
+
 def _deployed_factory(model_dir: str, robot: str | None, allow_robot_mismatch: bool):
     """An exported model as a controller through :mod:`flipper_rl.deploy` (the env's own sensor grid as
     raw messages), refusing another robot than its contract's unless allowed."""
@@ -141,7 +151,7 @@ def eval_cmd(
     if robot_kwargs and env_id not in flipper_envs:
         fail(f"--robot/--passenger-kg/--passenger-com-m/--randomization apply to the flipper envs, not --env {env}")
     factory, needs = _controller_factory(policy, env_id, robot, allow_robot_mismatch)
-    env_kwargs = {**terrain_kwargs, **needs, **robot_kwargs}
+    env_kwargs = _with_needs(needs, {**terrain_kwargs, **robot_kwargs})
     try:
         summary, _ = evaluate(factory, episodes, seed, env_kwargs, progress=True, env_id=env_id)
     except ValueError as exc:
@@ -217,7 +227,7 @@ def video(
     env_id, terrain_kwargs = _terrain(terrain, rise_m, tread_m, num_steps, friction)
     robot_kwargs = _robot_kwargs(robot, passenger_kg, passenger_com_m, randomization)
     factory, needs = _controller_factory(policy, env_id, robot, allow_robot_mismatch)
-    env_kwargs = {**terrain_kwargs, **needs, **robot_kwargs}
+    env_kwargs = _with_needs(needs, {**terrain_kwargs, **robot_kwargs})
     controller = factory(seed)
     try:
         result = record_episode(controller, out, seed=seed, env_kwargs=env_kwargs, width=width, height=height,

@@ -64,6 +64,19 @@ PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
                                        checkpoint_every=None, eval_episodes=5, eval_seed=10_000_000,
                                        torch_threads=1, iterations=10, episodes_per_iteration=24,
                                        standard_fraction=0.15, capacity=400_000)),
+    # DAgger for the passenger's ride: the scripted expert with the chair's levers as simple rules (the seat
+    # levelled by the chair, the belts slowed past an edge), on flights up and down, tracked-chair-cushion,
+    # each episode's passenger from the training half of 40-120 kg; the student acts on flippers and speed
+    # (docs/comfort.md). Ten rounds: the ride is judged on the last, not on a 5-episode success check.
+    "climb-comfort": ("dagger", dict(env_id="flipper_rl/FlipperTerrain-v0",
+                                     env_kwargs={"terrain": "flights-train", "proprioception": True,
+                                                 "robot": "tracked-chair-cushion", "randomization": "passenger:train",
+                                                 "actions": ["flippers", "speed"]},
+                                     eval_env_kwargs={"terrain": "standard", "passenger_kg": 80.0,
+                                                      "randomization": None},
+                                     total_steps=None, eval_every=None, checkpoint_every=None, eval_episodes=5,
+                                     eval_seed=10_000_000, torch_threads=1, iterations=10,
+                                     episodes_per_iteration=24, standard_fraction=0.0, capacity=400_000)),
     # Teacher-student from scratch: SAC on the privileged state, then DAgger into the camera actor with the
     # teacher as expert; no scripted controller (docs/results.md, "Wall-clock to a climbing camera policy").
     "teacher-student": ("distil", dict(env_kwargs={"terrain": "train", "proprioception": True, "privileged": True},
@@ -97,6 +110,18 @@ PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
                                  "eval_env_kwargs": {"terrain": "standard", "robot": "tracked-chair-cushion",
                                                      "passenger_kg": 80.0, "physics_dt_s": 0.00125},
                                  "reward": "comfort", "eval_every": 3000}),
+    # `finetune-comfort` with the chair's speed lever, on flights up and down: TD3+BC from the `climb-comfort`
+    # student (its last round, committed in docs/comfort/climb-comfort-run/; run from the repository root).
+    "finetune-comfort-speed": ("td3", {**_FINETUNE, "env_id": "flipper_rl/FlipperTerrain-v0",
+                                       "init_policy": "docs/comfort/climb-comfort-run/student.pt",
+                                       "total_steps": 30_000, "eval_every": 5000,
+                                       "env_kwargs": {"terrain": "flights-train", "proprioception": True,
+                                                      "privileged": True, "robot": "tracked-chair-cushion",
+                                                      "randomization": "passenger:train",
+                                                      "actions": ["flippers", "speed"], "physics_dt_s": 0.00125},
+                                       "eval_env_kwargs": {"terrain": "standard", "passenger_kg": 80.0,
+                                                           "randomization": None},
+                                       "reward": "comfort"}),
     "scratch": ("sac", _SCRATCH),
     # `scratch` with 3-step returns, one env and a 20k-step budget (docs/results.md).
     "scratch-fast": ("sac", dict(_SCRATCH, n_step=3, num_envs=1, total_steps=20_000)),

@@ -32,7 +32,7 @@ from flipper_rl.training.robustness_cells import (  # noqa: F401  (re-exported: 
     resolve_matrix,
 )
 from flipper_rl.training.robustness_report import aggregate, plain, write_json_file, write_reports
-from flipper_rl.validation import check_typed
+from flipper_rl.validation import check_typed, with_needs
 
 FORMAT = "flipper_rl.robustness"
 VERSION = 1
@@ -75,7 +75,8 @@ def _run_chunk(chunk: _Chunk) -> list[dict]:
 
     factory, needs = _factory(chunk.controller, chunk.cell.env_id, chunk.cell.env_kwargs.get("robot"),
                               chunk.allow_robot_mismatch)
-    env = gym.make(chunk.cell.env_id, terrain=chunk.cell.terrain, **needs, **chunk.cell.env_kwargs)
+    env = gym.make(chunk.cell.env_id, terrain=chunk.cell.terrain,
+                   **with_needs(needs, chunk.cell.env_kwargs, f"cell {chunk.cell.name!r}"))
     try:
         _, results = evaluate_env(env, factory(chunk.first_seed), chunk.episodes, chunk.first_seed)
     finally:
@@ -123,12 +124,9 @@ def _check_inputs(cells: tuple[Cell, ...], controllers: Sequence[str],
                 _, needs = _factory(controller, cell.env_id, cell.env_kwargs.get("robot"), allow_robot_mismatch)
             except (FileNotFoundError, CheckpointError, ValueError, RuntimeError) as exc:
                 raise ValueError(f"controller {controller!r}: {exc}; allowed: {allowed}") from None
-            clash = sorted(k for k in set(needs) & set(cell.env_kwargs) if needs[k] != cell.env_kwargs[k])
-            if clash:
-                raise ValueError(f"cell {cell.name!r} sets {', '.join(clash)}, which controller {controller!r} "
-                                 f"needs as {({k: needs[k] for k in clash})}")
+            kwargs = with_needs(needs, cell.env_kwargs, f"cell {cell.name!r} (controller {controller!r})")
             try:
-                gym.make(cell.env_id, terrain=cell.terrain, **{**needs, **cell.env_kwargs}).close()
+                gym.make(cell.env_id, terrain=cell.terrain, **kwargs).close()
             except (TypeError, ValueError) as exc:
                 raise ValueError(f"cell {cell.name!r}: the env refuses its keywords {cell.env_kwargs}: {exc}") from None
     return folders

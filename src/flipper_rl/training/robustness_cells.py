@@ -102,6 +102,11 @@ def comfort_cells(extra: dict | None = None, suffix: str = "") -> tuple[Cell, ..
 
 
 MATRICES: dict[str, tuple[Cell, ...]] = {
+    # The every-controller table's comfort columns: b-free (every controller but the passenger ones is
+    # trained on it) with a cushion under its 22 kg payload, the paper's flight and the held-out flights.
+    "comfort-b-free": tuple(Cell(f"{terrain}_cushion", terrain,
+                                 {"robot": "b-free-cushion", "physics_dt_s": COMFORT_PHYSICS_DT_S},
+                                 f"{terrain}, b-free, 22 kg, cushion") for terrain in ("standard", "heldout")),
     "comfort-chair": comfort_cells(),
     "comfort-chair-speed": comfort_cells({"actions": ["flippers", "speed"]}, "_speed"),
     "belt-speed": grid(("heldout", "stairs-down-heldout"), "belt_speed_mps", (0.15, 0.2, 0.25), " m/s"),

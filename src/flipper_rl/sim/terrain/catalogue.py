@@ -132,10 +132,27 @@ _OBSTACLE_KINDS = tuple(kind for kind in KINDS if kind != "mixed")
 """The kinds a random mixed course strings together (every kind but itself)."""
 
 
+def _one_of(kinds: tuple[str, ...], rng: np.random.Generator, split: str) -> StairSpec | CourseSpec:
+    """One of ``kinds`` (uniformly), drawn from its own distribution and split."""
+    kind = kinds[int(rng.integers(len(kinds)))]
+    return _RANDOM_KINDS[kind](rng, split)
+
+
 def random_multi(rng: np.random.Generator, split: str = "all") -> StairSpec | CourseSpec:
     """One of the kinds (uniformly), drawn from its own distribution and split."""
-    kind = KINDS[int(rng.integers(len(KINDS)))]
-    return _RANDOM_KINDS[kind](rng, split)
+    return _one_of(KINDS, rng, split)
+
+
+def random_flights(rng: np.random.Generator, split: str = "all") -> StairSpec | CourseSpec:
+    """A flight up or down (even odds), from the ascent's ranges and ``split``: the passenger's ride
+    is measured on both (docs/comfort.md), so its controllers train on both."""
+    return _one_of(("stairs-up", "stairs-down"), rng, split)
+
+
+MIXTURES: dict[str, tuple[Callable[[np.random.Generator, str], StairSpec | CourseSpec], tuple[str, ...]]] = {
+    "multi": (random_multi, KINDS), "flights": (random_flights, ("stairs-up", "stairs-down")),
+}
+"""The draws that mix kinds per episode, and the kinds each gives: every kind, or flights up and down."""
 
 
 MIXED_PRESET = CourseSpec(
@@ -149,7 +166,7 @@ class TerrainEntry:
     """One named terrain.
 
     Attributes:
-        kind: One of ``KINDS`` or ``"multi"``.
+        kind: One of ``KINDS`` or a mixture (``"multi"``, ``"flights"``).
         description: One line for ``flipper-rl terrains``.
         spec: The fixed terrain of a preset (None for a random one).
         draw: ``draw(rng, split)`` for a random one (None for a preset).
@@ -179,8 +196,8 @@ class TerrainEntry:
 
 
 def _randoms(prefix: str, kind: str, what: str) -> dict[str, TerrainEntry]:
-    """The random terrains of ``kind`` (one of ``KINDS`` or ``"multi"``), one per split."""
-    draw = random_multi if kind == "multi" else _RANDOM_KINDS[kind]
+    """The random terrains of ``kind`` (one of ``KINDS`` or a mixture), one per split."""
+    draw = MIXTURES[kind][0] if kind in MIXTURES else _RANDOM_KINDS[kind]
     return {
         f"{prefix}random": TerrainEntry(kind, f"random {what} (every split)", draw=draw, split="all"),
         f"{prefix}train": TerrainEntry(kind, f"random {what}, training half of the split", draw=draw, split="train"),
@@ -210,6 +227,7 @@ TERRAINS: dict[str, TerrainEntry] = {
                           spec=MIXED_PRESET),
     **_randoms("mixed-", "mixed", "courses of 2-4 obstacles (flights, curbs, ramps)"),
     **_randoms("multi-", "multi", "terrain of a random kind per episode"),
+    **_randoms("flights-", "flights", "flights up or down (even odds, the ascent's ranges)"),
 }
 """Every terrain name the env's ``terrain`` argument and ``--terrain`` accept."""
 
