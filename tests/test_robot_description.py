@@ -216,7 +216,8 @@ def test_the_presets_differ_where_they_say():
 @pytest.mark.parametrize("base", ["b-free", "tracked-chair"])
 def test_a_cushion_preset_is_its_base_with_a_cushion_and_the_same_fingerprint(base):
     plain, cushioned = load_robot(base), load_robot(f"{base}-cushion")
-    assert cushioned.seat.cushion_hz == 4.5 and cushioned.seat.cushion_damping_ratio == 0.4 and plain.seat.cushion_hz == 0
+    assert cushioned.seat.cushion_hz == 4.5 and cushioned.seat.cushion_damping_ratio == 0.4
+    assert plain.seat.cushion_hz == 0
     same = dataclasses.replace(cushioned, name=plain.name, source=plain.source,
                                seat=dataclasses.replace(cushioned.seat, cushion_hz=0.0,
                                                         cushion_damping_ratio=plain.seat.cushion_damping_ratio))

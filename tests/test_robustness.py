@@ -272,6 +272,7 @@ def test_a_cell_may_set_what_the_controller_needs_alike_but_not_otherwise(tmp_pa
     report = run_matrix([cell], [path], episodes=1, seed=0, out_dir=tmp_path / "out", workers=1, progress=False)
     assert report["results"][0]["episodes"] == 1
     clash = Cell("flippers", "standard", {"actions": ["flippers"], "max_episode_steps": 3}, "flippers only")
-    with pytest.raises(ValueError, match=r"cell 'flippers'.*actions=\['flippers'\].*needs actions=\['flippers', 'speed'\]"):
+    message = r"cell 'flippers'.*actions=\['flippers'\].*needs actions=\['flippers', 'speed'\]"
+    with pytest.raises(ValueError, match=message):
         run_matrix([clash], [path], episodes=1, seed=0, out_dir=tmp_path / "out2", workers=1, progress=False)
     assert not (tmp_path / "out2").exists()

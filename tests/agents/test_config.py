@@ -62,7 +62,8 @@ def test_presets():
     assert speed.env.env_kwargs["actions"] == ride.env.env_kwargs["actions"]  # the student's action space
     assert set(PRESETS) == {"paper", "fast", "climb", "scratch", "scratch-fast", "climb-multi", "climb-passenger",
                             "climb-comfort", "finetune", "finetune-qf", "finetune-comfort", "finetune-comfort-speed",
-                            "recurrent", "teacher-student", "teacher-student-multi"}
+                            "recurrent", "teacher-student", "teacher-student-multi",
+                            "teacher-student-multi-kinds"}
     assert make_config() == fast  # no preset and no algo: fast
     assert make_config(algo="ddpg").agent.actor_lr == 1e-4
 

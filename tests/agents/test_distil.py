@@ -43,9 +43,10 @@ def _agent(env, cfg: DistilConfig | None = None, seed: int = 0) -> Distil:
                   np.random.SeedSequence(seed), SYNTH_ID)
 
 
-def _drive(agent: Distil, env, steps: int, seed: int, success: bool = False) -> list[str]:
-    """The skeleton's calls for ``steps`` env steps (episodes restarted); the phase at each step."""
-    phases = []
+def _drive(agent: Distil, env, steps: int, seed: int, success: bool = False, episode_info=None) -> list[str]:
+    """The skeleton's calls for ``steps`` env steps (episodes restarted); the phase at each step.
+    ``episode_info(episode index)``: extra step info of that episode (its terrain kind, its success)."""
+    phases, episode = [], 0
     options = agent.begin_episode()
     obs, _ = env.reset(seed=seed, options=options)
     for i in range(steps):
@@ -53,6 +54,9 @@ def _drive(agent: Distil, env, steps: int, seed: int, success: bool = False) -> 
         nxt, reward, terminated, truncated, info = env.step(action)
         if success:
             info = {**info, "success": True}
+        if episode_info is not None:
+            info = {**info, **episode_info(episode)}
+        episode += terminated or truncated
         agent.observe(Transition(obs, action, reward, nxt, terminated, truncated, info))
         agent.update()
         phases.append(agent.phase)
@@ -89,6 +93,23 @@ def test_the_hand_over_comes_early_once_the_teacher_succeeds_often_enough():
     agent = _agent(env, _config(teacher_steps=10_000, switch_window=3, switch_success=1.0))
     phases = _drive(agent, env, 20, seed=0, success=True)
     assert phases[:15] == ["teacher"] * 15 and set(phases[15:]) == {"student"}
+
+
+@pytest.mark.parametrize("per_kind", [False, True])
+def test_per_kind_the_hand_over_waits_for_the_kind_the_teacher_fails(per_kind):
+    # kinds alternate; the teacher always succeeds on "ramp" and never on "mixed": 0.5 over both
+    env = _env(episode_len=5)
+    agent = _agent(env, _config(teacher_steps=10_000, switch_window=2, switch_success=0.5, switch_per_kind=per_kind))
+
+    def info(episode: int) -> dict:
+        kind = ("ramp", "mixed")[episode % 2]
+        return {"terrain_kind": kind, "success": kind == "ramp"}
+    phases = _drive(agent, env, 40, seed=0, episode_info=info)
+    if per_kind:
+        assert set(phases) == {"teacher"} and agent.teacher_success == 0.0
+        assert {k: list(d) for k, d in agent.recent.items()} == {"ramp": [True, True], "mixed": [False, False]}
+    else:  # the easy kind carries the rate: hand-over after the second episode
+        assert phases[:10] == ["teacher"] * 10 and set(phases[10:]) == {"student"}
 
 
 def test_a_teacher_that_never_reaches_the_goal_does_not_hand_over_early():
@@ -176,3 +197,14 @@ def test_a_teacher_is_not_exported_for_a_robot():
     agent = _agent(_env())
     with pytest.raises(ValueError, match="privileged state .* export the camera student"):
         graph_io(agent.teacher_policy())
+
+
+def test_a_checkpoint_from_before_the_per_kind_windows_loads_as_one_window():
+    env = _env(episode_len=5)
+    agent = _agent(env, _config(teacher_steps=10_000, switch_window=3))
+    _drive(agent, env, 10, seed=0)
+    state = agent.state_dict()
+    assert state["recent"] == {"all": [False, False]}
+    again = _agent(env, _config(teacher_steps=10_000, switch_window=3))
+    again.load_state_dict({**state, "recent": [False, True]})  # the older layout: one list
+    assert {k: list(d) for k, d in again.recent.items()} == {"all": [False, True]} and again.teacher_success == 0.5

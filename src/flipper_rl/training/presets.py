@@ -95,6 +95,20 @@ PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
                                                 "agent.student.episodes_per_iteration": 30,
                                                 "agent.student.standard_fraction": 0.15,
                                                 "agent.student.capacity": 400_000})),
+    # `teacher-student-multi` with the hand-over judged per terrain kind (each kind's last 20 training
+    # episodes at 0.9), so that the easy kinds cannot hand over a teacher that fails the mixed courses.
+    "teacher-student-multi-kinds": ("distil", dict(env_id="flipper_rl/FlipperTerrain-v0",
+                                                   env_kwargs={"terrain": "multi-train", "proprioception": True,
+                                                               "privileged": True},
+                                                   eval_env_kwargs={"terrain": "mixed"}, reward="shaped",
+                                                   total_steps=None, eval_every=None, checkpoint_every=None,
+                                                   checkpoint_every_s=300, eval_episodes=5, eval_seed=10_000_000,
+                                                   log_every=500, torch_threads=1,
+                                                   **{"agent.teacher_steps": 150_000, "agent.switch_per_kind": True,
+                                                      "agent.student.iterations": 6,
+                                                      "agent.student.episodes_per_iteration": 30,
+                                                      "agent.student.standard_fraction": 0.15,
+                                                      "agent.student.capacity": 400_000})),
     "finetune": ("td3", _FINETUNE),
     # `finetune` with the Q-filter on its BC term, twice the exploration noise and in-run evaluations
     # on the training flights (docs/results-history.md: two tries, both collapse).

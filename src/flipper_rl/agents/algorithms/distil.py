@@ -9,7 +9,9 @@ No scripted controller takes part. Read top to bottom:
    (``teacher.network.actor_privileged``): small MLPs, whose updates cost a fraction of the camera
    actor's, and a replay without depth frames. It trains on the run's env until its last
    ``switch_window`` training episodes reached the goal at a rate of at least ``switch_success``
-   without a flip, or ``teacher_steps`` env steps are spent.
+   without a flip (with ``switch_per_kind``, the last ``switch_window`` of every terrain kind it has
+   met, each at that rate: on a mixture of kinds the easy ones would otherwise carry the rate), or
+   ``teacher_steps`` env steps are spent.
 2. **The student** is :class:`~flipper_rl.agents.algorithms.dagger.DAgger` with the teacher's
    deterministic action tanh(mu(s)) as the expert: the paper's camera actor, which sees only what a
    robot has (depth, IMU, proprioception), learns to act like the teacher in the states it visits
@@ -67,7 +69,10 @@ class DistilConfig:
     """The teacher hands over once this share of its last ``switch_window`` training episodes reached
     the goal without a flip (its exploring actions, so a lower bar than its deterministic policy's)."""
     switch_window: int = field(default=20, metadata=bounds(ge=1, le=10_000))
-    """Training episodes the hand-over rate is measured over."""
+    """Training episodes the hand-over rate is measured over (per terrain kind with ``switch_per_kind``)."""
+    switch_per_kind: bool = False
+    """Measure the hand-over rate per terrain kind (the step info's ``terrain_kind``): the teacher hands
+    over once its last ``switch_window`` episodes of every kind it has met reached ``switch_success``."""
     student: DAggerConfig = field(default_factory=DAggerConfig)
     """The camera student (DAgger, with the teacher as its expert)."""
 
@@ -128,7 +133,8 @@ class Distil:
         self.student = DAgger(config.student, spec, action_space, student_ss, env_id, device,
                               expert=TeacherExpert(self.teacher))
         self.phase = "teacher"
-        self.recent: deque[bool] = deque(maxlen=config.switch_window)
+        self.recent: dict[str, deque[bool]] = {}
+        """Outcomes of the teacher's last training episodes, by terrain kind ("all" unless per kind)."""
         self.hand_over_due = False
         self._milestone = False
 
@@ -140,8 +146,8 @@ class Distil:
     @property
     def teacher_success(self) -> float | None:
         """Share of the teacher's last ``switch_window`` training episodes that reached the goal without a
-        flip (None before its first episode ends)."""
-        return sum(self.recent) / len(self.recent) if self.recent else None
+        flip, the lowest over the terrain kinds with ``switch_per_kind`` (None before its first episode ends)."""
+        return min(sum(d) / len(d) for d in self.recent.values()) if self.recent else None
 
     @property
     def finished(self) -> bool:
@@ -168,8 +174,10 @@ class Distil:
     def observe(self, t: Transition) -> None:
         self.current.observe(t)
         if self.phase == "teacher" and t.done:
-            self.recent.append(bool(info_flag(t.info, SUCCESS_KEYS)) and not info_flag(t.info, FLIP_KEYS))
-            full = len(self.recent) == self.recent.maxlen
+            kind = str(t.info.get("terrain_kind")) if self.cfg.switch_per_kind else "all"
+            window = self.recent.setdefault(kind, deque(maxlen=self.cfg.switch_window))
+            window.append(bool(info_flag(t.info, SUCCESS_KEYS)) and not info_flag(t.info, FLIP_KEYS))
+            full = all(len(d) == d.maxlen for d in self.recent.values())
             good_enough = full and self.teacher_success >= self.cfg.switch_success
             if self.teacher.steps >= self.cfg.teacher_steps or good_enough:
                 self.hand_over_due = True  # at the next episode's start: this one is logged first
@@ -199,12 +207,17 @@ class Distil:
     def state_dict(self) -> dict[str, Any]:
         teacher = self.teacher.state_dict() if self.phase == "teacher" else {
             "actor": self.teacher.actor.state_dict(), "steps": self.teacher.steps}
-        return {"phase": self.phase, "hand_over_due": self.hand_over_due, "recent": list(self.recent),
+        return {"phase": self.phase, "hand_over_due": self.hand_over_due,
+                "recent": {kind: list(d) for kind, d in self.recent.items()},
                 "teacher": teacher, "student": self.student.state_dict()}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.phase, self.hand_over_due = str(state["phase"]), bool(state["hand_over_due"])
-        self.recent = deque((bool(v) for v in state["recent"]), maxlen=self.cfg.switch_window)
+        recent = state["recent"]
+        if isinstance(recent, list):  # a checkpoint from before the per-kind windows: one window
+            recent = {"all": recent} if recent else {}
+        self.recent = {str(kind): deque((bool(v) for v in d), maxlen=self.cfg.switch_window)
+                       for kind, d in recent.items()}
         if self.phase == "teacher":
             self.teacher.load_state_dict(state["teacher"])
         else:
