@@ -70,7 +70,8 @@ def main() -> None:
             if not args.check:
                 card["comfort"] = block
                 path.write_text(json.dumps(card, indent=2) + "\n")  # the cards' own format
-        print(f"{path.name}: {', '.join(f'{c} a_v {v['mean_comfort_av_mps2']:.2f}' for c, v in block['cells'].items())}")
+        rides = [f"{cell} a_v {v['mean_comfort_av_mps2']:.2f}" for cell, v in block["cells"].items()]
+        print(f"{path.name}: {', '.join(rides)}")
     if args.check and stale:
         raise SystemExit(f"stale comfort blocks: {', '.join(stale)}")
 

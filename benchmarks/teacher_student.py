@@ -1,18 +1,21 @@
-"""Wall-clock to a climbing camera policy with teacher-student training from scratch (issue 22, target 1).
+"""Wall-clock to a climbing camera policy with teacher-student training from scratch (issue 22, targets 1, 2).
 
 Run: .venv/bin/python benchmarks/teacher_student.py --seeds 0 1 2 --out runs/teacher_student
-     [--preset teacher-student] [--episodes 100] [--set NAME=VALUE ...] [--json docs/runs/teacher_student/result.json]
+     [--preset teacher-student] [--target flights|multi] [--episodes 100] [--set NAME=VALUE ...]
+     [--json docs/runs/teacher_student/result.json]
 
 For each seed: trains ``flipper-rl train --preset PRESET --seed S`` into ``OUT/seed_S`` (a finished run is
 kept, an unfinished one, or one asked for more student rounds, resumed), one seed after the other so
 that each has the machine to itself.
 Then evaluates the student's snapshots (one per DAgger round, ``evals/step_*.pt``) in order on
-``--episodes`` seeded episodes of ``standard`` and of the held-out flights (``heldout``), and reports
-the first snapshot that meets the target (``standard`` success >= 0.95 with no flips, held-out success
->= 0.90) with the env steps and the wall-clock the run had used by then (both phases: the teacher's
-steps count). The teacher (from ``last.pt``, on the privileged state) is evaluated on the same
-episodes, for what the student could copy. The training clock is the run's own (``wall_s``), the
-evaluations here are not in it.
+``--episodes`` seeded episodes of the target's terrains, and reports the first snapshot that meets the
+target with the env steps and the wall-clock the run had used by then (both phases: the teacher's
+steps count). ``--target flights`` (target 1): ``standard`` success >= 0.95 with no flips, held-out
+flights (``heldout``) >= 0.90. ``--target multi`` (target 2): held-out mixed courses >= 0.90 and each
+kind's held-out terrain >= 0.95; a snapshot's terrains are evaluated in that order and the rest skipped
+once one misses (their entries say so). The teacher (from ``last.pt``, on the privileged state) is
+evaluated on the same episodes, for what the student could copy. The training clock is the run's own
+(``wall_s``), the evaluations here are not in it.
 """
 
 from __future__ import annotations
@@ -29,13 +32,18 @@ from flipper_rl.agents.obs import ObsSpec
 from flipper_rl.agents.policies.actor import PolicyController
 from flipper_rl.agents.policies.load import load_controller
 from flipper_rl.control.evaluation import evaluate
+from flipper_rl.sim.terrain.catalogue import env_id_for
 from flipper_rl.storage import EVALS, LAST, SUMMARY, load_checkpoint
 from flipper_rl.training.config import RunConfig, make_config
 from flipper_rl.training.envs import make_env
 from flipper_rl.training.logger import CSV_NAME
 from flipper_rl.training.run import train
 
-STANDARD_TARGET, HELDOUT_TARGET = 0.95, 0.90
+TARGETS = {  # name -> (terrain, least success, no flips allowed), evaluated in this order
+    "flights": (("standard", 0.95, True), ("heldout", 0.90, False)),
+    "multi": (("mixed-heldout", 0.90, False), ("heldout", 0.95, False), ("stairs-down-heldout", 0.95, False),
+              ("curb-heldout", 0.95, False), ("ramp-heldout", 0.95, False)),
+}
 
 
 def hand_over(run: Path) -> dict | None:
@@ -54,17 +62,24 @@ def hand_over(run: Path) -> dict | None:
     return {"env_steps": step, "exact": bool(exact), "wall_s_since_first_log": round(wall - rows[0][3], 1)}
 
 
-def evaluate_snapshot(path: Path, episodes: int) -> dict:
+def _on(controller, terrain: str, episodes: int) -> dict:
+    summary, _ = evaluate(lambda s, c=controller: c, episodes, 0, {**controller.env_kwargs, "terrain": terrain},
+                          progress=False, env_id=env_id_for(terrain))
+    return {"success_rate": summary["success_rate"], "flip_rate": summary["flip_rate"],
+            "mean_sq_gyro": round(summary["mean_sq_gyro"], 5)}
+
+
+def evaluate_snapshot(path: Path, episodes: int, target: str = "flights") -> dict:
     meta = load_checkpoint(path, require=("step", "wall_s"))
     controller = load_controller(str(path))
-    row = {"snapshot": path.stem, "env_steps": meta["step"], "wall_s": round(meta["wall_s"], 1)}
-    for terrain in ("standard", "heldout"):
-        summary, _ = evaluate(lambda s, c=controller: c, episodes, 0, {**controller.env_kwargs, "terrain": terrain},
-                              progress=False)
-        row[terrain] = {"success_rate": summary["success_rate"], "flip_rate": summary["flip_rate"],
-                        "mean_sq_gyro": round(summary["mean_sq_gyro"], 5)}
-    row["met"] = (row["standard"]["success_rate"] >= STANDARD_TARGET and row["standard"]["flip_rate"] == 0
-                  and row["heldout"]["success_rate"] >= HELDOUT_TARGET)
+    row = {"snapshot": path.stem, "env_steps": meta["step"], "wall_s": round(meta["wall_s"], 1), "met": True}
+    for terrain, least, no_flips in TARGETS[target]:
+        if not row["met"] and target == "multi":
+            row[terrain] = "skipped: an earlier terrain missed"
+            continue
+        row[terrain] = _on(controller, terrain, episodes)
+        row["met"] = row["met"] and row[terrain]["success_rate"] >= least and not (
+            no_flips and row[terrain]["flip_rate"] > 0)
     return row
 
 
@@ -80,15 +95,9 @@ def teacher_controller(run: Path) -> PolicyController:
     return PolicyController(agent.teacher_policy(), {"proprioception": True, "privileged": True})
 
 
-def evaluate_teacher(run: Path, episodes: int) -> dict:
+def evaluate_teacher(run: Path, episodes: int, target: str = "flights") -> dict:
     controller = teacher_controller(run)
-    row = {}
-    for terrain in ("standard", "heldout"):
-        summary, _ = evaluate(lambda s, c=controller: c, episodes, 0, {**controller.env_kwargs, "terrain": terrain},
-                              progress=False)
-        row[terrain] = {"success_rate": summary["success_rate"], "flip_rate": summary["flip_rate"],
-                        "mean_sq_gyro": round(summary["mean_sq_gyro"], 5)}
-    return row
+    return {terrain: _on(controller, terrain, episodes) for terrain, _, _ in TARGETS[target]}
 
 
 def main() -> None:
@@ -96,11 +105,13 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--out", type=Path, default=Path("runs/teacher_student"))
     parser.add_argument("--preset", default="teacher-student")
+    parser.add_argument("--target", choices=sorted(TARGETS), default="flights")
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--set", dest="sets", action="append", default=[])
     parser.add_argument("--json", type=Path, default=None, help="Also write the result here.")
     args = parser.parse_args()
-    result = {"preset": args.preset, "sets": args.sets, "episodes": args.episodes, "seeds": []}
+    result = {"preset": args.preset, "target": args.target, "sets": args.sets, "episodes": args.episodes,
+              "seeds": []}
     for seed in args.seeds:
         run = args.out / f"seed_{seed}"
         cfg = make_config(args.preset, sets=[*args.sets, f"seed={seed}"])
@@ -110,10 +121,10 @@ def main() -> None:
         summary = json.loads((run / SUMMARY).read_text())
         entry = {"seed": seed, "run": str(run), "total_env_steps": summary["steps"], "total_wall_s": summary["wall_s"],
                  "hand_over": hand_over(run), "snapshots": [], "first_met": None}
-        entry["teacher"] = evaluate_teacher(run, args.episodes)
+        entry["teacher"] = evaluate_teacher(run, args.episodes, args.target)
         print(json.dumps({"seed": seed, "teacher": entry["teacher"]}), flush=True)
         for path in sorted((run / EVALS).glob("step_*.pt")):
-            row = evaluate_snapshot(path, args.episodes)
+            row = evaluate_snapshot(path, args.episodes, args.target)
             print(json.dumps({"seed": seed, **row}), flush=True)
             entry["snapshots"].append(row)
             if row["met"]:
