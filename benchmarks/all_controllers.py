@@ -5,7 +5,7 @@ Run: .venv/bin/python benchmarks/all_controllers.py [--out docs/all_controllers.
 No episode is re-run: every figure comes from a record that an evaluation command wrote (each
 source says which): the reference and DAgger rows from `benchmarks/results_table.py`'s JSON files
 (`docs/results*.json`), the shipped controllers from their model cards
-(`src/flipper_rl/pretrained/*.json`, `flipper-rl eval --json`), the fine-tuning tries scored on both
+(`src/flipper_rl/control/pretrained/*.json`, `flipper-rl eval --json`), the fine-tuning tries scored on both
 terrains from their `flipper-rl eval --json` records (`docs/runs/finetune_tries/`), and the benchmark settings from the
 sweep's `final_eval.json` files (`docs/runs/future_work/`, mean over the seeds done). All are 100
 seeded episodes (seeds 0-99) per terrain.
@@ -28,7 +28,7 @@ from flipper_rl.training.report import collect
 
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"
-CARDS = ROOT / "src" / "flipper_rl" / "pretrained"
+CARDS = ROOT / "src" / "flipper_rl" / "control" / "pretrained"
 TERRAINS = ("standard", "heldout")
 REFERENCE_ROWS = (  # (file, key, label, how it was made)
     ("results.json", "flat", "flat", "reference (flippers level)"),
@@ -106,7 +106,9 @@ def rows() -> list[tuple[str, str, str, list[dict], list[dict], list[str]]]:
         names = ", ".join([card["name"], *card.get("aliases", [])])
         ev = card["eval"]
         how = card["algorithm"].split(";")[0].split(":")[0]
-        out.append((f"`{names}` (shipped)", how, f"pretrained/{card_path.name}", [ev["standard"]], [ev["heldout"]],
+        # a card evaluated on its own robot's matrix (pretrained-passenger: tracked-chair) has no b-free rows
+        standard, heldout = ([ev[t]] if t in ev else [] for t in TERRAINS)
+        out.append((f"`{names}` (shipped)", how, f"control/pretrained/{card_path.name}", standard, heldout,
                     [card["name"], *card.get("aliases", [])]))
     for run, step, how in FINETUNE_ROWS:
         base = DOCS / "runs" / "finetune_tries" / run
