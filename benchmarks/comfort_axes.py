@@ -2,12 +2,13 @@
 y lateral, z vertical), the seat's peak pitch and the time, per controller and terrain (docs/comfort.md).
 
 Run: .venv/bin/python benchmarks/comfort_axes.py --controllers scripted,docs/comfort/climb-comfort-run/student.pt \
-        [--terrains heldout,stairs-down-heldout] [--episodes 10] [--passenger-kg 80] [--json OUT]
+        [--terrains heldout,stairs-down-heldout] [--episodes 10] [--passenger-kg 80] [--full-speed] [--json OUT]
 
 Each controller runs the same seeded episodes (0 .. episodes-1) on ``tracked-chair-cushion`` at the 1.25 ms
 physics step with the flipper and speed actions (the scripted controller's speed rule), the passenger of
 ``--passenger-kg`` at the comfort cells' centre-of-mass height; the figures are the means over the episodes
-of ``info["comfort"]`` (:class:`flipper_rl.envs.seat_log.SeatComfort`).
+of ``info["comfort"]`` (:class:`flipper_rl.envs.seat_log.SeatComfort`). ``--full-speed`` overrides every
+controller's speed action with full speed: what the speed lever's use adds to the ride.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from flipper_rl.validation import with_needs
 ROBOT = "tracked-chair-cushion"
 
 
-def ride(controller: str, terrain: str, episodes: int, passenger_kg: float) -> dict:
+def ride(controller: str, terrain: str, episodes: int, passenger_kg: float, full_speed: bool = False) -> dict:
     """The mean per-axis figures of ``controller`` over ``episodes`` seeded episodes of ``terrain``."""
     com = dict(COMFORT_PASSENGERS).get(passenger_kg)
     if com is None:
@@ -49,7 +50,10 @@ def ride(controller: str, terrain: str, episodes: int, passenger_kg: float) -> d
             obs, info = env.reset(seed=seed)
             done = False
             while not done:
-                obs, _, terminated, truncated, info = env.step(agent.act(obs, env.unwrapped))
+                action = np.array(agent.act(obs, env.unwrapped), np.float32)
+                if full_speed:
+                    action[env.unwrapped.layout.speed_index] = 1.0
+                obs, _, terminated, truncated, info = env.step(action)
                 done = terminated or truncated
             reports.append(info["comfort"])
             successes += bool(info.get("goal_reached"))
@@ -59,6 +63,7 @@ def ride(controller: str, terrain: str, episodes: int, passenger_kg: float) -> d
     def mean(key: str) -> list[float] | float:
         return np.round(np.mean([np.asarray(r[key], float) for r in reports], axis=0), 3).tolist()
     return {"controller": controller, "terrain": terrain, "episodes": episodes, "passenger_kg": passenger_kg,
+            "full_speed": full_speed,
             "success_rate": successes / episodes, "weighted_rms_xyz_mps2": mean("weighted_rms_mps2"),
             "vdv_xyz_mps175": mean("vdv_mps175"), "av_mps2": mean("av_mps2"),
             "peak_seat_pitch_deg": mean("peak_seat_pitch_deg"), "duration_s": mean("duration_s")}
@@ -70,12 +75,13 @@ def main() -> None:
     parser.add_argument("--terrains", default="heldout,stairs-down-heldout")
     parser.add_argument("--episodes", type=int, default=10)
     parser.add_argument("--passenger-kg", type=float, default=80.0)
+    parser.add_argument("--full-speed", action="store_true", help="Override the speed action with full speed.")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
-    rows = [ride(c.strip(), t.strip(), args.episodes, args.passenger_kg)
+    rows = [ride(c.strip(), t.strip(), args.episodes, args.passenger_kg, args.full_speed)
             for c in args.controllers.split(",") for t in args.terrains.split(",")]
     print("| controller | terrain | success | a_w x / y / z (m/s^2) | VDV x / y / z (m/s^1.75) | a_v (m/s^2) "
-          "| peak seat pitch (deg) | time (s) |")
+          "| mean peak seat pitch (deg) | episode (s) |")
     print("|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['controller']} | {r['terrain']} | {r['success_rate']:.2f} | "
