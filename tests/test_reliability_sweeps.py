@@ -8,6 +8,7 @@ line; a sweep's driver killed with SIGKILL leaves no Ray process behind.
 
 from __future__ import annotations
 
+import copy
 import json
 import os
 import re
@@ -265,6 +266,9 @@ def _mutated(spec: dict, mutations: list[tuple[str, object]]) -> dict:
     """``spec`` with each (where, value) of ``mutations`` put in (where it can go)."""
     spec = json.loads(json.dumps(spec))
     for where, value in mutations:
+        # a copy: sampled_from hands out the same {} twice, and putting one object in two places made
+        # a spec that contains itself (its TOML writer then recursed for ever)
+        value = copy.deepcopy(value)
         runs = spec.get("runs")
         first = runs[0] if isinstance(runs, list) and runs and isinstance(runs[0], dict) else None
         part, _, key = where.partition(".")
