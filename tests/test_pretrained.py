@@ -44,6 +44,7 @@ def test_every_model_card_gives_the_ride_its_comfort_matrix_measured():
         names = {card["name"], *card.get("aliases", [])}
         for cell, entry in comfort["cells"].items():
             record = next(r for (c, k), r in records.items() if k == cell and c in names)
-            assert entry["mean_comfort_av_mps2"] == pytest.approx(record["mean_comfort_av_mps2"], abs=1e-4), (name, cell)
+            av = record["mean_comfort_av_mps2"]
+            assert entry["mean_comfort_av_mps2"] == pytest.approx(av, abs=1e-4), (name, cell)
             assert entry["band"] == band(entry["mean_comfort_av_mps2"]) and entry["physics_dt_s"] <= 0.00125
             assert entry["flips"] == record["flips"] and entry["robot"].endswith("-cushion")
