@@ -65,8 +65,9 @@ COMFORT_COLUMNS = ("standard a_v (m/s^2)", "heldout a_v (m/s^2)", "heldout VDV z
 def comfort_records() -> dict[tuple[str, str], dict]:
     """(controller as the matrix names it, terrain) -> its robustness record, over ``COMFORT``."""
     out: dict[tuple[str, str], dict] = {}
+    reports = {folder: json.loads((DOCS / folder / "matrix.json").read_text()) for folder, _, _ in COMFORT}
     for folder, cell, terrain in COMFORT:
-        for result in json.loads((DOCS / folder / "matrix.json").read_text())["results"]:
+        for result in reports[folder]["results"]:
             if result["cell"] == cell:
                 out.setdefault((result["controller"], terrain), result)
     return out

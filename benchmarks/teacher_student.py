@@ -44,6 +44,8 @@ TARGETS = {  # name -> (terrain, least success, no flips allowed), evaluated in 
     "multi": (("mixed-heldout", 0.90, False), ("heldout", 0.95, False), ("stairs-down-heldout", 0.95, False),
               ("curb-heldout", 0.95, False), ("ramp-heldout", 0.95, False)),
 }
+SKIP_AFTER_MISS = {"flights": False, "multi": True}
+"""Whether a snapshot's later terrains are skipped once one misses (five terrains of 100 episodes each)."""
 
 
 def hand_over(run: Path) -> dict | None:
@@ -74,7 +76,7 @@ def evaluate_snapshot(path: Path, episodes: int, target: str = "flights") -> dic
     controller = load_controller(str(path))
     row = {"snapshot": path.stem, "env_steps": meta["step"], "wall_s": round(meta["wall_s"], 1), "met": True}
     for terrain, least, no_flips in TARGETS[target]:
-        if not row["met"] and target == "multi":
+        if not row["met"] and SKIP_AFTER_MISS[target]:
             row[terrain] = "skipped: an earlier terrain missed"
             continue
         row[terrain] = _on(controller, terrain, episodes)

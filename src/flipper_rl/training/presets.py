@@ -33,6 +33,17 @@ _SCRATCH: dict[str, Any] = dict(
     log_every=500, num_envs=2, torch_threads=1)
 """The ``scratch`` preset's fields (``scratch-fast`` changes three)."""
 
+# Teacher-student on every terrain kind (`multi-train`, evaluated on `mixed`): `teacher-student-multi`
+# (docs/results.md).
+_TEACHER_STUDENT_MULTI: dict[str, Any] = dict(
+    env_id="flipper_rl/FlipperTerrain-v0",
+    env_kwargs={"terrain": "multi-train", "proprioception": True, "privileged": True},
+    eval_env_kwargs={"terrain": "mixed"}, reward="shaped", total_steps=None, eval_every=None, checkpoint_every=None,
+    checkpoint_every_s=300, eval_episodes=5, eval_seed=10_000_000, log_every=500, torch_threads=1,
+    **{"agent.teacher_steps": 100_000, "agent.student.iterations": 6, "agent.student.episodes_per_iteration": 30,
+       "agent.student.standard_fraction": 0.15, "agent.student.capacity": 400_000})
+"""The ``teacher-student-multi`` preset's fields (``teacher-student-multi-kinds`` changes two)."""
+
 PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
     # The paper's DDPG learning setup; what it leaves open uses the DDPG paper's values
     # (docs/paper-reproduction.md; `ddpg-paper` in docs/benchmark.md).
@@ -85,30 +96,11 @@ PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
                                        eval_episodes=10, eval_seed=10_000_000, log_every=500, torch_threads=1,
                                        **{"agent.student.iterations": 5})),
     # `teacher-student` on every terrain kind, evaluated on the mixed course (docs/results.md).
-    "teacher-student-multi": ("distil", dict(env_id="flipper_rl/FlipperTerrain-v0",
-                                             env_kwargs={"terrain": "multi-train", "proprioception": True,
-                                                         "privileged": True},
-                                             eval_env_kwargs={"terrain": "mixed"}, reward="shaped", total_steps=None,
-                                             eval_every=None, checkpoint_every=None, checkpoint_every_s=300,
-                                             eval_episodes=5, eval_seed=10_000_000, log_every=500, torch_threads=1,
-                                             **{"agent.teacher_steps": 100_000, "agent.student.iterations": 6,
-                                                "agent.student.episodes_per_iteration": 30,
-                                                "agent.student.standard_fraction": 0.15,
-                                                "agent.student.capacity": 400_000})),
+    "teacher-student-multi": ("distil", _TEACHER_STUDENT_MULTI),
     # `teacher-student-multi` with the hand-over judged per terrain kind (each kind's last 20 training
     # episodes at 0.9), so that the easy kinds cannot hand over a teacher that fails the mixed courses.
-    "teacher-student-multi-kinds": ("distil", dict(env_id="flipper_rl/FlipperTerrain-v0",
-                                                   env_kwargs={"terrain": "multi-train", "proprioception": True,
-                                                               "privileged": True},
-                                                   eval_env_kwargs={"terrain": "mixed"}, reward="shaped",
-                                                   total_steps=None, eval_every=None, checkpoint_every=None,
-                                                   checkpoint_every_s=300, eval_episodes=5, eval_seed=10_000_000,
-                                                   log_every=500, torch_threads=1,
-                                                   **{"agent.teacher_steps": 150_000, "agent.switch_per_kind": True,
-                                                      "agent.student.iterations": 6,
-                                                      "agent.student.episodes_per_iteration": 30,
-                                                      "agent.student.standard_fraction": 0.15,
-                                                      "agent.student.capacity": 400_000})),
+    "teacher-student-multi-kinds": ("distil", {**_TEACHER_STUDENT_MULTI, "agent.teacher_steps": 150_000,
+                                               "agent.switch_per_kind": True}),
     "finetune": ("td3", _FINETUNE),
     # `finetune` with the Q-filter on its BC term, twice the exploration noise and in-run evaluations
     # on the training flights (docs/results-history.md: two tries, both collapse).

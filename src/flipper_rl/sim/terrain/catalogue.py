@@ -143,14 +143,18 @@ def random_multi(rng: np.random.Generator, split: str = "all") -> StairSpec | Co
     return _one_of(KINDS, rng, split)
 
 
+FLIGHT_KINDS = ("stairs-up", "stairs-down")
+"""The kinds ``flights`` mixes."""
+
+
 def random_flights(rng: np.random.Generator, split: str = "all") -> StairSpec | CourseSpec:
     """A flight up or down (even odds), from the ascent's ranges and ``split``: the passenger's ride
     is measured on both (docs/comfort.md), so its controllers train on both."""
-    return _one_of(("stairs-up", "stairs-down"), rng, split)
+    return _one_of(FLIGHT_KINDS, rng, split)
 
 
 MIXTURES: dict[str, tuple[Callable[[np.random.Generator, str], StairSpec | CourseSpec], tuple[str, ...]]] = {
-    "multi": (random_multi, KINDS), "flights": (random_flights, ("stairs-up", "stairs-down")),
+    "multi": (random_multi, KINDS), "flights": (random_flights, FLIGHT_KINDS),
 }
 """The draws that mix kinds per episode, and the kinds each gives: every kind, or flights up and down."""
 
