@@ -144,3 +144,24 @@ def test_every_repository_path_a_document_names_exists(doc):
             if not ((ROOT / "src" / "flipper_rl" / rel).exists() or (ROOT / "tests" / rel).exists()):
                 missing.append(f"{_rel(doc)}:{n}: {rel} (under src/flipper_rl/ or tests/)")
     assert not missing, "paths that do not exist (moved? renamed?):\n" + "\n".join(missing)
+
+
+README_MAX_LINES = 200
+DOC_MAX_LINES = 300
+UNBOUNDED_DOCS = {"docs/results-history.md"}
+"""The chronicle of every try may grow; every other page stays a page a reader reads through."""
+
+
+def test_the_documents_stay_documents():
+    """README.md is a front page (at most 200 lines), each docs/*.md at most 300, but the chronicle."""
+    too_long = []
+    for doc in _documents():
+        rel = _rel(doc)
+        if rel in UNBOUNDED_DOCS:
+            continue
+        limit = README_MAX_LINES if rel == "README.md" else DOC_MAX_LINES
+        n = len(doc.read_text(encoding="utf-8").splitlines())
+        if n > limit:
+            too_long.append(f"{rel}: {n} lines (at most {limit})")
+    assert not too_long, ("documents past their length (move history to docs/results-history.md, "
+                          "link instead of repeating):\n" + "\n".join(too_long))
