@@ -21,6 +21,7 @@ from hypothesis import strategies as st
 
 import flipper_rl
 from flipper_rl.envs.flipper import RANDOM_TERRAINS, TERRAIN_NAMES, FlipperStairsEnv
+from flipper_rl.envs.spec import KEYWORDS as ENV_KEYWORDS
 from flipper_rl.sim.randomization import RANDOMIZATIONS
 from flipper_rl.sim.rewards import VARIANTS
 from flipper_rl.sim.sensors import DepthCameraSpec, ImuSpec
@@ -245,9 +246,11 @@ def refused_or_runs(kwargs: dict, names) -> bool:
 
 
 def test_every_keyword_has_a_strategy():
-    """A new constructor keyword must come with its strategy (and so with its validation)."""
-    params = [p for p in inspect.signature(FlipperStairsEnv.__init__).parameters if p != "self"]
-    assert sorted(KEYWORDS) == sorted(params)
+    """A new env keyword (a field of a part, or the constructor's ``render_mode``) must come with its
+    strategy (and so with its validation)."""
+    params = [p for p in inspect.signature(FlipperStairsEnv.__init__).parameters
+              if p not in ("self", "env_spec", "keywords")]
+    assert sorted(KEYWORDS) == sorted([*params, *ENV_KEYWORDS])
 
 
 @pytest.mark.parametrize("name", list(KEYWORDS))

@@ -1,26 +1,11 @@
 """The chair side of the env: which robot, which passenger, which levers, which perturbation.
 
-:class:`Chair` holds the env's robot keywords (``robot``, ``passenger_kg``,
-``passenger_com_above_seat_m``, ``actions``, ``seat_levelling``, ``randomization``), checked once in the
-constructor, and does what they mean to an episode: it draws and applies the episode's perturbation
-(:mod:`flipper_rl.envs.dynamics`, :mod:`flipper_rl.envs.perturbed`), sends actions to the servos, the
-belts and the seat (:mod:`flipper_rl.envs.actions`), levels the seat and measures the tip-over
-margin (:mod:`flipper_rl.sim.stability`). The env (:mod:`flipper_rl.envs.flipper`) keeps the episode.
-
-The keywords (every one checked; a bad one raises ValueError naming it):
-
-- ``robot``: a preset name (``flipper-rl robots``: ``"b-free"``, the default, ``"tracked-chair"``), a
-  ``.toml`` robot file or a :class:`~flipper_rl.sim.robot_description.RobotDescription`; at most as wide as
-  ``b-free`` (the terrain's narrowest flight). ``passenger_kg``: None (the description's passenger)
-  or 0.1-200 kg; ``passenger_com_above_seat_m``: None (the description's) or 0-1 m, the height of the
-  passenger's centre of mass above the seat pan (a taller person's is higher).
-- ``actions``: :mod:`flipper_rl.envs.actions` (default ``("flippers",)``; add ``"seat"`` and / or
-  ``"speed"``); ``seat_levelling``: on a robot whose seat pitches, without the seat action, the chair
-  keeps the seat level itself (default True) or holds it at 0.
-- ``randomization``: None, a preset name of :data:`~flipper_rl.sim.randomization.RANDOMIZATIONS`,
-  optionally with a split (``"full:train"``, ``"passenger:heldout"``), or a
-  :class:`~flipper_rl.sim.randomization.DomainRandomization`: one seeded draw per episode,
-  ``info["perturbation"]`` says which.
+:class:`Chair` takes the env's chair part (robot and passenger), its levers and its randomisation
+(:mod:`flipper_rl.envs.parts`, where each keyword is described and checked) and does what they mean to
+an episode: it draws and applies the episode's perturbation (:mod:`flipper_rl.envs.dynamics`,
+:mod:`flipper_rl.envs.perturbed`), sends actions to the servos, the belts and the seat
+(:mod:`flipper_rl.envs.actions`), levels the seat and measures the tip-over margin
+(:mod:`flipper_rl.sim.stability`). The env (:mod:`flipper_rl.envs.flipper`) keeps the episode.
 
 Info entries it adds to every step: ``stability_margin_deg`` (force-angle tip-over margin, None
 without ground contact), ``static_margin_deg`` (gravity alone), ``min_stability_margin_deg`` (the
@@ -36,15 +21,14 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from flipper_rl.envs.actions import check_actions
+from flipper_rl.envs.actions import ActionLayout
 from flipper_rl.envs.dynamics import ModelParameters, delay_substeps, split_chunks
-from flipper_rl.envs.options import check_robot
-from flipper_rl.envs.perturbed import EpisodeSensors, check_randomization
-from flipper_rl.sim.randomization import NOMINAL, Perturbation
+from flipper_rl.envs.parts import ActionsPart, ChairPart
+from flipper_rl.envs.perturbed import EpisodeSensors
+from flipper_rl.sim.randomization import NOMINAL, DomainRandomization, Perturbation
 from flipper_rl.sim.robot import RobotHandles
 from flipper_rl.sim.sensors import DepthCameraSpec
 from flipper_rl.sim.stability import StabilityMeter
-from flipper_rl.validation import check_bool, check_number
 
 SUSTAIN_STEPS = 4
 """Control steps (1 s at the default 0.25 s) a margin must last to count in ``min_sustained_margin_deg``:
@@ -57,24 +41,24 @@ def _deg(angle_rad: float) -> float | None:
 
 
 class Chair:
-    """The robot keywords of the env, checked, and what they do in an episode.
+    """The env's chair part, its levers and its randomisation, and what they do in an episode.
 
-    Raises:
-        ValueError: From the constructor, naming the first bad keyword.
+    Args:
+        part: The robot and its passenger.
+        actions: The levers (the seat loop runs when the seat is not one of them).
+        layout: Where each action component lives (:attr:`~flipper_rl.envs.spec.FlipperEnvSpec.layout`).
+        randomization: The episode draws' ranges, or None.
+        camera: The depth cameras' intrinsics (for the per-episode depth noise and drops).
     """
 
-    def __init__(self, robot: Any, passenger_kg: Any, passenger_com_above_seat_m: Any, actions: Any,
-                 seat_levelling: Any, randomization: Any, control_dt_s: float, camera: DepthCameraSpec):
-        self.description = check_robot(robot)
-        self.passenger_kg = None if passenger_kg is None else check_number("passenger_kg", passenger_kg,
-                                                                            ge=0.1, le=200.0)
-        com = passenger_com_above_seat_m
-        # Kept as a shift from the description's own seated centre of mass (what the model holds).
-        self.passenger_com_dz_m = 0.0 if com is None else check_number(
-            "passenger_com_above_seat_m", com, ge=0.0, le=1.0) - self.description.passenger.com_above_seat_m
-        self.layout = check_actions(actions, self.description.seat.mechanism == "pitch")
-        self.seat_levelling = check_bool("seat_levelling", seat_levelling)
-        self.randomization = check_randomization(randomization, control_dt_s)
+    def __init__(self, part: ChairPart, actions: ActionsPart, layout: ActionLayout,
+                 randomization: DomainRandomization | None, camera: DepthCameraSpec):
+        self.description = part.description
+        self.passenger_kg = part.passenger_kg
+        self.passenger_com_dz_m = part.passenger_com_dz_m
+        self.layout = layout
+        self.seat_levelling = actions.seat_levelling
+        self.randomization = randomization
         self.sensors = EpisodeSensors(camera)
         self.flipper_limit_rad = float(np.radians(self.description.servos.limit_deg))
         self.seat_limit_rad = float(np.radians(self.description.seat.pitch_limit_deg))

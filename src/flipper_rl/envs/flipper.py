@@ -28,23 +28,19 @@ from flipper_rl.envs.options import (  # noqa: F401  (names re-exported: the env
     TERRAIN_NAMES,
     TERRAIN_TYPES,
     check_action,
-    check_start_jitter,
-    check_terrain,
-    check_timing,
     episode_terrain,
 )
 from flipper_rl.envs.seat_log import SeatStream
-from flipper_rl.sim.comfort import MIN_FS_HZ
+from flipper_rl.envs.spec import FlipperEnvSpec
 from flipper_rl.sim.privileged import privileged_state
 from flipper_rl.sim.rendering import SceneRenderer
-from flipper_rl.sim.rewards import TERMS, RewardWeights
+from flipper_rl.sim.rewards import TERMS
 from flipper_rl.sim.robot import RobotHandles
-from flipper_rl.sim.robot_description import RobotDescription
 from flipper_rl.sim.scene import build_model
-from flipper_rl.sim.sensors import DepthCamera, DepthCameraSpec, Imu, ImuSpec
+from flipper_rl.sim.sensors import DepthCamera, Imu
 from flipper_rl.sim.terrain.course import CourseSpec
-from flipper_rl.sim.terrain.stairs import StairDistribution, StairSpec
-from flipper_rl.validation import check_bool, check_choice, check_instance, check_number, check_typed
+from flipper_rl.sim.terrain.stairs import StairSpec
+from flipper_rl.validation import check_choice
 
 
 class FlipperStairsEnv(gym.Env):
@@ -92,97 +88,45 @@ class FlipperStairsEnv(gym.Env):
       registered TimeLimit wrapper.
 
     ## Arguments
-    Every argument is checked in the constructor; a bad one raises ValueError naming it, the value
-    and what is allowed. Each one and its range: :mod:`flipper_rl.envs.options`.
+    ``env_spec``: a :class:`~flipper_rl.envs.spec.FlipperEnvSpec`, the env part by part (terrain, chair
+    and passenger, actions, sensors, reward, timing, episode, randomisation, rendering:
+    :mod:`flipper_rl.envs.parts`); ``render_mode``: None, ``"rgb_array"`` (chase camera) or
+    ``"depth_array"``; any keyword of :data:`~flipper_rl.envs.spec.KEYWORDS` sets one field of one
+    part (``belt_speed_mps=0.3``), over the spec's. Every part is checked in the constructor; a bad
+    value raises ValueError naming its keyword, the value and what is allowed (the ranges:
+    :mod:`flipper_rl.envs.options`), an unknown keyword TypeError.
     """
 
     metadata = {"render_modes": ["rgb_array", "depth_array"], "render_fps": 4}
 
-    def __init__(
-        self,
-        terrain: str | StairSpec = "standard",
-        distribution: StairDistribution | None = None,
-        belt_speed_mps: float = 0.2,
-        control_dt_s: float = 0.25,
-        physics_dt_s: float = 0.0025,
-        imu_samples_per_step: int = 4,
-        flip_tilt_deg: float = 90.0,
-        start_x_jitter_m: float = 0.1,
-        start_y_jitter_m: float = 0.05,
-        start_yaw_jitter_deg: float = 3.0,
-        gyro_weight: tuple[float, float, float] = RewardWeights.gyro_weight,
-        accel_weight: tuple[float, float] = RewardWeights.accel_weight,
-        progress_weight: float = RewardWeights.progress_weight,
-        stuck_penalty: float = RewardWeights.stuck_penalty,
-        stuck_threshold_m: float = RewardWeights.stuck_threshold_m,
-        flip_penalty: float = RewardWeights.flip_penalty,
-        goal_reward: float = RewardWeights.goal_reward,
-        height_weight: float = RewardWeights.height_weight,
-        seat_accel_weight: float = RewardWeights.seat_accel_weight,
-        seat_jerk_weight: float = RewardWeights.seat_jerk_weight,
-        seat_tilt_weight: float = RewardWeights.seat_tilt_weight,
-        reward: str = "paper",
-        imu: ImuSpec | None = None,
-        camera: DepthCameraSpec | None = None,
-        proprioception: bool = False,
-        privileged: bool = False,
-        robot: str | RobotDescription = "b-free",
-        passenger_kg: float | None = None,
-        passenger_com_above_seat_m: float | None = None,
-        actions: tuple[str, ...] = ("flippers",),
-        seat_levelling: bool = True,
-        randomization: Any = None,
-        render_mode: str | None = None,
-        render_width: int = 640,
-        render_height: int = 480,
-    ):
-        # Every keyword is checked here, before any work: a bad value must fail now, naming
-        # itself, and not at reset or deep inside MuJoCo.
-        distribution = check_terrain(terrain, distribution)
+    def __init__(self, env_spec: FlipperEnvSpec | None = None, render_mode: str | None = None, **keywords: Any):
+        # Every part checks itself here, before any work: a bad value must fail now, naming its keyword,
+        # and not at reset or deep inside MuJoCo.
+        spec = FlipperEnvSpec.from_keywords(env_spec, **keywords)
         check_choice("render_mode", render_mode, (None, *self.metadata["render_modes"]))
-        belt_speed_mps = check_number("belt_speed_mps", belt_speed_mps, ge=0.0, le=1.0)
-        control_dt_s = check_number("control_dt_s", control_dt_s, ge=0.01, le=2.0)
-        physics_dt_s = check_number("physics_dt_s", physics_dt_s, ge=1e-4, le=0.01)
-        flip_tilt_deg = check_number("flip_tilt_deg", flip_tilt_deg, ge=30.0, le=180.0)
-        self.n_substeps, self._chunks = check_timing(control_dt_s, physics_dt_s, imu_samples_per_step)
-        self.imu_samples_per_step = len(self._chunks)
-        self.start_jitter = check_start_jitter(start_x_jitter_m, start_y_jitter_m, start_yaw_jitter_deg)
-        check_instance("imu", imu, ImuSpec, optional=True)
-        check_instance("camera", camera, DepthCameraSpec, optional=True)
-        proprioception = check_bool("proprioception", proprioception)
-        privileged = check_bool("privileged", privileged)
-        render_width = check_typed("render_width", int, render_width, RENDER_PX_LIMITS)
-        render_height = check_typed("render_height", int, render_height, RENDER_PX_LIMITS)
-        self.chair = Chair(robot, passenger_kg, passenger_com_above_seat_m, actions, seat_levelling, randomization,
-                           float(control_dt_s), camera or DepthCameraSpec())
+        self.env_spec = spec
+        timing, sensors = spec.timing, spec.sensors
+        self.n_substeps, self._chunks = timing.n_substeps, list(timing.chunks)
+        self.imu_samples_per_step = timing.imu_samples_per_step
+        self.start_jitter = spec.episode.start_jitter
+        self.camera_spec = sensors.camera_spec
+        self.chair = Chair(spec.chair, spec.actions, spec.layout, spec.randomization.resolved, self.camera_spec)
         self.robot_description, self.layout = self.chair.description, self.chair.layout
-        self.terrain = terrain
-        self.distribution = distribution
-        self.belt_speed_mps = float(belt_speed_mps)
-        self.control_dt_s = float(control_dt_s)
-        self.physics_dt_s = float(physics_dt_s)
-        self.flip_tilt_rad = float(np.radians(flip_tilt_deg))
-        # RewardWeights checks its fields (and the variant, as ``reward``) under the env's keyword names.
-        self.weights = RewardWeights(
-            gyro_weight=gyro_weight, accel_weight=accel_weight, progress_weight=progress_weight,
-            stuck_penalty=stuck_penalty, stuck_threshold_m=stuck_threshold_m, flip_penalty=flip_penalty,
-            goal_reward=goal_reward, height_weight=height_weight, seat_accel_weight=seat_accel_weight,
-            seat_jerk_weight=seat_jerk_weight, seat_tilt_weight=seat_tilt_weight, variant=reward,
-        )
-        if reward == "comfort" and not 1.0 / physics_dt_s >= MIN_FS_HZ:
-            raise ValueError(
-                f"physics_dt_s={physics_dt_s!r} with reward='comfort'; allowed: at most {1.0 / MIN_FS_HZ:g} s "
-                f"(the comfort reward samples the seat at {MIN_FS_HZ:g} Hz or faster for the ISO 2631-1 weightings)")
-        self.imu = Imu(imu)
+        self.terrain = spec.terrain.terrain
+        self.distribution = spec.terrain.resolved_distribution
+        self.belt_speed_mps = spec.actions.belt_speed_mps
+        self.control_dt_s, self.physics_dt_s = timing.control_dt_s, timing.physics_dt_s
+        self.flip_tilt_rad = float(np.radians(spec.episode.flip_tilt_deg))
+        self.weights = spec.reward
+        self.imu = Imu(sensors.imu)
         # the comfort reward reads the seat at the physics rate (the other variants step in chunks)
-        self._seat_stream = SeatStream() if reward == "comfort" else None
-        self.camera_spec = camera or DepthCameraSpec()
-        self.proprioception = proprioception
-        self.privileged = privileged
+        self._seat_stream = SeatStream() if spec.reward.variant == "comfort" else None
+        self.proprioception, self.privileged = sensors.proprioception, sensors.privileged
         self.render_mode = render_mode
-        self._renderer = SceneRenderer(render_width, render_height)
+        self._renderer = SceneRenderer(spec.render.render_width, spec.render.render_height)
 
-        self.observation_space = observation_space(self.camera_spec, self.imu.spec.bounds, proprioception, privileged)
+        self.observation_space = observation_space(self.camera_spec, self.imu.spec.bounds, self.proprioception,
+                                                   self.privileged)
         self.action_space = self.layout.space()
 
         self.stairs: StairSpec | None = None

@@ -1,0 +1,71 @@
+"""What a refactor must not change: every preset's run config and every shipped controller's figures.
+
+Writes one JSON file: each preset's ``make_config(preset).to_json()`` and the ``eval --json`` summary of
+every shipped controller (and the scripted reference) on ``standard`` and ``heldout``, on its own robot.
+Run it before and after a change and compare the two files byte for byte::
+
+    .venv/bin/python benchmarks/refactor_invariants.py --out /tmp/before.json
+    # ... the change ...
+    .venv/bin/python benchmarks/refactor_invariants.py --out /tmp/after.json
+    cmp /tmp/before.json /tmp/after.json
+
+``--episodes`` (default 20, what ``eval`` runs by default) sets the episodes per summary.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+from tqdm import tqdm
+
+ROOT = Path(__file__).resolve().parents[1]
+CLI = str(ROOT / ".venv" / "bin" / "flipper-rl")
+TERRAINS = ("standard", "heldout")
+
+
+def preset_configs() -> dict[str, object]:
+    """Every preset's config as ``config.json`` would hold it."""
+    from flipper_rl.training.config import make_config
+    from flipper_rl.training.presets import PRESETS
+
+    return {name: make_config(name).to_json() for name in sorted(PRESETS)}
+
+
+def controllers() -> list[tuple[str, str | None]]:
+    """(controller, robot) of every shipped controller by its card's own name, and the scripted one."""
+    from flipper_rl.control.shipped import shipped_policies
+
+    cards = {card["name"]: card for card in shipped_policies().values()}
+    return [("scripted", None)] + [(name, cards[name].get("robot")) for name in sorted(cards)]
+
+
+def eval_summary(policy: str, robot: str | None, terrain: str, episodes: int) -> dict:
+    """The last line of ``flipper-rl eval --json``, parsed."""
+    cmd = [CLI, "eval", "--policy", policy, "--terrain", terrain, "--episodes", str(episodes), "--json"]
+    if robot is not None:
+        cmd += ["--robot", robot]
+    out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--episodes", type=int, default=20)
+    parser.add_argument("--configs-only", action="store_true", help="Skip the evaluations.")
+    args = parser.parse_args()
+    record: dict[str, object] = {"presets": preset_configs(), "eval": {}}
+    if not args.configs_only:
+        jobs = [(p, r, t) for p, r in controllers() for t in TERRAINS]
+        for policy, robot, terrain in tqdm(jobs, desc="eval", unit="summary", file=sys.stderr):
+            record["eval"][f"{policy}/{terrain}"] = eval_summary(policy, robot, terrain, args.episodes)
+    args.out.write_text(json.dumps(record, indent=1, sort_keys=True) + "\n")
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
