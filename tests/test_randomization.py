@@ -17,12 +17,11 @@ from flipper_rl.sim.randomization import (
     RANDOMIZATIONS,
     RANGE_LIMITS,
     DomainRandomization,
-    FrameDropper,
     Perturbation,
     imu_offsets,
-    kinect_depth_noise,
     randomization,
 )
+from flipper_rl.sim.sensor_noise import FrameDropper, kinect_depth_noise
 from flipper_rl.sim.terrain.base import checker_cell
 
 OPTIONAL = ("passenger_kg", "passenger_com_dx_m", "passenger_com_dz_m")

@@ -16,12 +16,11 @@ from flipper_rl.sim.randomization import (
     NOMINAL,
     RANDOMIZATIONS,
     DomainRandomization,
-    FrameDropper,
     Perturbation,
     imu_offsets,
-    kinect_depth_noise,
     randomization,
 )
+from flipper_rl.sim.sensor_noise import FrameDropper, kinect_depth_noise
 from flipper_rl.sim.sensors import DepthCameraSpec
 from flipper_rl.sim.terrain.base import SPLITS
 from flipper_rl.validation import show
