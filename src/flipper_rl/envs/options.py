@@ -1,11 +1,9 @@
-"""What the stairs env accepts, checked in one place: its terrain names, timing, start jitter and reset
-options (the env, :mod:`flipper_rl.envs.flipper`, keeps the physics and the episode; its observation
-layout is in :mod:`flipper_rl.envs.observation`).
+"""What the stairs env accepts, checked in one place: its terrain names, timing, start jitter, robot and
+reset options. The parts (:mod:`flipper_rl.envs.parts`) call these checks for their fields; the env
+(:mod:`flipper_rl.envs.flipper`) keeps the physics and the episode; its observation layout is in
+:mod:`flipper_rl.envs.observation`.
 
-The env's keywords:
-
-Every argument is checked in the constructor; a bad one raises ValueError naming it, the value
-and what is allowed. Numbers must be finite; ranges are inclusive.
+Numbers must be finite; ranges are inclusive:
 
 - ``terrain``: a name from :data:`flipper_rl.sim.terrain.catalogue.TERRAINS` (``flipper-rl terrains`` lists
   them: ``"standard"``; ``"random"``, ``"train"``, ``"heldout"`` for flights up drawn per episode,
@@ -23,15 +21,8 @@ and what is allowed. Numbers must be finite; ranges are inclusive.
 - Reward weights: see :class:`RewardWeights` (each 0-1e6, ``stuck_threshold_m`` 0-2);
   ``reward``: ``"paper"``, ``"shaped"`` or ``"comfort"`` (the last with ``physics_dt_s`` at most
   0.004: it samples the seat at 250 Hz or faster).
-- ``imu``: None or an :class:`ImuSpec`; ``camera``: None or a :class:`DepthCameraSpec` (each checks
-  its own fields); ``proprioception``: a bool; ``privileged``: a bool (adds the ``privileged``
-  entry, for asymmetric critics during training; actors never see it).
-- ``robot``, ``passenger_kg``, ``passenger_com_above_seat_m``, ``actions``, ``seat_levelling``,
-  ``randomization``: the chair, its passenger, its levers and the episode's perturbation
-  (:mod:`flipper_rl.envs.chair`, docs/robustness.md).
-- ``render_mode``: None, ``"rgb_array"`` (chase camera) or ``"depth_array"`` (the latest front and
-  back depth images side by side, 34 x 68, metres); ``render_width`` / ``render_height``: whole
-  numbers 16-4096 (px).
+- ``robot``: a preset name, a ``.toml`` file or a RobotDescription, no wider than ``b-free``;
+  ``render_width`` / ``render_height``: whole numbers 16-4096 (px).
 """
 
 from __future__ import annotations
