@@ -322,3 +322,23 @@ def test_frame_dropper_drops_at_its_probability():
     assert abs(dropped - (n - 1) * p) < 5 * math.sqrt(n * p * (1 - p))
     with pytest.raises(ValueError, match="drop_prob"):
         drop(frames(1)[0], rng, 1.5)
+
+
+def test_the_envs_passenger_wins_over_the_randomisations_draw():
+    """A matrix cell's passenger is that cell's: ``full`` draws a mass too, but the env's ``passenger_kg``
+    is what sits on the seat and what ``info["perturbation"]`` reports; every other draw is unchanged."""
+    import gymnasium as gym
+
+    import flipper_rl
+
+    def start(**kw):
+        env = gym.make(flipper_rl.ENV_ID, robot="tracked-chair", randomization="full:heldout", **kw)
+        _, info = env.reset(seed=11)
+        chair = env.unwrapped.chair
+        return info["perturbation"], float(env.unwrapped.model.body_mass[chair._params.passenger_id])
+
+    drawn, drawn_mass = start()
+    cell, cell_mass = start(passenger_kg=117.0)
+    assert drawn.passenger_kg != 117.0 and drawn_mass == pytest.approx(drawn.passenger_kg)
+    assert cell.passenger_kg == 117.0 and cell_mass == pytest.approx(117.0)
+    assert dataclasses.replace(cell, passenger_kg=drawn.passenger_kg) == drawn

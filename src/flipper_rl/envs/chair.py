@@ -15,6 +15,7 @@ episode's running minimum), ``min_sustained_margin_deg`` (the running minimum of
 
 from __future__ import annotations
 
+import dataclasses
 from collections import deque
 from typing import Any
 
@@ -86,6 +87,10 @@ class Chair:
         """Draw the episode's perturbation and apply it to the model (before the robot is placed:
         mj_setConst leaves the data at the model's reference pose)."""
         self.perturbation = self.sensors.start(self.randomization, rng)
+        if self.passenger_kg is not None and self.perturbation.passenger_kg is not None:
+            # The env's passenger (a matrix cell's) is the one on the seat; the draw still happened, so the
+            # rest of the episode's random stream is what it was.
+            self.perturbation = dataclasses.replace(self.perturbation, passenger_kg=self.passenger_kg)
         self._params.apply(data, self.perturbation, self.passenger_kg, self.passenger_com_dz_m)
         self.pieces = split_chunks(chunks, delay_substeps(self.perturbation.action_delay_s, physics_dt_s,
                                                           n_substeps))

@@ -50,10 +50,11 @@ class ModelParameters:
 
     def apply(self, data: mujoco.MjData, p: Perturbation, passenger_kg: float | None,
               passenger_com_dz_m: float = 0.0) -> None:
-        """Restore the nominal model, then apply ``p`` (``passenger_kg``: the env's own override, used
-        when ``p`` leaves the passenger as it is; ``passenger_com_dz_m`` adds to ``p``'s shift)."""
+        """Restore the nominal model, then apply ``p`` (``passenger_kg``: the env's own passenger, which
+        wins over ``p``'s drawn mass: a matrix cell's passenger is that cell's; ``passenger_com_dz_m``
+        adds to ``p``'s shift)."""
         m = self.model
-        mass = p.passenger_kg if p.passenger_kg is not None else passenger_kg
+        mass = passenger_kg if passenger_kg is not None else p.passenger_kg
         mass = self.mass0 if mass is None else float(mass)
         # A body's inertia scales with its mass at a fixed shape.
         m.body_mass[self.passenger_id] = mass
