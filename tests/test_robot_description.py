@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import tomllib
 import typing
 from pathlib import Path
 
@@ -24,6 +25,7 @@ from flipper_rl.sim.robot_description import (
     robot_presets,
 )
 from flipper_rl.sim.robot_mjcf import robot_mjcf
+from flipper_rl.sim.robot_text import to_toml
 from flipper_rl.sim.scene import scene_xml
 from flipper_rl.sim.terrain.stairs import StairSpec
 from flipper_rl.validation import field_bounds
@@ -145,7 +147,7 @@ def test_b_free_preset_is_the_hand_written_v0_robot_and_the_comparison_sees_1_cm
         (("cameras", {"z_m": 0.51}), "camera pos front_depth"),
         (("cameras", {"tilt_deg": 21.0}), "camera axes front_depth"),
         (("chassis", {"mass_kg": 41.0}), "total mass"),
-        (("passenger", {"mass_kg": 23.0}), "total mass"),
+        (("passenger", {"mass_kg": 23.0, "range_kg": (22.0, 23.0)}), "total mass"),
         (("tracks", {"mass_kg": 4.5}), "total mass"),  # 1 kg over the two tracks
         (("passenger", {"com_above_seat_m": 0.17}), "centre of mass"),
         (("passenger", {"com_x_m": -0.04}), "centre of mass"),
@@ -285,6 +287,19 @@ def descriptions(draw) -> RobotDescription:
     fl["tip_radius_m"] = draw(_floats(_field(SECTIONS["flippers"], "tip_radius_m"), hi=r, exclude_hi=True))
     fl["length_m"] = draw(_floats(_field(SECTIONS["flippers"], "length_m"), lo=r - fl["tip_radius_m"],
                                   exclude_lo=True))
+    # On the chassis and above the ground (RobotDescription._check_placement), the passenger in its range.
+    half = ch["length_m"] / 2
+    seat, passenger, cameras = values["seat"], values["passenger"], values["cameras"]
+    ch["z_m"] = draw(_floats(_field(SECTIONS["chassis"], "z_m"), lo=-r + ch["height_m"] / 2,
+                             hi=1.5 - 0.04 - ch["height_m"] / 2))
+    seat["z_m"] = draw(_floats(_field(SECTIONS["seat"], "z_m"), lo=ch["z_m"] + ch["height_m"] / 2 + 0.04))
+    seat["x_m"] = draw(_floats(_field(SECTIONS["seat"], "x_m"), lo=-half, hi=half))
+    passenger["com_x_m"] = draw(_floats(_field(SECTIONS["passenger"], "com_x_m"), lo=-half, hi=half))
+    ch["battery_x_m"] = draw(_floats(_field(SECTIONS["chassis"], "battery_x_m"), lo=-half, hi=half))
+    ch["battery_z_m"] = draw(_floats(_field(SECTIONS["chassis"], "battery_z_m"), lo=-r))
+    cameras["imu_z_m"] = draw(_floats(_field(SECTIONS["cameras"], "imu_z_m"), lo=-r))
+    lo, hi = passenger["range_kg"]
+    passenger["mass_kg"] = draw(_floats(_field(SECTIONS["passenger"], "mass_kg"), lo=lo, hi=hi))
     name = draw(st.text(st.sampled_from("abcxyz-_ 0189'\"\\"), min_size=1, max_size=12))
     source = draw(st.text(st.sampled_from("abc ,.()'\"\\\t"), max_size=20))
     return from_dict({"name": name, "source": source, **values})
@@ -308,8 +323,13 @@ def test_a_toml_file_written_from_to_dict_loads_back_equal(tmp_path):
 def test_any_valid_description_round_trips_through_toml(tmp_path_factory, desc):
     path = tmp_path_factory.mktemp("robot") / "r.toml"
     path.write_text(_toml(desc.to_dict()), encoding="utf-8")
-    assert load_robot(path) == desc
+    assert from_dict(tomllib.loads(path.read_text(encoding="utf-8"))) == desc
     assert from_dict(desc.to_dict()) == desc
+    assert from_dict(tomllib.loads(to_toml(desc))) == desc  # what robots --show prints
+    try:  # the loader also settles it: in-range servo gains may still be more than the step integrates
+        assert load_robot(path) == desc
+    except ValueError as exc:
+        assert str(path) in str(exc) and "cannot be simulated" in str(exc), exc
 
 
 def _bfree_data() -> dict:
@@ -332,7 +352,7 @@ BAD_FILES = [
                                                                         "0.25"]),
     ("bad choice", _toml(_with("seat", "mechanism", "tilt")), ["[seat]", "mechanism", "'tilt'", "'pitch'"]),
     ("range of one", _toml(_with("passenger", "range_kg", [40.0])), ["[passenger]", "range_kg"]),
-    ("a table that is a value", "name = 'x'\ntracks = 3\n", ["[tracks]", "3"]),
+    ("a table that is a value", _toml({**_bfree_data(), "tracks": 3.0}), ["[tracks]", "3.0"]),
     ("invalid TOML", "[tracks\naxle_spacing_m = 0.7\n", ["not valid TOML"]),
     ("not TOML at all", "<mujoco/>", ["not valid TOML"]),
 ]
@@ -416,11 +436,17 @@ def test_from_dict_refuses_non_tables_and_bad_descriptions_name_the_field():
     with pytest.raises(ValueError, match=r"expected a table"):
         from_dict([1, 2])  # type: ignore[arg-type]
     with pytest.raises(ValueError, match=r"name=''"):
-        from_dict({"name": ""})
+        from_dict({**_bfree_data(), "name": ""})
+    with pytest.raises(ValueError, match=r"missing source, tracks, .*cameras; every key and table is required"):
+        from_dict({"name": "x"})
+    short = _with("tracks", "pulley_radius_m", 0.25)
+    short["flippers"].update(tip_radius_m=0.05, length_m=0.1)
     with pytest.raises(ValueError, match=r"flippers.length_m=0.1 is too short"):
-        from_dict({"tracks": {"pulley_radius_m": 0.25}, "flippers": {"tip_radius_m": 0.05, "length_m": 0.1}})
+        from_dict(short)
     with pytest.raises(ValueError, match=r"robot tracks=.* is not a Tracks"):
-        RobotDescription(tracks={"mass_kg": 4.0})  # type: ignore[arg-type]
+        dataclasses.replace(load_robot("b-free"), tracks={"mass_kg": 4.0})  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=r"robot source=3 must be text"):
+        from_dict({**_bfree_data(), "source": 3})
     # Integers are fine for numbers (TOML writes 4, not 4.0) and come back as floats.
     desc = from_dict(_with("tracks", "mass_kg", 4))
     assert desc.tracks.mass_kg == 4.0 and isinstance(desc.tracks.mass_kg, float)
@@ -450,14 +476,20 @@ def test_any_valid_description_compiles_to_a_model_with_its_masses(desc):
 
 # --- fingerprint -----------------------------------------------------------------------------------
 @PROPERTY
-@given(mass=st.floats(0.1, 200.0), low=st.floats(0.1, 100.0), name=st.text(min_size=1, max_size=8),
+@given(share=st.floats(0.0, 1.0), low=st.floats(0.1, 100.0), name=st.text(min_size=1, max_size=8),
        source=st.text(max_size=20), robot=st.sampled_from(["b-free", "tracked-chair"]))
-def test_fingerprint_ignores_the_passengers_mass_and_the_texts(mass, low, name, source, robot):
+def test_fingerprint_ignores_the_passengers_mass_and_the_texts(share, low, name, source, robot):
     base = load_robot(robot)
+    mass = min(low + share * 50.0, low + 50.0)
     other = dataclasses.replace(_replace(base, "passenger", mass_kg=mass, range_kg=(low, low + 50.0)),
                                 name=name, source=source)
     assert other.fingerprint() == base.fingerprint()
-    assert base.with_passenger(mass).fingerprint() == base.fingerprint()
+    lo, hi = base.passenger.range_kg
+    inside = lo + share * (hi - lo)
+    assert base.with_passenger(inside).fingerprint() == base.fingerprint()
+    if not lo <= mass <= hi:
+        with pytest.raises(ValueError, match=r"mass_kg=.* is outside this robot's range_kg"):
+            base.with_passenger(mass)
 
 
 def _nudged(desc: RobotDescription, section: str, key: str) -> RobotDescription:

@@ -43,6 +43,8 @@ RandomizationOpt = Annotated[str | None, typer.Option(help="Domain randomisation
                                                            "full:heldout, sensors, passenger:train.")]
 MismatchOpt = Annotated[bool, typer.Option("--allow-robot-mismatch", help="Run a learned policy on another "
                                                                           "robot than it was trained on.")]
+OutsideRangeOpt = Annotated[bool, typer.Option("--allow-passenger-outside-range", help="Run a --passenger-kg "
+                                                                                   "outside the robot's range_kg.")]
 
 
 def _robot_kwargs(robot, passenger_kg, passenger_com_m, randomization) -> dict:
@@ -81,14 +83,24 @@ def _controller_factory(policy: str, env_id: str | None = None, robot: str | Non
         fail(f"--policy {policy!r}: {exc}")
 
 
-def _with_needs(needs: dict, env_kwargs: dict) -> dict:
-    """The options' env keywords plus those the controller needs, refused where they disagree."""
+def _with_needs(needs: dict, env_kwargs: dict, allow_outside_range: bool = False) -> dict:
+    """The options' env keywords plus those the controller needs, refused where they disagree or where
+    --passenger-kg is outside the range of the robot that gives (unless --allow-passenger-outside-range)."""
+    from flipper_rl.sim.robot_description import load_robot
+    from flipper_rl.sim.robot_passenger import check_passenger_kg
     from flipper_rl.validation import with_needs
 
     try:
-        return with_needs(needs, env_kwargs, "the options")
+        merged = with_needs(needs, env_kwargs, "the options")
     except ValueError as exc:
         fail(f"--policy: {exc}")
+    try:
+        if "passenger_kg" in merged:
+            check_passenger_kg(load_robot(merged.get("robot")), merged["passenger_kg"],
+                               allow_outside_range=allow_outside_range, name="--passenger-kg")
+    except ValueError as exc:
+        fail(str(exc))
+    return merged
 
 
 def _deployed_factory(model_dir: str, robot: str | None, allow_robot_mismatch: bool):
@@ -133,6 +145,7 @@ def eval_cmd(
     passenger_com_m: PassengerComOpt = None,
     randomization: RandomizationOpt = None,
     allow_robot_mismatch: MismatchOpt = False,
+    allow_passenger_outside_range: OutsideRangeOpt = False,
 ) -> None:
     """Evaluate a controller over seeded episodes and print a table (and JSON)."""
     from flipper_rl import ENV_ID, TERRAIN_ENV_ID
@@ -151,7 +164,7 @@ def eval_cmd(
     if robot_kwargs and env_id not in flipper_envs:
         fail(f"--robot/--passenger-kg/--passenger-com-m/--randomization apply to the flipper envs, not --env {env}")
     factory, needs = _controller_factory(policy, env_id, robot, allow_robot_mismatch)
-    env_kwargs = _with_needs(needs, {**terrain_kwargs, **robot_kwargs})
+    env_kwargs = _with_needs(needs, {**terrain_kwargs, **robot_kwargs}, allow_passenger_outside_range)
     try:
         summary, _ = evaluate(factory, episodes, seed, env_kwargs, progress=True, env_id=env_id)
     except ValueError as exc:
@@ -220,6 +233,7 @@ def video(
     passenger_com_m: PassengerComOpt = None,
     randomization: RandomizationOpt = None,
     allow_robot_mismatch: MismatchOpt = False,
+    allow_passenger_outside_range: OutsideRangeOpt = False,
 ) -> None:
     """Write a video of one episode: chase camera with both depth images beside it."""
     from flipper_rl.control.video import record_episode
@@ -227,7 +241,7 @@ def video(
     env_id, terrain_kwargs = _terrain(terrain, rise_m, tread_m, num_steps, friction)
     robot_kwargs = _robot_kwargs(robot, passenger_kg, passenger_com_m, randomization)
     factory, needs = _controller_factory(policy, env_id, robot, allow_robot_mismatch)
-    env_kwargs = _with_needs(needs, {**terrain_kwargs, **robot_kwargs})
+    env_kwargs = _with_needs(needs, {**terrain_kwargs, **robot_kwargs}, allow_passenger_outside_range)
     controller = factory(seed)
     try:
         result = record_episode(controller, out, seed=seed, env_kwargs=env_kwargs, width=width, height=height,
@@ -255,33 +269,17 @@ def terrains(
         typer.echo(json.dumps({name: entry.to_json() for name, entry in TERRAINS.items()}))
 
 
-@app.command()
-def robots(
-    as_json: Annotated[bool, typer.Option("--json", help="Print every preset's description as JSON last.")] = False,
-) -> None:
-    """List the robot presets --robot accepts (a .toml file of the same layout works too)."""
-    from flipper_rl.sim.robot_description import load_robot, robot_presets
-
-    descs = {name: load_robot(name) for name in robot_presets()}
-    width = max(len(name) for name in descs)
-    for name, d in descs.items():
-        lo, hi = d.passenger.range_kg
-        cushion = f", cushion {d.seat.cushion_hz:g} Hz" if d.seat.cushion_hz > 0 else ""
-        typer.echo(f"{name:<{width}} {d.total_mass_kg - d.passenger.mass_kg:6.1f} kg empty, passenger {lo:g}-{hi:g} "
-                   f"kg, {d.width_m:.2f} m wide, seat {d.seat.mechanism}{cushion}  ({robot_presets()[name]})")
-    if as_json:
-        typer.echo(json.dumps({name: d.to_dict() for name, d in descs.items()}))
-
-
 def _register_training() -> None:
     """Mount the learning commands (train, plot, bench update) from the training package."""
     from flipper_rl.cli.deploy import register as register_deploy
     from flipper_rl.cli.export import register as register_export
+    from flipper_rl.cli.robots import register as register_robots
     from flipper_rl.cli.robustness import register as register_robustness
     from flipper_rl.cli.train import register
 
     register(app, bench_app)
     register_robustness(app)
+    register_robots(app)
     register_export(app, bench_app)
     register_deploy(app)
 

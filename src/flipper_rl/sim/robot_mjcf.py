@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 
-from flipper_rl.sim.robot_description import RobotDescription
+from flipper_rl.sim.robot_schema import RobotDescription
 
 BELT_SPEED_NOMINAL = 0.2
 """Belt speed (m/s) for which the compiled surfacevel values are written."""

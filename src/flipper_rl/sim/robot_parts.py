@@ -1,19 +1,47 @@
 """The parts of a robot description (:mod:`flipper_rl.sim.robot_description`): one range-checked,
 frozen dataclass per table of a robot file. Lengths in metres, masses in kilograms, in the chassis
 frame (x forward, z up, origin on the track axle line).
+
+Every field is required, but for the few that belong to an optional feature (a battery, a pitching
+seat, a seat cushion): those have their schema default here, written where the field is, and a file
+may leave them out while the feature is off (:data:`FEATURES`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 from flipper_rl.validation import bounds, validate_fields
 
+FEATURES: dict[str, tuple[tuple[str, Any, tuple[str, ...]], ...]] = {
+    "chassis": (("battery_kg", 0.0, ("battery_x_m", "battery_z_m")),),
+    "seat": (("mechanism", "fixed", ("pitch_limit_deg", "servo_torque_nm", "servo_speed_rad_s")),
+             ("cushion_hz", 0.0, ("cushion_damping_ratio",))),
+}
+"""Optional features, by table: (switch key, its value when the feature is off, the keys the feature
+needs). With the switch at its off value the needed keys may be left out (they keep their schema
+default, unused); with it on, they are required like every other key."""
+
+
+def number(lo: float, hi: float, *, open_lo: bool = False, open_hi: bool = False,
+           default: float | Any = dataclasses.MISSING) -> Any:
+    """A number field within ``[lo, hi]`` (open at an end where told), as
+    :func:`~flipper_rl.validation.bounds`; required unless ``default`` is given (only the fields of
+    :data:`FEATURES` have one)."""
+    limits = {"gt" if open_lo else "ge": lo, "lt" if open_hi else "le": hi}
+    return field(default=default, metadata=bounds(**limits))
+
 
 def _checked(cls):
-    """Frozen dataclass whose fields are checked against their bounds on construction."""
-    cls.__post_init__ = lambda self: validate_fields(self)
+    """Frozen dataclass whose fields are checked against their bounds on construction, then against
+    the class's own ``_rules`` (rules between its fields), if it has them."""
+    def post_init(self) -> None:
+        validate_fields(self)
+        getattr(self, "_rules", lambda: None)()
+
+    cls.__post_init__ = post_init
     return dataclass(frozen=True)(cls)
 
 
@@ -29,11 +57,11 @@ class Tracks:
         mass_kg: Mass of one track (belt and pulleys).
     """
 
-    axle_spacing_m: float = field(default=0.7, metadata=bounds(ge=0.3, le=1.5))
-    pulley_radius_m: float = field(default=0.1, metadata=bounds(ge=0.04, le=0.25))
-    width_m: float = field(default=0.12, metadata=bounds(ge=0.04, le=0.3))
-    gauge_m: float = field(default=0.54, metadata=bounds(ge=0.3, le=1.0))
-    mass_kg: float = field(default=4.0, metadata=bounds(gt=0, le=100))
+    axle_spacing_m: float = number(0.3, 1.5)
+    pulley_radius_m: float = number(0.04, 0.25)
+    width_m: float = number(0.04, 0.3)
+    gauge_m: float = number(0.3, 1.0)
+    mass_kg: float = number(0, 100, open_lo=True)
 
 
 @_checked
@@ -47,10 +75,10 @@ class Flippers:
         pair_mass_kg: Mass of one pair (left and right).
     """
 
-    length_m: float = field(default=0.35, metadata=bounds(ge=0.1, le=0.8))
-    tip_radius_m: float = field(default=0.05, metadata=bounds(ge=0.02, le=0.2))
-    width_m: float = field(default=0.07, metadata=bounds(ge=0.03, le=0.2))
-    pair_mass_kg: float = field(default=3.0, metadata=bounds(ge=0.01, le=100))
+    length_m: float = number(0.1, 0.8)
+    tip_radius_m: float = number(0.02, 0.2)
+    width_m: float = number(0.03, 0.2)
+    pair_mass_kg: float = number(0.01, 100)
 
 
 @_checked
@@ -64,14 +92,14 @@ class Chassis:
         battery_kg: Battery pack, a point mass at (``battery_x_m``, 0, ``battery_z_m``); 0 = none.
     """
 
-    length_m: float = field(default=0.8, metadata=bounds(ge=0.2, le=2.0))
-    width_m: float = field(default=0.42, metadata=bounds(ge=0.1, le=1.0))
-    height_m: float = field(default=0.12, metadata=bounds(ge=0.02, le=1.0))
-    z_m: float = field(default=0.10, metadata=bounds(ge=-0.2, le=1.0))
-    mass_kg: float = field(default=40.0, metadata=bounds(gt=0, le=500))
-    battery_kg: float = field(default=0.0, metadata=bounds(ge=0, le=200))
-    battery_x_m: float = field(default=0.0, metadata=bounds(ge=-0.8, le=0.8))
-    battery_z_m: float = field(default=0.05, metadata=bounds(ge=-0.2, le=1.0))
+    length_m: float = number(0.2, 2.0)
+    width_m: float = number(0.1, 1.0)
+    height_m: float = number(0.02, 1.0)
+    z_m: float = number(-0.2, 1.0)
+    mass_kg: float = number(0, 500, open_lo=True)
+    battery_kg: float = number(0, 200, default=0.0)
+    battery_x_m: float = number(-0.8, 0.8, default=0.0)
+    battery_z_m: float = number(-0.2, 1.0, default=0.05)
 
 
 @_checked
@@ -91,15 +119,15 @@ class Seat:
         cushion_damping_ratio: Its damping ratio (0.3-0.5 for a seated person on foam).
     """
 
-    x_m: float = field(default=-0.03, metadata=bounds(ge=-0.8, le=0.8))
-    z_m: float = field(default=0.45, metadata=bounds(ge=0.15, le=1.5))
-    mass_kg: float = field(default=8.0, metadata=bounds(gt=0, le=100))
-    mechanism: Literal["fixed", "pitch"] = "fixed"
-    pitch_limit_deg: float = field(default=30.0, metadata=bounds(ge=1, le=45))
-    servo_torque_nm: float = field(default=1500.0, metadata=bounds(gt=0, le=1e5))
-    servo_speed_rad_s: float = field(default=0.5, metadata=bounds(ge=0.01, le=10))
-    cushion_hz: float = field(default=0.0, metadata=bounds(ge=0, le=20))
-    cushion_damping_ratio: float = field(default=0.4, metadata=bounds(ge=0, le=2))
+    x_m: float = number(-0.8, 0.8)
+    z_m: float = number(0.15, 1.5)
+    mass_kg: float = number(0, 100, open_lo=True)
+    mechanism: Literal["fixed", "pitch"]
+    pitch_limit_deg: float = number(1, 45, default=30.0)
+    servo_torque_nm: float = number(0, 1e5, open_lo=True, default=1500.0)
+    servo_speed_rad_s: float = number(0.01, 10, default=0.5)
+    cushion_hz: float = number(0, 20, default=0.0)
+    cushion_damping_ratio: float = number(0, 2, default=0.4)
 
 
 @_checked
@@ -113,11 +141,18 @@ class Passenger:
         range_kg: The passenger masses this robot is declared for (model cards quote it).
     """
 
-    mass_kg: float = field(default=22.0, metadata=bounds(ge=0.1, le=200))
-    com_x_m: float = field(default=-0.05, metadata=bounds(ge=-0.8, le=0.8))
-    com_above_seat_m: float = field(default=0.16, metadata=bounds(ge=0.0, le=1.0))
-    range_kg: tuple[float, ...] = field(default=(22.0, 22.0), metadata=bounds(ge=0.1, le=200, min_len=2,
-                                                                              max_len=2))
+    mass_kg: float = number(0.1, 200)
+    com_x_m: float = number(-0.8, 0.8)
+    com_above_seat_m: float = number(0.0, 1.0)
+    range_kg: tuple[float, ...] = field(metadata=bounds(ge=0.1, le=200, min_len=2, max_len=2))
+
+    def _rules(self) -> None:
+        lo, hi = self.range_kg
+        if lo > hi:
+            raise ValueError(f"range_kg={self.range_kg!r}; allowed: low <= high")
+        if not lo <= self.mass_kg <= hi:
+            raise ValueError(f"mass_kg={self.mass_kg!r} is outside this robot's range_kg={self.range_kg!r}; "
+                             "allowed: a mass within it (widen range_kg if the robot carries it)")
 
 
 @_checked
@@ -130,11 +165,11 @@ class Servos:
         armature: Reflected rotor inertia (kg m^2). limit_deg: Joint range +-.
     """
 
-    kp_nm_per_rad: float = field(default=3000.0, metadata=bounds(gt=0, le=1e6))
-    torque_nm: float = field(default=300.0, metadata=bounds(gt=0, le=1e5))
-    damping_nms_per_rad: float = field(default=300.0, metadata=bounds(gt=0, le=1e5))
-    armature: float = field(default=0.05, metadata=bounds(ge=0, le=100))
-    limit_deg: float = field(default=90.0, metadata=bounds(ge=10, le=90))
+    kp_nm_per_rad: float = number(0, 1e6, open_lo=True)
+    torque_nm: float = number(0, 1e5, open_lo=True)
+    damping_nms_per_rad: float = number(0, 1e5, open_lo=True)
+    armature: float = number(0, 100)
+    limit_deg: float = number(10, 90)
 
 
 @_checked
@@ -146,8 +181,8 @@ class Cameras:
         tilt_deg: Downward tilt. fovy_deg: Vertical field of view. imu_z_m: IMU height above the axles.
     """
 
-    x_m: float = field(default=0.42, metadata=bounds(ge=0.0, le=1.5))
-    z_m: float = field(default=0.50, metadata=bounds(ge=0.0, le=2.0))
-    tilt_deg: float = field(default=20.0, metadata=bounds(ge=0, le=60))
-    fovy_deg: float = field(default=43.0, metadata=bounds(gt=10, lt=120))
-    imu_z_m: float = field(default=0.1, metadata=bounds(ge=-0.2, le=1.0))
+    x_m: float = number(0.0, 1.5)
+    z_m: float = number(0.0, 2.0)
+    tilt_deg: float = number(0, 60)
+    fovy_deg: float = number(10, 120, open_lo=True, open_hi=True)
+    imu_z_m: float = number(-0.2, 1.0)

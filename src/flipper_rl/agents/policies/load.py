@@ -13,6 +13,7 @@ from flipper_rl import ENV_ID, TERRAIN_ENV_ID
 from flipper_rl.agents.policies.actor import PolicyController, load_policy
 from flipper_rl.control.shipped import PRETRAINED, policy_path, pretrained_dir, pretrained_path, shipped_policies
 from flipper_rl.sim.robot_description import DEFAULT_ROBOT, load_robot
+from flipper_rl.sim.robot_text import differences
 from flipper_rl.storage import find_checkpoint, load_checkpoint, save_checkpoint
 
 __all__ = ["PRETRAINED", "check_env_for", "controller_factory", "export_policy", "load_controller",
@@ -50,8 +51,12 @@ def check_robot_for(policy, spec: str, robot, allow_mismatch: bool = False) -> N
     trained = trained_robot(policy)
     mine, theirs = load_robot(robot), load_robot(trained)
     if mine.fingerprint() != theirs.fingerprint() and not allow_mismatch:
-        raise ValueError(f"{spec!r} was trained on robot {theirs.name!r}, not {mine.name!r} (their descriptions "
-                         "differ); pass --allow-robot-mismatch (allow_robot_mismatch=True) to run it anyway")
+        changed = differences(theirs, mine)
+        shown = "; ".join(changed[:6]) + (f"; and {len(changed) - 6} more" if len(changed) > 6 else "")
+        here = f"robot {mine.name!r}" if mine.name != theirs.name else f"a robot also named {mine.name!r}"
+        raise ValueError(f"{spec!r} was trained on robot {theirs.name!r} (fingerprint {theirs.fingerprint()}), not on "
+                         f"{here} (fingerprint {mine.fingerprint()}): {shown} (trained vs this); pass "
+                         "--allow-robot-mismatch (allow_robot_mismatch=True) to run it anyway")
 
 
 def controller_factory(spec: str, env_id: str = ENV_ID, robot=None, allow_robot_mismatch: bool = False):
