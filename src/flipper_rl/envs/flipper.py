@@ -164,7 +164,9 @@ class FlipperStairsEnv(gym.Env):
         self._stacks = SensorStacks(self._capture(self.front_cam), self._capture(self.back_cam), self._read_imu())
         if self._seat_stream is not None:
             self._seat_stream.attach(self)
-        return self._report(np.zeros(3), {t: 0.0 for t in TERMS}, 0.0)
+        obs, info = self._report(np.zeros(3), {t: 0.0 for t in TERMS}, 0.0)
+        info.update(self.chair.costs(False))
+        return obs, info
 
     def step(self, action):
         if self.model is None:
@@ -206,6 +208,7 @@ class FlipperStairsEnv(gym.Env):
         reward = float(sum(terms.values()))
         self._prev_action = act.astype(np.float32)
         obs, info = self._report(sq_gyro, terms, delta, tilt)
+        info.update(self.chair.costs(bool(flipped)))
         return obs, reward, bool(flipped or goal), False, info
 
     @property
