@@ -58,6 +58,18 @@ def test_a_shared_setting_an_algorithm_cannot_use_is_refused_by_name(cls, name, 
         cls(**{name: value})
 
 
+@pytest.mark.parametrize(("cls", "name", "default", "bad"), [
+    (DQNConfig, "tau", 1.0, 0.0),
+    (DQNConfig, "updates_per_step", 0.25, 65.0),
+    (RSACConfig, "buffer_size", 45000, 0),
+])
+def test_a_shared_setting_with_an_algorithms_own_default_keeps_the_bases_bounds(cls, name, default, bad):
+    own, base = ({f.name: f for f in dataclasses.fields(c)}[name] for c in (cls, OffPolicyConfig))
+    assert own.default == default and dict(own.metadata) == dict(base.metadata)
+    with pytest.raises(ValueError, match=rf"^{name}={bad!r}"):
+        cls(**{name: bad})
+
+
 def _box_args():
     torch.manual_seed(0)
     return ObsSpec.from_space(spaces.Box(-1.0, 1.0, (3,), np.float32)), np.random.SeedSequence(0)

@@ -92,6 +92,12 @@ class OffPolicyConfig:
                                  f"({why}); allowed: {defaults[name]!r}")
 
 
+def own_default(name: str, default: Any) -> Any:
+    """The shared field ``name`` with an algorithm's own default, in a subclass of :class:`OffPolicyConfig`:
+    its bounds stay the base's, written once (``tau: float = own_default("tau", 1.0)``)."""
+    return field(default=default, metadata={f.name: f for f in dataclasses.fields(OffPolicyConfig)}[name].metadata)
+
+
 def _saved(obj: Any) -> Any:
     """What a checkpoint holds of one declared attribute."""
     if obj is None:

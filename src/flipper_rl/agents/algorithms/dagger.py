@@ -69,9 +69,7 @@ class DAggerConfig:
     """Most samples kept (oldest overwritten)."""
 
     def __post_init__(self) -> None:
-        validate_fields(self)
-        if not isinstance(self.network, NetConfig):
-            raise ValueError(f"network={self.network!r} is not a NetConfig")
+        validate_fields(self)  # a network that is not a NetConfig is refused here, by name
 
 
 class DAgger:

@@ -77,11 +77,7 @@ class DistilConfig:
     """The camera student (DAgger, with the teacher as its expert)."""
 
     def __post_init__(self) -> None:
-        validate_fields(self)
-        if not isinstance(self.teacher, SACConfig):
-            raise ValueError(f"teacher={self.teacher!r} is not a SACConfig")
-        if not isinstance(self.student, DAggerConfig):
-            raise ValueError(f"student={self.student!r} is not a DAggerConfig")
+        validate_fields(self)  # a teacher or student of another config type is refused here, by name
         if self.student.network.actor_privileged:
             raise ValueError("student.network.actor_privileged=True: the student is the deployable camera policy "
                              "and may not read the privileged state; allowed: False")

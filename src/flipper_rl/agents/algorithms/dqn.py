@@ -33,7 +33,7 @@ from gymnasium import spaces
 from flipper_rl.agents.batch import Batch
 from flipper_rl.agents.common import descend, make_adam, make_target, soft_update, td_target
 from flipper_rl.agents.obs import obs_to_tensors
-from flipper_rl.agents.off_policy import OffPolicyAgent, OffPolicyConfig
+from flipper_rl.agents.off_policy import OffPolicyAgent, OffPolicyConfig, own_default
 from flipper_rl.agents.policies.discrete import DiscretePolicy, build_q_network, discrete_actions, greedy
 from flipper_rl.validation import bounds
 
@@ -46,13 +46,13 @@ class DQNConfig(OffPolicyConfig):
 
     lr: float = field(default=1e-4, metadata=bounds(gt=0, le=1))
     """Adam learning rate."""
-    updates_per_step: float = field(default=0.25, metadata=bounds(ge=0, le=64))
+    updates_per_step: float = own_default("updates_per_step", 0.25)
     """Gradient updates per env step (DQN's one every 4 steps: 0.25)."""
     random_warmup: bool = False
     """Uniform random action indices until ``learning_starts`` (False: epsilon-greedy from step 0)."""
     target_update_every: int = field(default=500, metadata=bounds(ge=1, le=10_000_000))
     """Gradient steps between target updates."""
-    tau: float = field(default=1.0, metadata=bounds(gt=0, le=1))
+    tau: float = own_default("tau", 1.0)
     """Target update rate (1: copy the online network)."""
     eps_start: float = field(default=1.0, metadata=bounds(ge=0, le=1))
     """Exploration probability at step 0."""

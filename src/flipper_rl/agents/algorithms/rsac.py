@@ -47,6 +47,7 @@ from flipper_rl.agents.common import descend, frozen, make_adam, make_target, so
 from flipper_rl.agents.heads import SquashedGaussianActor, Temperature, TwinCritic
 from flipper_rl.agents.net_config import NetConfig
 from flipper_rl.agents.obs import PRIVILEGED_KEY, obs_to_tensors
+from flipper_rl.agents.off_policy import own_default
 from flipper_rl.agents.policies.recurrent import (
     MEMORY_KEY,
     RecurrentActor,
@@ -83,7 +84,7 @@ class RSACConfig(SACConfig):
     """Train steps per sampled window."""
     batch_size: int = field(default=16, metadata=bounds(ge=1, le=4096))
     """Windows (sequences) per gradient update; each has ``train_len`` train steps."""
-    buffer_size: int = field(default=45000, metadata=bounds(ge=1, le=2_000_000))
+    buffer_size: int = own_default("buffer_size", 45000)
     """Replay capacity in rows: one per step plus one per episode (~2.5 kB each on the stairs)."""
 
     def __post_init__(self) -> None:
