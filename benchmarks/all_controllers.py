@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from flipper_rl.training.report import collect
+from flipper_rl.experiments.report import collect
 
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"

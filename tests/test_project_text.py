@@ -36,7 +36,7 @@ DOC_PATH = re.compile(
 """A repository path named in a document (from the repository root)."""
 
 PACKAGE_PATH = re.compile(
-    r"(?<![\w/.-])((?:sim|envs|control|agents|training|bench|integrations|cli)/[\w/]*\w\.py)\b")
+    r"(?<![\w/.-])((?:sim|envs|control|agents|training|experiments|bench|integrations|cli|export|deploy)/[\w/]*\w\.py)\b")
 """A module path named relative to ``src/flipper_rl/`` (or a test path relative to ``tests/``)."""
 
 LINK = re.compile(r"!?\[[^\]]*\]\(\s*([^)\s]+)(?:\s+\"[^\"]*\")?\s*\)")

@@ -26,10 +26,10 @@ from hypothesis import strategies as st
 from test_report import _run
 from test_sweep import _kill_session, _spec, _sweep_cmd
 
+from flipper_rl.experiments.report import report
+from flipper_rl.experiments.sweep import FINAL_EVAL, run_one, run_sweep
+from flipper_rl.experiments.sweep_spec import load_sweep
 from flipper_rl.storage import write_json
-from flipper_rl.training.report import report
-from flipper_rl.training.sweep import FINAL_EVAL, run_one, run_sweep
-from flipper_rl.training.sweep_spec import load_sweep
 
 TINY = ('env_id = "Pendulum-v1", total_steps = 300, eval_every = 300, eval_episodes = 1, learning_starts = 100, '
         'checkpoint_every = 150, hidden = [16, 16]')

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from flipper_rl.training.report import report
-from flipper_rl.training.sweep import FINAL_EVAL
+from flipper_rl.experiments.report import report
+from flipper_rl.experiments.sweep import FINAL_EVAL
 
 
 def _run(sweep: Path, name: str, evals: list[tuple[int, float]], final: float | None = None) -> Path:

@@ -15,9 +15,9 @@ from typer.testing import CliRunner
 from flipper_rl.agents.policies.load import controller_factory
 from flipper_rl.cli.robustness import register
 from flipper_rl.control.evaluation import evaluate
-from flipper_rl.training import robustness
-from flipper_rl.training.robustness import MATRICES, Cell, resolve_matrix, run_matrix
-from flipper_rl.training.robustness_report import aggregate, wilson_interval
+from flipper_rl.experiments import robustness
+from flipper_rl.experiments.robustness import MATRICES, Cell, resolve_matrix, run_matrix
+from flipper_rl.experiments.robustness_report import aggregate, wilson_interval
 
 CELLS = (Cell("std", "standard", {"belt_speed_mps": 0.25, "max_episode_steps": 60}, "standard, 0.25 m/s"),
          Cell("down", "stairs-down", {"belt_speed_mps": 0.2}, "stairs down, 0.2 m/s"))

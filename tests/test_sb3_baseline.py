@@ -9,9 +9,9 @@ import zipfile
 import numpy as np
 import pytest
 
+from flipper_rl.experiments.sweep_spec import load_sweep
 from flipper_rl.integrations.sb3.baseline import MODEL, SB3Config, sb3_config_from, train_sb3
 from flipper_rl.training.logger import read_metrics
-from flipper_rl.training.sweep_spec import load_sweep
 
 TINY = dict(algo="SAC", env_id="Pendulum-v1", env_kwargs={}, eval_env_kwargs={}, eval_every=100, eval_episodes=1,
             learning_starts=50, net_arch=(16,), vector_dim=8, buffer_size=1000)

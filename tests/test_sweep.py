@@ -13,10 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from flipper_rl.experiments.report import report
+from flipper_rl.experiments.sweep import FINAL_EVAL
+from flipper_rl.experiments.sweep_spec import load_sweep
 from flipper_rl.training.logger import read_metrics
-from flipper_rl.training.report import report
-from flipper_rl.training.sweep import FINAL_EVAL
-from flipper_rl.training.sweep_spec import load_sweep
 
 RUN = '{env_id = "Pendulum-v1", total_steps = 600, eval_every = 300, eval_episodes = 1, learning_starts = 100, '\
       'checkpoint_every = 150, hidden = [16, 16]}'

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from flipper_rl.training.curves import group_name, group_style, plot_curves
+from flipper_rl.experiments.curves import group_name, group_style, plot_curves
 from flipper_rl.training.logger import RunLogger
 
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from flipper_rl.training.curves import band, group_runs
+from flipper_rl.experiments.curves import band, group_runs
+from flipper_rl.experiments.plot import plot_runs
 from flipper_rl.training.logger import RunLogger, read_metrics
-from flipper_rl.training.plot import plot_runs
 
 
 def _fake_run(path, scale):

@@ -67,10 +67,11 @@ def _controller_factory(policy: str, env_id: str | None = None, robot: str | Non
     """(controller factory, env kwargs it needs); a policy that cannot be loaded is a clear error."""
     from flipper_rl import ENV_ID
     from flipper_rl.agents.policies.load import controller_factory
+    from flipper_rl.control.deployed import is_exported
     from flipper_rl.control.reference import REFERENCE_CONTROLLERS
     from flipper_rl.storage import CheckpointError
 
-    if (Path(policy) / "contract.json").is_file():  # an exported model: through the on-robot runtime
+    if is_exported(policy):  # an exported model: through the on-robot runtime
         return _deployed_factory(policy, robot, allow_robot_mismatch)
     try:
         return controller_factory(policy, env_id or ENV_ID, robot, allow_robot_mismatch)
@@ -106,22 +107,15 @@ def _with_needs(needs: dict, env_kwargs: dict, allow_outside_range: bool = False
 def _deployed_factory(model_dir: str, robot: str | None, allow_robot_mismatch: bool):
     """An exported model as a controller through :mod:`flipper_rl.deploy` (the env's own sensor grid as
     raw messages), refusing another robot than its contract's unless allowed."""
-    from flipper_rl.control.deployed import DeployedController
+    from flipper_rl.control.deployed import deployed_factory
     from flipper_rl.deploy import ContractError
-    from flipper_rl.sim.robot_description import load_robot
 
     try:
-        controller = DeployedController(model_dir)
+        return deployed_factory(model_dir, robot, allow_robot_mismatch)
     except ContractError as exc:
         fail(f"--policy {model_dir!r}: {exc}")
-    contract = controller.runtime.contract.raw["robot"]
-    needs = dict(controller.env_kwargs)
-    if robot is None and contract["name"] != "b-free":
-        needs["robot"] = robot = contract["name"]
-    if load_robot(robot).fingerprint() != contract["fingerprint"] and not allow_robot_mismatch:
-        fail(f"--policy {model_dir!r} was exported for robot {contract['name']!r}, not {robot!r}; pass "
-             "--allow-robot-mismatch to run it anyway")
-    return (lambda seed: controller), needs
+    except ValueError as exc:  # another robot than the contract's
+        fail(f"--policy {exc}")
 
 
 @app.command("eval")

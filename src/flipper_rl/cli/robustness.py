@@ -25,13 +25,16 @@ def register(app: typer.Typer) -> None:
                  "cells, each with name, terrain, env_kwargs and label.")] = "belt-speed",
         controllers: Annotated[str, typer.Option(
             help="Comma-separated controllers: scripted, flat, pretrained, pretrained-multi, run "
-                 "directories or checkpoint files.")] = "scripted",
+                 "directories, checkpoint files or exported policy directories (flipper-rl export).")] = "scripted",
         episodes: Annotated[int, typer.Option(help="Episodes per (controller, cell), on the same seeds.")] = 200,
         seed: Annotated[int, typer.Option(help="Seed of the first episode (episode i uses seed + i).")] = 0,
         out: Annotated[Path | None, typer.Option(
-            help="Output folder (default runs/robustness/MATRIX); rerun with the same arguments to "
-                 "resume.")] = None,
-        workers: Annotated[int, typer.Option(help="Processes (1: in this process).")] = 2,
+            help="Output folder (default runs/robustness/MATRIX; not a run's or a sweep's directory); rerun "
+                 "with the same arguments to resume.")] = None,
+        workers: Annotated[int, typer.Option(help="Chunks at once, as Ray tasks (1 without --address: in this "
+                                                  "process).")] = 2,
+        address: Annotated[str | None, typer.Option(
+            help="A Ray cluster to run the chunks on (ray://HOST:PORT or HOST:PORT); default a local Ray.")] = None,
         chunk: Annotated[int, typer.Option(help="Episodes per chunk (the unit saved and resumed).")] = 10,
         progress: Annotated[bool, typer.Option(help="Show the progress bar.")] = True,
         as_json: Annotated[bool, typer.Option("--json", help="Print matrix.json as the last line.")] = False,
@@ -40,9 +43,10 @@ def register(app: typer.Typer) -> None:
         ] = False,
     ) -> None:
         """Success and flip rates (Wilson 95 % intervals) of controllers across conditions."""
-        from flipper_rl.storage import StorageError
-        from flipper_rl.training.robustness import resolve_matrix, run_matrix
-        from flipper_rl.training.robustness_report import markdown
+        from flipper_rl.experiments.robustness import resolve_matrix, run_matrix
+        from flipper_rl.experiments.robustness_report import markdown
+        from flipper_rl.storage import RunDirError, StorageError
+        from flipper_rl.training.rundir import refuse_run_dirs
 
         try:
             name, cells = resolve_matrix(matrix)
@@ -54,8 +58,12 @@ def register(app: typer.Typer) -> None:
                  "(scripted, flat, pretrained, ...)")
         out_dir = out if out is not None else Path("runs") / "robustness" / name
         try:
+            refuse_run_dirs(out_dir)
+        except RunDirError as exc:
+            fail(f"--out: {exc}")
+        try:
             report = run_matrix(cells, names, episodes, seed, out_dir, workers=workers, chunk=chunk,
-                                progress=progress, allow_robot_mismatch=allow_robot_mismatch)
+                                progress=progress, allow_robot_mismatch=allow_robot_mismatch, address=address)
         except (ValueError, StorageError) as exc:
             fail(str(exc))
         typer.echo(markdown(report))

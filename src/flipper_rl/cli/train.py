@@ -105,8 +105,8 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         out: Annotated[Path, typer.Option(help="Output PNG.")],
     ) -> None:
         """Critic loss / Q value (paper figs 4-5), episode return and success per run, seeds as mean and band."""
+        from flipper_rl.experiments.plot import plot_runs
         from flipper_rl.storage import StorageError
-        from flipper_rl.training.plot import plot_runs
 
         try:
             typer.echo(str(plot_runs(runs, out)))
@@ -120,8 +120,8 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         metric: Annotated[list[str] | None, typer.Option(help="eval/* metric (repeatable).")] = None,
     ) -> None:
         """Learning curves: evaluation metrics against env steps and wall-clock, seeds as mean and band."""
+        from flipper_rl.experiments.curves import plot_curves
         from flipper_rl.storage import StorageError
-        from flipper_rl.training.curves import plot_curves
 
         try:
             typer.echo(str(plot_curves(runs, out, metric or ("eval/success_rate", "eval/return"))))
@@ -136,9 +136,9 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
     ) -> None:
         """Run a grid of training runs as Ray tasks; restarted, it skips done runs and resumes the rest."""
+        from flipper_rl.experiments.sweep import run_sweep
+        from flipper_rl.experiments.sweep_spec import load_sweep
         from flipper_rl.storage import StorageError
-        from flipper_rl.training.sweep import run_sweep
-        from flipper_rl.training.sweep_spec import load_sweep
 
         try:
             sweep = load_sweep(spec, out)
@@ -161,8 +161,8 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         figure: Annotated[Path | None, typer.Option(help="Learning-curve figure (PNG).")] = None,
     ) -> None:
         """A sweep's Markdown table (final evaluations, steps and wall-clock to 0.95) and its curves."""
+        from flipper_rl.experiments.report import report
         from flipper_rl.storage import StorageError, write_text
-        from flipper_rl.training.report import report
 
         try:
             table = report(sweep_dir, figure)

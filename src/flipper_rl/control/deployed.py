@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
@@ -148,3 +149,30 @@ class DeployedController:
     def _tell(self, message: Message) -> None:
         for listener in self.listeners:
             listener(message)
+
+
+def is_exported(path) -> bool:
+    """Whether ``path`` is an exported model directory (``flipper-rl export``: it holds ``contract.json``)."""
+    return (Path(path) / "contract.json").is_file()
+
+
+def deployed_factory(model_dir, robot: str | None = None, allow_robot_mismatch: bool = False):
+    """(controller factory from a seed, env kwargs it needs) of an exported model, driving the env
+    through :class:`DeployedController` in parity mode; as ``controller_factory`` for a checkpoint, the
+    robot is the contract's when ``robot`` is None, and another robot is refused unless allowed.
+
+    Raises:
+        ContractError: ``model_dir`` is not a model directory the runtime can use.
+        ValueError: The model was exported for another robot than ``robot`` (one line, naming both).
+    """
+    from flipper_rl.sim.robot_description import load_robot
+
+    controller = DeployedController(model_dir)
+    contract = controller.runtime.contract.raw["robot"]
+    needs = dict(controller.env_kwargs)
+    if robot is None and contract["name"] != "b-free":
+        needs["robot"] = robot = contract["name"]
+    if load_robot(robot).fingerprint() != contract["fingerprint"] and not allow_robot_mismatch:
+        raise ValueError(f"{str(model_dir)!r} was exported for robot {contract['name']!r}, not {robot!r}; pass "
+                         "--allow-robot-mismatch to run it anyway")
+    return (lambda seed: controller), needs

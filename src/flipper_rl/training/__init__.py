@@ -1,1 +1,1 @@
-"""The run skeleton for :mod:`flipper_rl.agents`: configs and presets, checkpoints, logs, sweeps, plots."""
+"""One training run for :mod:`flipper_rl.agents`: configs and presets, checkpoints, logs, its directory."""

@@ -11,12 +11,24 @@ from __future__ import annotations
 import dataclasses
 import json
 import typing
-from typing import TYPE_CHECKING, Any, Literal
+from typing import Any, Literal, Protocol, TypeVar
 
 from flipper_rl.validation import describe_type, optional_inner
 
-if TYPE_CHECKING:
-    from flipper_rl.training.config import RunConfig
+
+class Sectioned(Protocol):
+    """What this module uses of a :class:`~flipper_rl.training.config.RunConfig`, named by shape: the
+    config module imports this one, so naming its class here would make the two import each other."""
+
+    algo: str
+    env: Any
+    loop: Any
+    agent: Any
+
+    def leaves(self) -> dict[str, tuple[Any, dataclasses.Field]]: ...
+
+
+Config = TypeVar("Config", bound=Sectioned)
 
 
 def is_tuple(tp: Any) -> bool:
@@ -25,7 +37,7 @@ def is_tuple(tp: Any) -> bool:
     return typing.get_origin(inner if inner is not None else tp) is tuple
 
 
-def resolve(cfg: RunConfig, name: str) -> str:
+def resolve(cfg: Sectioned, name: str) -> str:
     """The dotted path of field ``name`` (a path, or a leaf name unique across the sections).
 
     Raises:
@@ -43,7 +55,7 @@ def resolve(cfg: RunConfig, name: str) -> str:
     raise ValueError(f"unknown config field {name!r} for algo={cfg.algo!r}; allowed: {', '.join(short)}")
 
 
-def replace_fields(cfg: RunConfig, changes: dict[str, Any]) -> RunConfig:
+def replace_fields(cfg: Config, changes: dict[str, Any]) -> Config:
     """A copy of ``cfg`` with typed ``changes`` (by name or dotted path), re-validated."""
     by_path = {resolve(cfg, name): value for name, value in changes.items()}
 
@@ -63,7 +75,7 @@ def replace_fields(cfg: RunConfig, changes: dict[str, Any]) -> RunConfig:
                                agent=rebuild(cfg.agent, "agent."))
 
 
-def apply_sets(cfg: RunConfig, sets: list[str]) -> RunConfig:
+def apply_sets(cfg: Config, sets: list[str]) -> Config:
     """Apply ``["name=value", ...]`` (values parsed by the field's type) to a copy of ``cfg``."""
     leaves = cfg.leaves()
     changes: dict[str, Any] = {}

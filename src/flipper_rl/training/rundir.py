@@ -106,6 +106,23 @@ def check_run_dir(out: Path | str, config: str) -> list[str]:
     return held
 
 
+def refuse_run_dirs(out: Path | str) -> None:
+    """Refuse ``out`` as the folder of something that is not a run (a robustness matrix): by the rule of
+    :func:`check_run_dir`, it holds a run, or a sub-folder of it does (a sweep's).
+
+    Raises:
+        RunDirError: Naming ``out`` and the run it holds (one line).
+    """
+    out = Path(out)
+    held = run_files(out)
+    if held:
+        raise RunDirError(f"{out} already holds {describe_run(held)} ({show_files(held)}); pick a new directory")
+    for inner in sorted(out.iterdir()) if out.is_dir() else []:
+        if run_files(inner):
+            raise RunDirError(f"{out} already holds the runs of a sweep ({inner.name}/ holds "
+                              f"{describe_run(run_files(inner))}); pick a new directory")
+
+
 def clear_run(out: Path | str, keep: tuple[str, ...]) -> None:
     """Remove the run files of ``out`` but ``keep`` (a run started again from its config, from step 0).
 

@@ -2,7 +2,7 @@
 
 Runs whose directory names differ only by a seed suffix (``sac_s0``, ``sac_s1``; or runs given
 the same label) are drawn as one band: the mean over seeds and the lowest-highest seed, as
-:mod:`flipper_rl.training.curves` does for the evaluation curves.
+:mod:`flipper_rl.experiments.curves` does for the evaluation curves.
 """
 
 from __future__ import annotations
@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from flipper_rl.experiments.curves import band, group_style, runs_figure
 from flipper_rl.storage import save_figure
-from flipper_rl.training.curves import band, group_style, runs_figure
 from flipper_rl.training.logger import read_metrics
 
 PANELS = (
@@ -51,7 +51,7 @@ def plot_runs(run_dirs: Sequence[Path | str], out_png: Path | str,
               labels: Sequence[str] | None = None) -> Path:
     """Plot critic loss (log y), Q value, episode return and success of each run (or seed band).
 
-    One labelled curve per group of runs (:func:`~flipper_rl.training.curves.group_runs`).
+    One labelled curve per group of runs (:func:`~flipper_rl.experiments.curves.group_runs`).
     Evaluation returns / success appear as markers.
 
     Raises:

@@ -27,7 +27,7 @@ A spec is a TOML file::
     set = {total_steps = 20000} # SB3Config fields (flipper_rl.integrations.sb3.baseline)
 
 :func:`load_sweep` checks the whole spec in one pass before anything is written or started (the
-runs themselves: :func:`~flipper_rl.training.sweep_checks.check_runs`): the types of every key,
+runs themselves: :func:`~flipper_rl.experiments.sweep_checks.check_runs`): the types of every key,
 the names against their registries (terrains, env ids, presets, algorithms), every run's config,
 the envs it trains and is scored on (each built once), duplicates (two runs in one directory) and
 emptiness, and the run directories already there (one of another kind of run, or a checkpoint the
@@ -35,7 +35,7 @@ spec's config cannot resume). A sweep that cannot run all its runs starts none; 
 line naming the bad value and what is allowed. Seeds and torch threads are the sweep's
 (``seeds``, ``threads_per_run``), not a run's ``set``.
 
-The sweep itself (Ray, the final evaluations) is :mod:`flipper_rl.training.sweep`.
+The sweep itself (Ray, the final evaluations) is :mod:`flipper_rl.experiments.sweep`.
 """
 
 from __future__ import annotations
@@ -43,14 +43,11 @@ from __future__ import annotations
 import os
 import re
 import tomllib
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from flipper_rl.training.config import make_config
-from flipper_rl.training.overrides import replace_fields
-from flipper_rl.training.sweep import read_final_eval
-from flipper_rl.training.sweep_checks import check_runs, one_line
+from flipper_rl.experiments.sweep_checks import check_runs
+from flipper_rl.experiments.sweep_run import Sweep, SweepRun, one_line
 from flipper_rl.validation import show
 
 SWEEP_KEYS = {"seeds", "terrains", "cpus_per_run", "threads_per_run", "eval_episodes", "eval_terrains"}
@@ -62,64 +59,6 @@ NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]{0,63}")
 MAX_SEED = 2**31 - 1
 """The largest seed every kind of run takes (SB3 baselines: 2**31 - 1)."""
 
-
-@dataclass(frozen=True)
-class SweepRun:
-    """One run of a sweep: what to train, with which seed, where."""
-
-    name: str
-    preset: str | None
-    algo: str | None
-    overrides: dict[str, Any]
-    seed: int
-    terrain: str | None
-    out: Path
-    threads: int
-    eval_episodes: int
-    eval_terrains: tuple[str, ...]
-    sb3: str | None = None
-    cpus: float = 1.0
-    """Ray CPUs the run reserves (the spec's ``cpus`` of the run, else ``cpus_per_run``)."""
-
-    def config(self):
-        """The run's config (a RunConfig, or an SB3Config for a baseline), built from the spec.
-
-        Never the config its directory saved: a try that failed (before its first checkpoint)
-        saved the config it failed with, and a corrected spec must be what the next try trains. A
-        checkpoint's config is compared with this one (by :func:`load_sweep`, and again by the
-        trainer), so a resume cannot change what the run is.
-        """
-        if self.sb3 is not None:
-            from flipper_rl.integrations.sb3.baseline import sb3_config_from
-
-            cfg = sb3_config_from({**self.overrides, "algo": self.sb3, "seed": self.seed,
-                                   "torch_threads": self.threads})
-            if self.terrain is not None:
-                cfg.env_kwargs = {**cfg.env_kwargs, "terrain": self.terrain}
-            return cfg
-        cfg = make_config(self.preset, self.algo, overrides={**self.overrides, "seed": self.seed,
-                                                             "torch_threads": self.threads})
-        if self.terrain is not None:
-            cfg = replace_fields(cfg, {"env_kwargs": {**cfg.env.env_kwargs, "terrain": self.terrain}})
-        return cfg
-
-    @property
-    def done(self) -> bool:
-        """Whether the run has a readable final evaluation (a damaged one is done again)."""
-        try:
-            return read_final_eval(self.out) is not None
-        except ValueError:
-            return False
-
-
-@dataclass(frozen=True)
-class Sweep:
-    """A parsed spec: its runs and how many CPUs each reserves."""
-
-    runs: tuple[SweepRun, ...]
-    cpus_per_run: float = 1.0
-    """The default of the runs' ``cpus``."""
-    extra: dict[str, Any] = field(default_factory=dict)
 
 # --- the spec --------------------------------------------------------------------------------
 def _table(where: str, value: Any, allowed: set[str]) -> dict[str, Any]:

@@ -1,5 +1,5 @@
 """The cells of a robustness matrix: a terrain and env keywords each, the named matrices, and matrices
-read from a JSON or TOML file (:mod:`flipper_rl.training.robustness` runs them)."""
+read from a JSON or TOML file (:mod:`flipper_rl.experiments.robustness` runs them)."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from flipper_rl.experiments.robustness_report import plain
 from flipper_rl.sim.terrain.catalogue import TERRAINS, env_id_for
-from flipper_rl.training.robustness_report import plain
 
 _FOLDER_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._=+-]*$")
 CELL_KEYS = ("name", "terrain", "env_kwargs", "label")

@@ -1,5 +1,5 @@
 """The figures and files of a robustness matrix: Wilson intervals, per-pair aggregates, the
-Markdown table and the heatmap (:mod:`flipper_rl.training.robustness` runs the episodes)."""
+Markdown table and the heatmap (:mod:`flipper_rl.experiments.robustness` runs the episodes)."""
 
 from __future__ import annotations
 

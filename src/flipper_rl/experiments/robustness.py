@@ -6,23 +6,25 @@ chunks through :func:`~flipper_rl.control.evaluation.evaluate_env` (the one epis
 finished chunk is written at once under ``OUT/chunks/<controller>/<cell>/<first_seed>.json``, so a
 run that is stopped resumes where it was, and ``OUT/spec.json`` refuses a resume with other
 arguments. Results: ``matrix.json``, ``matrix.md`` and ``matrix.png`` in ``OUT``.
+
+Chunks run as Ray tasks (:func:`~flipper_rl.experiments.ray_tasks.run_tasks`, as sweeps do: a local
+Ray, whose processes end with a killed driver, or a cluster's), or one after the other in this process
+with ``workers=1``; a chunk's seeds are its own either way, so the matrix is the same.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
-import multiprocessing
 import re
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 from tqdm import tqdm
 
 from flipper_rl.control.evaluation import EpisodeResult, evaluate_env
-from flipper_rl.storage import CheckpointError
-from flipper_rl.training.robustness_cells import (  # noqa: F401  (re-exported: the matrix's cells)
+from flipper_rl.experiments.ray_tasks import TaskFailure, run_tasks
+from flipper_rl.experiments.robustness_cells import (  # noqa: F401  (re-exported: the matrix's cells)
     MATRICES,
     PASSENGERS,
     Cell,
@@ -31,7 +33,9 @@ from flipper_rl.training.robustness_cells import (  # noqa: F401  (re-exported: 
     passenger_cells,
     resolve_matrix,
 )
-from flipper_rl.training.robustness_report import aggregate, plain, write_json_file, write_reports
+from flipper_rl.experiments.robustness_report import aggregate, plain, write_json_file, write_reports
+from flipper_rl.storage import CheckpointError, RunDirError
+from flipper_rl.training.rundir import refuse_run_dirs
 from flipper_rl.validation import check_typed, with_needs
 
 FORMAT = "flipper_rl.robustness"
@@ -51,22 +55,27 @@ _FACTORIES: dict[tuple, tuple] = {}
 
 
 def _factory(controller: str, env_id: str, robot=None, allow_robot_mismatch: bool = False) -> tuple:
-    """controller_factory for a cell: a learned policy is checked against the cell's robot."""
+    """controller_factory for a cell (deployed_factory for an exported model): a learned policy is
+    checked against the cell's robot."""
     from flipper_rl.agents.policies.load import controller_factory
+    from flipper_rl.control.deployed import deployed_factory, is_exported
 
     key = (controller, env_id, str(robot), allow_robot_mismatch)
     if key not in _FACTORIES:
-        _FACTORIES[key] = controller_factory(controller, env_id, robot, allow_robot_mismatch)
+        _FACTORIES[key] = (deployed_factory(controller, robot, allow_robot_mismatch) if is_exported(controller)
+                           else controller_factory(controller, env_id, robot, allow_robot_mismatch))
     return _FACTORIES[key]
 
 
-def _init_worker() -> None:
+def _run_chunk_in_worker(chunk: _Chunk) -> list[dict]:
+    """:func:`_run_chunk` in a Ray worker."""
     try:
         import torch
     except ImportError:
-        return
-    # one episode at a time per process: more intra-op threads only fight the other workers
-    torch.set_num_threads(1)
+        pass
+    else:  # one episode at a time per process: more intra-op threads only fight the other workers
+        torch.set_num_threads(1)
+    return _run_chunk(chunk)
 
 
 def _run_chunk(chunk: _Chunk) -> list[dict]:
@@ -117,7 +126,8 @@ def _check_inputs(cells: tuple[Cell, ...], controllers: Sequence[str],
     folders = {c: re.sub(r"[^A-Za-z0-9._=+-]", "_", c).strip("._") or "controller" for c in controllers}
     if len(set(folders.values())) < len(folders):
         raise ValueError(f"controllers={list(controllers)!r} holds names that share a folder")
-    allowed = f"{', '.join([*REFERENCE_CONTROLLERS, *shipped_policies()])}, a run directory or a checkpoint file"
+    allowed = (f"{', '.join([*REFERENCE_CONTROLLERS, *shipped_policies()])}, a run directory, a checkpoint file "
+               "or an exported policy directory")
     for controller in controllers:
         for cell in cells:
             try:
@@ -155,26 +165,31 @@ def _claim(out_dir: Path, spec: dict) -> None:
 
 
 def run_matrix(matrix: Sequence[Cell], controllers: Sequence[str], episodes: int, seed: int, out_dir: Path,
-               workers: int = 2, chunk: int = 10, progress: bool = True, allow_robot_mismatch: bool = False) -> dict:
+               workers: int = 2, chunk: int = 10, progress: bool = True, allow_robot_mismatch: bool = False,
+               address: str | None = None) -> dict:
     """Run every (controller, cell) pair on seeds ``seed .. seed + episodes - 1`` and write the reports.
 
     Args:
         matrix: The cells (:data:`MATRICES` or :func:`resolve_matrix`).
-        controllers: Names ``controller_factory`` takes (``scripted``, ``flat``, ``pretrained``, run dirs, ...).
+        controllers: Names ``controller_factory`` takes (``scripted``, ``flat``, ``pretrained``, run dirs, ...)
+            or exported policy directories (``flipper-rl export``).
         episodes: Episodes per pair (>= 1).
         seed: Seed of the first episode (>= 0).
         out_dir: Where the spec, the chunks and the reports go; finished chunks there are kept (a resume).
-        workers: Processes (1: in this process). They are spawned: a script that calls this with
-            ``workers > 1`` needs the usual ``if __name__ == "__main__":`` guard.
+        workers: Chunks run at once, as Ray tasks (1 without ``address``: one after the other in this process).
         chunk: Episodes per chunk file (the unit of work and of resumption).
         progress: Show a progress bar over episodes.
+        allow_robot_mismatch: Run learned policies on another robot than they were trained on.
+        address: A Ray cluster to run the chunks on (None: a local Ray, when ``workers > 1``).
 
     Returns:
         What ``matrix.json`` holds: ``spec`` and one ``results`` entry per pair (controller-major).
 
     Raises:
-        ValueError: A bad argument, controller or cell (naming it), or an out_dir made with other arguments.
+        ValueError: A bad argument, controller or cell (naming it), an out_dir made with other arguments, or
+            one that holds a run or a sweep's runs.
         StorageError: A file cannot be written.
+        Exception: What a chunk raised, once the other chunks have run (theirs are kept: a rerun resumes).
     """
     cells = check_cells(matrix)
     episodes = check_typed("episodes", int, episodes, {"ge": 1})
@@ -182,6 +197,10 @@ def run_matrix(matrix: Sequence[Cell], controllers: Sequence[str], episodes: int
     workers = check_typed("workers", int, workers, {"ge": 1, "le": 256})
     chunk = check_typed("chunk", int, chunk, {"ge": 1})
     out_dir = Path(out_dir)
+    try:
+        refuse_run_dirs(out_dir)  # the matrix's files would mix with a run's, and a resume could not tell them apart
+    except RunDirError as exc:
+        raise ValueError(f"out_dir: {exc}") from None
     controllers = list(controllers) if not isinstance(controllers, str) else controllers
     try:
         folders = _check_inputs(cells, controllers, allow_robot_mismatch)
@@ -192,7 +211,7 @@ def run_matrix(matrix: Sequence[Cell], controllers: Sequence[str], episodes: int
                 "result_fields": [f.name for f in dataclasses.fields(EpisodeResult)]}
         _claim(out_dir, spec)
         rows = _run_chunks(cells, controllers, folders, episodes, seed, out_dir, workers, chunk, progress,
-                           allow_robot_mismatch)
+                           allow_robot_mismatch, address)
     finally:
         _FACTORIES.clear()  # a later call must reload a run dir that may have been retrained since
     results = [{"controller": c, "cell": cell.name, "label": cell.label or cell.name, "terrain": cell.terrain,
@@ -204,7 +223,7 @@ def run_matrix(matrix: Sequence[Cell], controllers: Sequence[str], episodes: int
 
 
 def _run_chunks(cells, controllers, folders, episodes, seed, out_dir, workers, chunk, progress,
-                allow_robot_mismatch=False) -> dict:
+                allow_robot_mismatch=False, address=None) -> dict:
     """Rows of every pair by (controller, cell name), running the chunks not on disk yet."""
     chunks = [_Chunk(c, cell, s, min(chunk, seed + episodes - s),
                      out_dir / "chunks" / folders[c] / cell.name / f"{s}.json", allow_robot_mismatch)
@@ -212,24 +231,24 @@ def _run_chunks(cells, controllers, folders, episodes, seed, out_dir, workers, c
               for s in range(seed, seed + episodes, chunk) for c in controllers for cell in cells]
     done = [_finished(ch) for ch in chunks]
     todo = [i for i, rows in enumerate(done) if rows is None]
-    bar = tqdm(total=len(controllers) * len(cells) * episodes, unit="ep", desc="robustness", disable=not progress,
-               initial=sum(ch.episodes for ch, rows in zip(chunks, done, strict=True) if rows is not None))
-    with bar:
-        if workers == 1 or len(todo) <= 1:
+    total = len(controllers) * len(cells) * episodes
+    initial = sum(ch.episodes for ch, rows in zip(chunks, done, strict=True) if rows is not None)
+    if address is None and (workers == 1 or len(todo) <= 1):
+        with tqdm(total=total, initial=initial, unit="ep", desc="robustness", disable=not progress) as bar:
             for i in todo:
                 done[i] = _run_chunk(chunks[i])
                 bar.update(chunks[i].episodes)
-        elif todo:
-            context = multiprocessing.get_context("spawn")  # no fork of a process holding MuJoCo / torch state
-            with ProcessPoolExecutor(min(workers, len(todo)), mp_context=context, initializer=_init_worker) as pool:
-                futures = {pool.submit(_run_chunk, chunks[i]): i for i in todo}
-                for future in as_completed(futures):
-                    try:
-                        done[futures[future]] = future.result()
-                    except BaseException:
-                        pool.shutdown(cancel_futures=True)  # fail now; the chunks written so far are kept
-                        raise
-                    bar.update(chunks[futures[future]].episodes)
+    elif todo:
+        outcomes = run_tasks(
+            _run_chunk_in_worker, [chunks[i] for i in todo], desc="robustness", unit="ep", address=address,
+            names=[f"chunk {chunks[i].path.relative_to(out_dir)}" for i in todo], local_cpus=workers,
+            max_in_flight=workers, sizes=[chunks[i].episodes for i in todo], initial=initial, total=total,
+            on_failure="; the other chunks go on, and a rerun resumes", progress=progress)
+        failed = [o for o in outcomes if isinstance(o, TaskFailure)]
+        if failed:
+            raise failed[0].error
+        for i, chunk_rows in zip(todo, outcomes, strict=True):
+            done[i] = chunk_rows
     rows: dict[tuple[str, str], list[dict]] = {}
     for ch, chunk_rows in zip(chunks, done, strict=True):
         rows.setdefault((ch.controller, ch.cell.name), []).extend(chunk_rows)

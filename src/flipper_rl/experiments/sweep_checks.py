@@ -1,6 +1,6 @@
 """The one validation of every run of a sweep spec: its config, envs, agent and directory.
 
-:func:`~flipper_rl.training.sweep_spec.load_sweep` calls :func:`check_runs` before anything is
+:func:`~flipper_rl.experiments.sweep_spec.load_sweep` calls :func:`check_runs` before anything is
 written or started, so a sweep that cannot run all its runs starts none.
 """
 
@@ -9,18 +9,11 @@ from __future__ import annotations
 import dataclasses
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
+from flipper_rl.experiments.sweep_run import SweepRun, one_line
 from flipper_rl.storage import CONFIG, LAST
 from flipper_rl.training.config import RunConfig
-
-if TYPE_CHECKING:
-    from flipper_rl.training.sweep_spec import SweepRun
-
-
-def one_line(text: Any) -> str:
-    """``text`` on one line (a library's message may span several; a refusal is one line)."""
-    return " ".join(str(text).split())
 
 
 # --- the runs --------------------------------------------------------------------------------

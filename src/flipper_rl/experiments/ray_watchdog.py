@@ -1,4 +1,4 @@
-"""The watchdog of a local Ray: a process that ends Ray's processes with the sweep's driver.
+"""The watchdog of a local Ray: a process that ends Ray's processes with the driver of a sweep or a matrix.
 
 Ray fate-shares only the processes the driver starts itself; :func:`start_watchdog` starts a
 process that, once the driver ends however it ends, kills the rest (:func:`_watch_ray`).
@@ -34,10 +34,11 @@ def _proc_table() -> dict[int, tuple[int, int, bool]]:
     return table
 
 
-def _watch_ray(ray_dir: str, rescan_s: float = 1.0, grace_s: float = 2.0) -> None:
-    """The watchdog: once its parent (the sweep's driver) ends, however it ends, SIGKILL every Ray
+def _watch_ray(ray_dir: str, rescan_s: float = 1.0) -> None:
+    """The watchdog: once its parent (the driver) ends, however it ends, SIGKILL at once every Ray
     process the driver started after it (one whose command line runs a file of ``ray_dir``, Ray's
-    package), and their descendants, that has not ended within ``grace_s``.
+    package), and their descendants. At once: a worker left to end on its own finishes the task it
+    holds and writes its result (a matrix's next chunk, a run's checkpoint) after the driver is gone.
 
     Ray fate-shares only the processes the driver starts itself (the raylet, the GCS, ... get
     ``PR_SET_PDEATHSIG``); the raylet's agents (``DashboardAgent``, ``RuntimeEnvAgent``) outlive a
@@ -53,7 +54,6 @@ def _watch_ray(ray_dir: str, rescan_s: float = 1.0, grace_s: float = 2.0) -> Non
     import select
     import signal
     import sys
-    import time
 
     me, driver = os.getpid(), os.getppid()
     table = _proc_table()
@@ -90,18 +90,12 @@ def _watch_ray(ray_dir: str, rescan_s: float = 1.0, grace_s: float = 2.0) -> Non
         readable, _, _ = select.select([sys.stdin], [], [], rescan_s)
         if readable and not os.read(sys.stdin.fileno(), 1024):
             break
-    deadline = time.monotonic() + grace_s
-    while watched:
-        alive = {pid: start for pid, (_, start, ended) in _proc_table().items() if not ended}
-        watched = {pid: start for pid, start in watched.items() if alive.get(pid) == start}
-        if time.monotonic() >= deadline:
-            for pid in watched:
-                try:
-                    os.kill(pid, signal.SIGKILL)
-                except OSError:  # it ended meanwhile
-                    pass
-            return
-        time.sleep(0.1)
+    for pid, start in watched.items():
+        if _proc_table().get(pid, (0, None, True))[1:] == (start, False):  # not a reused pid, not ended
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except OSError:  # it ended meanwhile
+                pass
 
 
 def start_watchdog() -> subprocess.Popen | None:

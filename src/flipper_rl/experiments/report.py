@@ -6,7 +6,7 @@ lowest-highest seed), and the env steps and wall-clock at which its training eva
 first reached a success rate of 0.95 (per seed; "-" if never), and each run's env steps and
 wall-clock (mean over seeds, and the lowest-highest seed; time to goal over the episodes that
 reached it, "-" if none did). The figure is the learning
-curves of every group (:func:`~flipper_rl.training.curves.plot_curves`); a run that has not
+curves of every group (:func:`~flipper_rl.experiments.curves.plot_curves`); a run that has not
 evaluated yet is left out of it, and a line under the table names it.
 
 A result file that cannot be read (a ``final_eval.json`` truncated or of another shape, a
@@ -23,9 +23,9 @@ from typing import Any
 
 import numpy as np
 
-from flipper_rl.training.curves import group_name, plot_curves
+from flipper_rl.experiments.curves import group_name, plot_curves
+from flipper_rl.experiments.sweep_run import read_final_eval
 from flipper_rl.training.logger import read_metrics
-from flipper_rl.training.sweep import read_final_eval
 
 TARGET = 0.95
 """Success rate whose first crossing the table reports."""
