@@ -120,7 +120,8 @@ def test_the_cushion_keeps_its_resonance_for_every_passenger(passenger_kg):
 
 
 def test_every_evaluation_reports_the_ride_and_a_cushion_softens_it():
-    from flipper_rl.control.evaluation import evaluate, format_table
+    from flipper_rl.control.eval_table import format_table
+    from flipper_rl.control.evaluation import evaluate
     from flipper_rl.control.reference import make_controller
 
     rides = {}

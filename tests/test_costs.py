@@ -12,21 +12,17 @@ import flipper_rl
 from flipper_rl.sim.costs import COST_TERMS, SafetyCosts
 
 
-@given(margin_deg=st.one_of(st.none(), st.floats(-180, 180)), seat_deg=st.floats(-90, 90), flipped=st.booleans())
-def test_each_term_is_its_rule(margin_deg, seat_deg, flipped):
-    costs = SafetyCosts(margin_threshold_deg=5.0, seat_limit_deg=15.0)
-    terms = costs.terms(flipped, None if margin_deg is None else np.radians(margin_deg), np.radians(seat_deg))
+@given(tilt_deg=st.floats(0, 180), seat_deg=st.floats(-90, 90), flipped=st.booleans())
+def test_each_term_is_its_rule(tilt_deg, seat_deg, flipped):
+    costs = SafetyCosts(tilt_limit_deg=45.0, seat_limit_deg=15.0)
+    terms = costs.terms(flipped, np.radians(tilt_deg), np.radians(seat_deg))
     assert tuple(terms) == COST_TERMS
     assert terms["tip"] == float(flipped)
-    assert terms["margin"] == float(margin_deg is not None and margin_deg < 5.0)
-    assert terms["seat"] == float(abs(seat_deg) > 15.0)
+    assert terms["tilt"] == float(np.radians(tilt_deg) > np.radians(45.0))
+    assert terms["seat"] == float(abs(np.radians(seat_deg)) > np.radians(15.0))
 
 
-def test_airborne_for_a_second_costs():
-    assert SafetyCosts().terms(False, -np.inf, 0.0)["margin"] == 1.0
-
-
-@pytest.mark.parametrize("bad", [{"margin_threshold_deg": 91}, {"seat_limit_deg": -1}, {"seat_limit_deg": np.nan}])
+@pytest.mark.parametrize("bad", [{"tilt_limit_deg": 181}, {"seat_limit_deg": -1}, {"seat_limit_deg": np.nan}])
 def test_thresholds_are_checked(bad):
     with pytest.raises(ValueError, match=next(iter(bad))):
         SafetyCosts(**bad)
@@ -44,7 +40,7 @@ def test_the_env_reports_costs_and_a_flip_costs_a_tip():
         seat_steps += info["cost_seat"]
         if terminated or truncated:
             break
-    assert info["flipped"] and info["cost_tip"] == 1.0
+    assert info["flipped"] and info["cost_tip"] == 1.0 and info["cost_tilt"] == 1.0
     # b-free's seat is fixed: propped up on its flippers the passenger leans with the chassis, past 15 deg
     assert seat_steps > 0
 

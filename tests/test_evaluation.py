@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 from gymnasium import spaces
 
+from flipper_rl.control.eval_table import format_table
 from flipper_rl.control.evaluation import (
     FLIP_KEYS,
     SUCCESS_KEYS,
     EpisodeResult,
     evaluate,
     evaluate_env,
-    format_table,
     info_flag,
     run_episode,
     summarize,
@@ -151,9 +151,10 @@ def test_summarize_by_hand():
     results = [_result(0, True, False, 10.0, 100, 1.0, 20.0, 0.5), _result(1, False, True, -2.0, 40, 0.25, None, 1.5),
                _result(2, True, False, 4.0, 60, 1.0, 30.0, 1.0), _result(3, False, False, 0.0, 200, 0.0, None, 0.2)]
     summary = summarize(results)
-    assert list(summary) == ["episodes", "success_rate", "flip_rate", "mean_return", "std_return",
-                             "mean_climbed_fraction", "mean_time_to_goal_s", "mean_sq_gyro", "mean_episode_steps",
-                             "min_stability_margin_deg", "min_sustained_margin_deg",
+    assert list(summary) == ["episodes", "success_rate", "flip_rate", "physics_failure_rate", "mean_return",
+                             "std_return", "mean_climbed_fraction", "mean_time_to_goal_s", "mean_sq_gyro",
+                             "mean_episode_steps", "min_stability_margin_deg", "min_sustained_margin_deg",
+                             "max_tilt_deg",
                              "mean_comfort_av_mps2", "mean_comfort_vdv_z_mps175", "max_comfort_crest_factor",
                              "mean_peak_jerk_mps3", "max_seat_pitch_deg", "max_seat_pitch_rate_deg_s"]
     for r, margin, av, pitch in zip(results, (12.0, -3.0, None, 7.5), (0.5, None, 1.5, 1.0),
@@ -161,20 +162,22 @@ def test_summarize_by_hand():
         r.min_stability_margin_deg, r.comfort_av_mps2, r.peak_seat_pitch_deg = margin, av, pitch
     summary = summarize(results)
     assert summary == pytest.approx({
-        "episodes": 4, "success_rate": 0.5, "flip_rate": 0.25, "mean_return": 3.0,
+        "episodes": 4, "success_rate": 0.5, "flip_rate": 0.25, "physics_failure_rate": None, "mean_return": 3.0,
         "std_return": np.sqrt((49 + 25 + 1 + 9) / 4), "mean_climbed_fraction": 0.5625,
         "mean_time_to_goal_s": 25.0, "mean_sq_gyro": 0.8, "mean_episode_steps": 100.0,
         "min_stability_margin_deg": -3.0, "min_sustained_margin_deg": None,  # the smallest, skipping Nones
+        "max_tilt_deg": None,
         "mean_comfort_av_mps2": 1.0, "mean_comfort_vdv_z_mps175": None, "max_comfort_crest_factor": None,
         "mean_peak_jerk_mps3": None, "max_seat_pitch_deg": 9.0, "max_seat_pitch_rate_deg_s": None})
 
 
 def test_summarize_leaves_what_the_env_does_not_report_as_none():
     summary = summarize([_result(0, None, None, 1.0, 10), _result(1, None, True, 3.0, 30)])
-    assert summary == {"episodes": 2, "success_rate": None, "flip_rate": 1.0, "mean_return": 2.0, "std_return": 1.0,
+    assert summary == {"episodes": 2, "success_rate": None, "flip_rate": 1.0, "physics_failure_rate": None,
+                       "mean_return": 2.0, "std_return": 1.0,
                        "mean_climbed_fraction": None, "mean_time_to_goal_s": None, "mean_sq_gyro": None,
                        "mean_episode_steps": 20.0, "min_stability_margin_deg": None,
-                       "min_sustained_margin_deg": None, "mean_comfort_av_mps2": None,
+                       "min_sustained_margin_deg": None, "max_tilt_deg": None, "mean_comfort_av_mps2": None,
                        "mean_comfort_vdv_z_mps175": None, "max_comfort_crest_factor": None,
                        "mean_peak_jerk_mps3": None, "max_seat_pitch_deg": None, "max_seat_pitch_rate_deg_s": None}
     assert all(type(v) in (int, float, type(None)) for v in summary.values())  # plain JSON types
@@ -275,3 +278,59 @@ def test_format_table_leaves_out_rows_a_plain_env_has_no_data_for():
                "mean_sq_gyro": None}
     assert format_table(summary, "ddpg on Pendulum-v1") == "\n".join([
         "ddpg on Pendulum-v1", "-" * 23, "episodes             4", "flip rate         0.25", "mean return        3.0"])
+
+
+def test_the_table_marks_seat_figures_at_an_unconverged_physics_step():
+    summary = {**STAIRS_SUMMARY, "mean_comfort_av_mps2": 1.28, "max_seat_pitch_deg": 9.0}
+    coarse = format_table(summary, "t", physics_dt_s=0.0025).splitlines()
+    assert any(line.startswith("seat comfort a_v, ISO 2631-1 (m/s^2) *") for line in coarse)
+    assert coarse[-1].startswith("* not converged at the 2.5 ms physics step")
+    fine = format_table(summary, "t", physics_dt_s=0.00125)
+    assert "*" not in fine and "seat comfort a_v, ISO 2631-1 (m/s^2)  " in fine
+
+
+def test_the_table_says_what_its_tilt_and_margin_mean_and_shows_physics_failures():
+    summary = {**STAIRS_SUMMARY, "max_tilt_deg": 38.2, "min_stability_margin_deg": -97.5,
+               "physics_failure_rate": 0.0}
+    table = format_table(summary, "t")
+    assert "largest tilt (deg; stairs <= 39, past 45 going over)" in table
+    assert "min margin, instantaneous (deg; < 0 at pivots)" in table
+    assert "physics failure" not in table  # none: no row
+    assert "physics failure rate (diverged, not flips)" in format_table({**summary, "physics_failure_rate": 0.25}, "t")
+
+
+def test_a_diverged_simulation_ends_the_episode_as_a_physics_failure_not_a_flip():
+    """MuJoCo resets a state that blew up and carries on; the env must not: it ends the episode, neither a
+    flip nor a goal, reward 0, and evaluation counts it apart."""
+    import gymnasium as gym
+
+    import flipper_rl
+
+    env = gym.make(flipper_rl.ENV_ID)
+    env.reset(seed=0)
+    env.unwrapped.data.qvel[2] = 1e40  # a blown-up velocity, as an unintegrable robot file makes
+    _, reward, terminated, truncated, info = env.step(np.zeros(2))
+    assert info["physics_failure"] and terminated and not truncated
+    assert reward == 0.0 and not info["flipped"] and not info["goal_reached"]
+
+    class Blowup:
+        def reset(self, seed):
+            pass
+
+        def act(self, obs, base):
+            base.data.qvel[2] = 1e40
+            return np.zeros(2)
+
+    summary, results = evaluate_env(gym.make(flipper_rl.ENV_ID), Blowup(), 2, seed=0)
+    assert [r.physics_failure for r in results] == [True, True]
+    assert summary["physics_failure_rate"] == 1.0 and summary["flip_rate"] == 0.0 and summary["success_rate"] == 0.0
+    _, fine = evaluate_env(gym.make(flipper_rl.ENV_ID), _Flat(), 1, seed=0)
+    assert fine[0].physics_failure is False
+
+
+class _Flat:
+    def reset(self, seed):
+        pass
+
+    def act(self, obs, base):
+        return np.zeros(2)

@@ -143,7 +143,8 @@ def eval_cmd(
 ) -> None:
     """Evaluate a controller over seeded episodes and print a table (and JSON)."""
     from flipper_rl import ENV_ID, TERRAIN_ENV_ID
-    from flipper_rl.control.evaluation import evaluate, format_table
+    from flipper_rl.control.eval_table import format_table
+    from flipper_rl.control.evaluation import evaluate
 
     flipper_envs = (ENV_ID, TERRAIN_ENV_ID)
     if env is None or env in flipper_envs:
@@ -165,7 +166,8 @@ def eval_cmd(
         fail(str(exc))
     summary = {"policy": policy, "env": env_id, "terrain": terrain if env_id in flipper_envs else None,
                "robot": env_kwargs.get("robot", "b-free") if env_id in flipper_envs else None, **summary}
-    typer.echo(format_table(summary, f"{policy} on {where}"))
+    physics_dt_s = env_kwargs.get("physics_dt_s", 0.0025) if env_id in flipper_envs else None
+    typer.echo(format_table(summary, f"{policy} on {where}", physics_dt_s))
     if as_json:
         typer.echo(json.dumps(summary))
 

@@ -60,6 +60,10 @@ class EpisodeResult:
         min_sustained_margin_deg: Smallest margin held for a second (``SUSTAIN_STEPS`` steps) over the
             episode (stairs env only).
         robot: Name of the robot description (stairs env only).
+        max_tilt_deg: The episode's largest chassis tilt from upright (stairs env only): the measure that
+            separates a pivot over a nosing from a chair going over (past 45 deg, :mod:`flipper_rl.sim.costs`).
+        physics_failure: The simulation diverged and ended the episode (stairs env only): neither a
+            success nor a flip, counted apart.
         comfort_av_mps2: ISO 2631-1 point vibration total value at the seat (weighted RMS of the three
             axes, :mod:`flipper_rl.sim.comfort`; stairs env only). comfort_vdv_z_mps175: vertical VDV.
         comfort_crest_factor: Largest crest factor of the three weighted axes.
@@ -90,6 +94,8 @@ class EpisodeResult:
     peak_jerk_mps3: float | None = None
     peak_seat_pitch_deg: float | None = None
     peak_seat_pitch_rate_deg_s: float | None = None
+    max_tilt_deg: float | None = None
+    physics_failure: bool | None = None
 
 
 def _wrapped_in(env: gym.Env, cls: type) -> bool:
@@ -153,6 +159,8 @@ def run_episode(env: gym.Env, controller, seed: int, options: dict | None = None
         result.min_stability_margin_deg = info["min_stability_margin_deg"]
         result.min_sustained_margin_deg = info.get("min_sustained_margin_deg")
         result.robot = info.get("robot")
+        result.max_tilt_deg = info.get("max_tilt_deg")
+        result.physics_failure = info.get("physics_failure")
     if comfort is not None:
         result.comfort_av_mps2, result.comfort_vdv_z_mps175 = comfort["av_mps2"], comfort["vdv_mps175"][2]
         result.comfort_crest_factor = max(comfort["crest_factor"])
@@ -189,7 +197,8 @@ def summarize(results: list[EpisodeResult]) -> dict:
     """
     if not results:
         raise ValueError("summarize needs at least one episode result")
-    flags = {"success_rate": [r.success for r in results], "flip_rate": [r.flipped for r in results]}
+    flags = {"success_rate": [r.success for r in results], "flip_rate": [r.flipped for r in results],
+             "physics_failure_rate": [r.physics_failure for r in results]}
     return {
         "episodes": len(results),
         **{k: _mean([None if f is None else float(f) for f in v]) for k, v in flags.items()},
@@ -201,6 +210,7 @@ def summarize(results: list[EpisodeResult]) -> dict:
         "mean_episode_steps": float(np.mean([r.steps for r in results])),
         "min_stability_margin_deg": _min([r.min_stability_margin_deg for r in results]),
         "min_sustained_margin_deg": _min([r.min_sustained_margin_deg for r in results]),
+        "max_tilt_deg": _max([r.max_tilt_deg for r in results]),
         "mean_comfort_av_mps2": _mean([r.comfort_av_mps2 for r in results]),
         "mean_comfort_vdv_z_mps175": _mean([r.comfort_vdv_z_mps175 for r in results]),
         "max_comfort_crest_factor": _max([r.comfort_crest_factor for r in results]),
@@ -261,31 +271,3 @@ def evaluate(
         return evaluate_env(env, make_controller(seed), episodes, seed, episode_options, progress)
     finally:
         env.close()
-
-
-def format_table(summary: dict, title: str) -> str:
-    """A human-readable table of a summary (rows the env gives no data for are left out)."""
-    rows = [
-        ("episodes", summary["episodes"], "{}"),
-        ("success rate", summary.get("success_rate"), "{:.2f}"),
-        ("flip rate", summary.get("flip_rate"), "{:.2f}"),
-        ("mean return", summary["mean_return"], "{:.1f}"),
-        ("mean climbed fraction", summary.get("mean_climbed_fraction"), "{:.2f}"),
-        ("mean time to goal (s)", summary.get("mean_time_to_goal_s"), "{:.2f}"),
-        ("mean squared gyro (rad/s)^2", summary.get("mean_sq_gyro"), "{:.4f}"),
-        ("min stability margin (deg)", summary.get("min_stability_margin_deg"), "{:.1f}"),
-        ("min margin held 1 s (deg)", summary.get("min_sustained_margin_deg"), "{:.1f}"),
-        ("seat comfort a_v, ISO 2631-1 (m/s^2)", summary.get("mean_comfort_av_mps2"), "{:.3f}"),
-        ("seat vertical VDV (m/s^1.75)", summary.get("mean_comfort_vdv_z_mps175"), "{:.3f}"),
-        ("largest crest factor", summary.get("max_comfort_crest_factor"), "{:.1f}"),
-        ("mean peak jerk (m/s^3)", summary.get("mean_peak_jerk_mps3"), "{:.0f}"),
-        ("largest seat pitch (deg)", summary.get("max_seat_pitch_deg"), "{:.1f}"),
-        ("largest seat pitch rate (deg/s)", summary.get("max_seat_pitch_rate_deg_s"), "{:.0f}"),
-    ]
-    stairs = summary.get("mean_sq_gyro") is not None
-    shown = [(k, "-" if v is None else fmt.format(v)) for k, v, fmt in rows
-             if v is not None or (stairs and k.startswith("mean time"))]
-    width = max(len(k) for k, _ in shown)
-    lines = [title, "-" * (width + 12)]
-    lines += [f"{k:<{width}}  {v:>9}" for k, v in shown]
-    return "\n".join(lines)

@@ -10,7 +10,9 @@ an episode: it draws and applies the episode's perturbation (:mod:`flipper_rl.en
 Info entries it adds to every step: ``stability_margin_deg`` (force-angle tip-over margin, None
 without ground contact), ``static_margin_deg`` (gravity alone), ``min_stability_margin_deg`` (the
 episode's running minimum), ``min_sustained_margin_deg`` (the running minimum of the margin held for
-``SUSTAIN_STEPS`` steps; None before that many), ``seat_pitch_rad``, ``belt_speed_mps``, ``perturbation`` and ``robot``;
+``SUSTAIN_STEPS`` steps; None before that many), ``max_tilt_deg`` (the episode's largest chassis tilt
+from upright: stairs tilt a chair by at most 39 deg, :mod:`flipper_rl.sim.costs`), ``seat_pitch_rad``,
+``belt_speed_mps``, ``perturbation`` and ``robot``;
 and the step's safety costs, ``cost`` and ``cost_<term>`` (:mod:`flipper_rl.sim.costs`).
 """
 
@@ -99,7 +101,7 @@ class Chair:
                                                           n_substeps))
         self.belt_mps = belt_speed_mps * self.perturbation.belt_speed_scale
         self._min_margin_rad = self._min_sustained_rad = np.inf
-        self._sustained_rad: float | None = None
+        self._max_tilt_rad = 0.0
         self._recent: deque[float] = deque(maxlen=SUSTAIN_STEPS)
         return self.perturbation
 
@@ -128,18 +130,18 @@ class Chair:
         # The margin held for SUSTAIN_STEPS steps: the best of the last few, once there are that many
         # (the instantaneous one dips below 0 at every pivot over a nosing and every drop onto the tracks).
         self._recent.append(reading.dynamic_rad if np.isfinite(reading.dynamic_rad) else -np.inf)
-        self._sustained_rad = max(self._recent) if len(self._recent) == SUSTAIN_STEPS else None
-        if self._sustained_rad is not None:
-            self._min_sustained_rad = min(self._min_sustained_rad, self._sustained_rad)
+        if len(self._recent) == SUSTAIN_STEPS:
+            self._min_sustained_rad = min(self._min_sustained_rad, max(self._recent))
+        self._max_tilt_rad = max(self._max_tilt_rad, self.robot.tilt_rad)
         return dict(stability_margin_deg=_deg(reading.dynamic_rad), static_margin_deg=_deg(reading.static_rad),
+                    max_tilt_deg=float(np.degrees(self._max_tilt_rad)),
                     min_stability_margin_deg=_deg(self._min_margin_rad),
                     min_sustained_margin_deg=_deg(self._min_sustained_rad), seat_pitch_rad=self.robot.seat_pitch_rad,
                     belt_speed_mps=self.robot.belt_speed_mps, perturbation=self.perturbation,
                     robot=self.description.name)
 
     def costs(self, flipped: bool) -> dict[str, float]:
-        """The step's safety costs (:mod:`flipper_rl.sim.costs`) as ``cost_<term>`` and their sum ``cost``,
-        after :meth:`info` measured the step's margin."""
+        """The step's safety costs (:mod:`flipper_rl.sim.costs`) as ``cost_<term>`` and their sum ``cost``."""
         # the seat's pitch from level: the chassis' pitch less the seat's own (positive = front down)
-        terms = self.safety.terms(flipped, self._sustained_rad, self.robot.pitch_rad - self.robot.seat_pitch_rad)
+        terms = self.safety.terms(flipped, self.robot.tilt_rad, self.robot.pitch_rad - self.robot.seat_pitch_rad)
         return {"cost": float(sum(terms.values())), **{f"cost_{k}": v for k, v in terms.items()}}

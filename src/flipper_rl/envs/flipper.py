@@ -36,7 +36,7 @@ from flipper_rl.sim.privileged import privileged_state
 from flipper_rl.sim.rendering import SceneRenderer
 from flipper_rl.sim.rewards import TERMS
 from flipper_rl.sim.robot import RobotHandles
-from flipper_rl.sim.scene import build_model
+from flipper_rl.sim.scene import build_model, physics_failed
 from flipper_rl.sim.sensors import DepthCamera, Imu
 from flipper_rl.sim.terrain.course import CourseSpec
 from flipper_rl.sim.terrain.stairs import StairSpec
@@ -84,6 +84,9 @@ class FlipperStairsEnv(gym.Env):
       says which: ``"back"``, ``"nose"`` or ``"side"``); or its centre crosses the goal line
       (+100) while above the goal's surface (the top landing of a flight up, the last flat of a
       course).
+    - terminated with ``info["physics_failure"]``: the simulation diverged (MuJoCo found a non-finite or
+      huge state and reset it; an absurd robot file or an unstable physics step), reward 0, neither a flip
+      nor a goal.
     - truncated: after ``max_episode_steps`` (150 = 37.5 s) steps, added by the
       registered TimeLimit wrapper.
 
@@ -165,7 +168,7 @@ class FlipperStairsEnv(gym.Env):
         if self._seat_stream is not None:
             self._seat_stream.attach(self)
         obs, info = self._report(np.zeros(3), {t: 0.0 for t in TERMS}, 0.0)
-        info.update(self.chair.costs(False))
+        info.update(self.chair.costs(False), physics_failure=False)
         return obs, info
 
     def step(self, action):
@@ -201,15 +204,20 @@ class FlipperStairsEnv(gym.Env):
         delta_z = float(z - self._z_prev)
         self._x_prev, self._z_prev = float(x), float(z)
         tilt = self.robot.tilt_rad
-        flipped = tilt > self.flip_tilt_rad
-        goal = (not flipped) and x >= self.stairs.goal_x and z > self.stairs.goal_height_m
+        # A diverged simulation (MuJoCo reset the state) ends the episode as its own termination: it is
+        # neither a flip nor a goal, and its step is worth nothing.
+        failed = physics_failed(self.data)
+        flipped = not failed and tilt > self.flip_tilt_rad
+        goal = not (failed or flipped) and x >= self.stairs.goal_x and z > self.stairs.goal_height_m
         seat = self._seat_stream.step() if self._seat_stream is not None else None
         terms = self.weights.terms(sq_gyro, imu_now[3:], delta, flipped, goal, delta_z, seat)
+        if failed:
+            terms = dict.fromkeys(terms, 0.0)
         reward = float(sum(terms.values()))
         self._prev_action = act.astype(np.float32)
         obs, info = self._report(sq_gyro, terms, delta, tilt)
-        info.update(self.chair.costs(bool(flipped)))
-        return obs, reward, bool(flipped or goal), False, info
+        info.update(self.chair.costs(bool(flipped)), physics_failure=failed)
+        return obs, reward, bool(flipped or goal or failed), False, info
 
     @property
     def latest_imu(self) -> np.ndarray:

@@ -69,6 +69,9 @@ def aggregate(rows: Sequence[dict]) -> dict:
     out["p5_stability_margin_deg"] = float(np.percentile(margins, 5)) if margins else None
     held = [r["min_sustained_margin_deg"] for r in rows if r.get("min_sustained_margin_deg") is not None]
     out["min_sustained_margin_deg"] = float(min(held)) if held else None
+    # a diverged simulation is counted apart: neither a success nor a tip-over (None: older chunks)
+    failed = [bool(r["physics_failure"]) for r in rows if r.get("physics_failure") is not None]
+    out["physics_failures"] = sum(failed) if failed else None
     return out
 
 
@@ -85,7 +88,9 @@ def _entry(r: dict) -> str:
     margin += "" if held is None else f" / {held:.0f}"
     ride = r.get("mean_comfort_av_mps2")
     ride = "" if ride is None else f" · a_v {ride:.2f} m/s^2"
-    return f"{r['success_rate']:.2f} [{lo:.2f}, {hi:.2f}] · {_flips(r['flips'])} · {margin} deg{ride}"
+    failed = r.get("physics_failures")
+    failed = f" · **{failed} physics failure{'' if failed == 1 else 's'}**" if failed else ""
+    return f"{r['success_rate']:.2f} [{lo:.2f}, {hi:.2f}] · {_flips(r['flips'])}{failed} · {margin} deg{ride}"
 
 
 def markdown(report: dict) -> str:
@@ -96,7 +101,8 @@ def markdown(report: dict) -> str:
              f"{spec['episodes']} episodes per entry on seeds {spec['seed']}-{spec['seed'] + spec['episodes'] - 1} "
              "(the same in every entry). Entry: success rate [Wilson 95 % interval] · flips (tip-overs) · "
              "lowest stability margin over the episodes / lowest margin held for 1 s (deg) · mean ISO 2631-1 "
-             "a_v at the seat (m/s^2).", "",
+             "a_v at the seat (m/s^2); a cell whose simulation diverged says how often (physics failures, "
+             "neither successes nor flips).", "",
              "| cell | " + " | ".join(spec["controllers"]) + " |",
              "| --- |" + " --- |" * len(spec["controllers"])]
     for cell in spec["matrix"]:

@@ -42,6 +42,10 @@ MTVV_WINDOW_S = 1.0
 JERK_CUTOFF_HZ = 20.0
 MIN_FS_HZ = 250.0
 """Lowest sampling rate the figures accept: the weightings reach 100 Hz, 2.5 samples a cycle there."""
+CONVERGED_PHYSICS_DT_S = 0.00125
+"""The longest physics step at which the seat's figures are converged: at the env's default 2.5 ms the
+seat's a_v is about twice what it converges to; at 1.25 ms it is within about 10 % of 0.625 ms
+(``benchmarks/comfort_convergence.py``, docs/comfort.md)."""
 
 
 def analog_weighting(name: str) -> tuple[np.ndarray, np.ndarray]:

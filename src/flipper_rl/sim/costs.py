@@ -6,10 +6,12 @@ instead of trading it against the reward at a fixed weight. The env reports the 
 ``info["cost_<term>"]`` and their sum as ``info["cost"]`` on every step, whatever the reward:
 
 - ``tip``: the chair tipped over (the episode's flip).
-- ``margin``: the force-angle tip-over margin (:mod:`flipper_rl.sim.stability`) held below
-  ``margin_threshold_deg`` for the whole last second. The instantaneous margin dips below 0 at every
-  pivot over a nosing and every drop onto the tracks; held for a second it separates a chair that is
-  going over from one that is pivoting.
+- ``tilt``: the chassis tilted more than ``tilt_limit_deg`` from upright. Stairs and ramps tilt a chair
+  by at most 39 deg (the steepest flight of the catalogue); on held-out flights down with a 120 kg
+  passenger, every chair that went over passed 45 deg 0.5-1.75 s before it did, and none of the 187
+  that did not go over reached 44 deg (``pretrained-passenger``, 200 episodes, 2026-12-24). The
+  force-angle margin held for a second does not separate the two there (the chairs that did not go
+  over held it as low as -12 deg), so it is reported (``min_sustained_margin_deg``) but costs nothing.
 - ``seat``: the seat more than ``seat_limit_deg`` from level (a passenger slides, or is thrown).
 """
 
@@ -21,7 +23,7 @@ import numpy as np
 
 from flipper_rl.validation import bounds, validate_fields
 
-COST_TERMS = ("tip", "margin", "seat")
+COST_TERMS = ("tip", "tilt", "seat")
 """Cost terms, in the order the env reports them as ``info["cost_<term>"]``."""
 
 
@@ -30,25 +32,23 @@ class SafetyCosts:
     """The thresholds of the cost terms.
 
     Attributes:
-        margin_threshold_deg: A sustained margin below this costs (deg), -90 to 90.
+        tilt_limit_deg: A chassis tilted further than this from upright costs (deg), 0 to 180.
         seat_limit_deg: A seat further than this from level costs (deg), 0 to 90.
     """
 
-    margin_threshold_deg: float = field(default=5.0, metadata=bounds(ge=-90.0, le=90.0))
+    tilt_limit_deg: float = field(default=45.0, metadata=bounds(ge=0.0, le=180.0))
     seat_limit_deg: float = field(default=15.0, metadata=bounds(ge=0.0, le=90.0))
 
     def __post_init__(self) -> None:
         validate_fields(self)
 
-    def terms(self, flipped: bool, sustained_margin_rad: float | None, seat_from_level_rad: float) -> dict[str, float]:
+    def terms(self, flipped: bool, tilt_rad: float, seat_from_level_rad: float) -> dict[str, float]:
         """The step's cost terms.
 
         Args:
             flipped: The chair tipped over this step.
-            sustained_margin_rad: The best margin of the last second (None before a second has passed;
-                -inf while airborne, which counts: no support at all).
+            tilt_rad: The chassis' tilt from upright (its up axis against the vertical).
             seat_from_level_rad: The seat's pitch from level.
         """
-        margin = sustained_margin_rad is not None and sustained_margin_rad < np.radians(self.margin_threshold_deg)
-        return {"tip": float(flipped), "margin": float(margin),
+        return {"tip": float(flipped), "tilt": float(tilt_rad > np.radians(self.tilt_limit_deg)),
                 "seat": float(abs(seat_from_level_rad) > np.radians(self.seat_limit_deg))}
