@@ -8,11 +8,11 @@ at every evaluation, for learning curves and time-to-target). Every file is
 written to a temporary file, fsynced, then ``os.replace``d, so a run killed at
 any moment leaves the previous complete file in place.
 
-Every writer of the package (checkpoints, logs, figures, tables, videos) goes through
-:func:`writing`, so a failure of the OS (a full disk, a folder that is a file, no permission)
-is one :class:`StorageError` naming the path and the reason, with no temporary file left. A
-directory holding any of :data:`RUN_FILES` holds a run (who may write in it:
-:mod:`flipper_rl.training.rundir`).
+Every writer of the package (checkpoints, logs, figures, tables, videos, exports, bags) goes through
+:func:`writing` (a folder the user names for an output first through :func:`check_output_dir`), so a
+failure of the OS (a full disk, a folder that is a file, no permission) is one :class:`StorageError`
+naming the path and the reason, with no temporary file left. A directory holding any of
+:data:`RUN_FILES` holds a run (who may write in it: :mod:`flipper_rl.training.rundir`).
 
 This module sits below everything that reads or writes runs (agents, the run
 skeleton, policy loading) and imports nothing of the package.
@@ -27,8 +27,6 @@ from collections.abc import Iterator
 from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import Any
-
-import torch
 
 FORMAT = "flipper_rl.checkpoint"
 VERSION = 2
@@ -164,6 +162,42 @@ def atomic_path(path: Path | str, what: str = "", keep_suffix: bool = False, par
             tmp.unlink(missing_ok=True)
 
 
+def check_output_dir(path: Path | str, what: str, probe: bool = False) -> Path:
+    """``path`` as a folder the user names for an output (an export, a bag), before anything is written.
+
+    Args:
+        path: The folder.
+        what: What goes there, for a message.
+        probe: Make ``path`` (if new) and the folders above it that are missing, then remove them again:
+            a folder the OS will not make (``/proc``, no permission) is refused before the work, not after.
+
+    Raises:
+        StorageError: ``path`` is empty or names no folder (``.``, ``..``), a folder above it is a file, or
+            (``probe``) the OS refuses to make it.
+    """
+    text = os.fspath(path)
+    if not text.strip() or Path(text).name in ("", ".", ".."):
+        raise StorageError(f"cannot write {what} {text!r}: allowed: the name of a folder to write it to")
+    path = Path(text)
+    for parent in path.parents:
+        if parent.exists() or parent.is_symlink():
+            if not parent.is_dir():
+                raise StorageError(f"cannot write {what} {path}: {parent} is a file, not a folder")
+            break
+    if probe and not path.exists():
+        made: list[Path] = []
+        try:
+            with writing(path, what):
+                for folder in reversed([p for p in (path, *path.parents) if not p.exists()]):
+                    folder.mkdir()
+                    made.append(folder)
+        finally:
+            for folder in reversed(made):  # the deepest first
+                with suppress(OSError):
+                    folder.rmdir()
+    return path
+
+
 def atomic_write_bytes(path: Path, write, what: str = "", parents: bool = False) -> None:
     """Call ``write(file)`` on ``path + '.tmp'``, fsync, then atomically replace ``path``.
 
@@ -205,6 +239,8 @@ def save_checkpoint(path: Path, payload: dict[str, Any]) -> None:
     Raises:
         StorageError: The OS refused a write (a full disk, ...); ``path`` keeps its previous version.
     """
+    import torch  # here, so that the writers of torch-free code (bags) need no torch
+
     data = {"format": FORMAT, "version": VERSION, **payload}
     atomic_write_bytes(path, lambda f: torch.save(data, f))
 
@@ -221,6 +257,8 @@ def load_checkpoint(path: Path, require: tuple[str, ...] = POLICY_KEYS) -> dict[
             (truncated / corrupt), not a flipper_rl checkpoint, of another
             format version, or lacking required entries.
     """
+    import torch
+
     path = Path(path)
     if not path.is_file():
         raise CheckpointError(f"checkpoint {path} does not exist")

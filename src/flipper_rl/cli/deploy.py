@@ -38,13 +38,24 @@ def _describe(cam, source: str) -> str:
     return f"{cam.width_px} x {cam.height_px} px, {cam.hfov_deg:g} x {cam.vfov_deg:g} deg{centre}, {where}"
 
 
+def _new_bag(out: str) -> None:
+    """Refuse an ``--out`` that is not a new bag folder (nothing is written), naming ``--out``."""
+    from flipper_rl.integrations.ros2 import check_new_bag
+    from flipper_rl.storage import StorageError
+
+    try:
+        check_new_bag(out)
+    except (StorageError, ValueError) as exc:
+        fail(f"--out {out!r}: {exc}")
+
+
 def register(app: typer.Typer) -> None:
     """Add ``record`` and ``replay`` to ``app``."""
 
     @app.command("record")
     def record_cmd(
         model: Annotated[Path, typer.Option(help="An exported model folder (flipper-rl export).")],
-        out: Annotated[Path, typer.Option(help="The bag folder to create (it must not exist).")],
+        out: Annotated[str, typer.Option(help="The bag folder to create (it must not exist).")],
         terrain: Annotated[str, typer.Option(help="A terrain name (flipper-rl terrains lists them).")] = "standard",
         seed: Annotated[int, typer.Option(min=0, help="The episode's seed.")] = 0,
         camera: Annotated[str | None, typer.Option(help="The robot's depth cameras, WIDTHxHEIGHT px (default "
@@ -66,11 +77,11 @@ def register(app: typer.Typer) -> None:
             fail(f"--storage {storage!r}; allowed: mcap, sqlite3")
         if policy_grid and (camera or hfov_deg or vfov_deg):
             fail("--policy-grid records the policy's grid: give it without --camera/--hfov-deg/--vfov-deg")
-        if out.exists():
-            fail(f"--out {out} exists already: a bag is written to a new folder")
+        _new_bag(out)
         from flipper_rl.deploy import ContractError
         from flipper_rl.integrations.ros2 import message_counts, record_episode
         from flipper_rl.sim.sensors import RobotCameraSpec
+        from flipper_rl.storage import StorageError
 
         spec = None
         if not policy_grid:
@@ -85,6 +96,8 @@ def register(app: typer.Typer) -> None:
         env_kwargs = {} if max_steps is None else {"max_episode_steps": max_steps}
         try:
             result, commands = record_episode(model, out, terrain, seed, spec, env_kwargs, storage)
+        except StorageError as exc:
+            fail(f"--out {out!r}: {exc}")
         except (ContractError, ValueError) as exc:
             fail(str(exc))
         outcome = "reached the goal" if result.success else "flipped over" if result.flipped else "did not finish"
@@ -100,8 +113,8 @@ def register(app: typer.Typer) -> None:
     def replay_cmd(
         bag: Annotated[Path, typer.Option(help="A rosbag2 folder (or .mcap / .db3 file).")],
         model: Annotated[Path, typer.Option(help="An exported model folder (flipper-rl export).")],
-        out: Annotated[Path | None, typer.Option(help="Write a new bag: the input's messages and the replayed "
-                                                      "commands (/flipper_rl/replay_command).")] = None,
+        out: Annotated[str | None, typer.Option(help="Write a new bag: the input's messages and the replayed "
+                                                     "commands (/flipper_rl/replay_command).")] = None,
         hfov_deg: Annotated[float | None, typer.Option(help="Override the depth cameras' horizontal field of view "
                                                            "(deg; default: from the bag's camera_info).")] = None,
         vfov_deg: Annotated[float | None, typer.Option(help="Override the depth cameras' vertical field of view "
@@ -113,12 +126,13 @@ def register(app: typer.Typer) -> None:
             fail("give both --hfov-deg and --vfov-deg (or neither: the intrinsics from the bag's camera_info)")
         if not bag.exists():
             fail(f"--bag {bag}: no such bag")
-        if out is not None and out.exists():
-            fail(f"--out {out} exists already: a bag is written to a new folder")
+        if out is not None:
+            _new_bag(out)
         from rosbags.rosbag2 import ReaderError
 
         from flipper_rl.deploy import ContractError
         from flipper_rl.integrations.ros2 import bag_cameras, compare_commands, read_messages, replay
+        from flipper_rl.storage import StorageError
 
         fov = None if hfov_deg is None else (hfov_deg, vfov_deg)
         try:
@@ -126,6 +140,8 @@ def register(app: typer.Typer) -> None:
                 typer.echo(f"{side} camera: {_describe(cam, source)}")
             commands = replay(bag, model, out, fov_deg=fov)
             recorded = list(read_messages(bag, kinds=("command",)))
+        except StorageError as exc:
+            fail(f"--out {out!r}: {exc}")
         except (ContractError, ReaderError, FileNotFoundError, ValueError) as exc:
             fail(str(exc))
         statuses = {s: sum(c.status == s for c in commands) for s in ("ok", "hold", "safe")}

@@ -6,7 +6,6 @@ Mount them with :func:`register`. Each command imports what it runs when it runs
 from __future__ import annotations
 
 import json
-from pathlib import Path
 from typing import Annotated
 
 import typer
@@ -21,17 +20,23 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
     def export_cmd(
         policy: Annotated[str, typer.Option(help="A shipped controller (pretrained, pretrained-multi, ...), a run "
                                                  "directory or a checkpoint file.")] = "pretrained",
-        out: Annotated[Path, typer.Option(help="Output folder: policy.onnx, contract.json, model_card.json.")
-                       ] = Path("exported/pretrained"),
+        out: Annotated[str, typer.Option(help="Output folder: policy.onnx, contract.json, model_card.json; a new "
+                                              "or empty folder, or an export with --force.")
+                       ] = "exported/pretrained",
+        force: Annotated[bool, typer.Option("--force", help="Replace the export already at --out (atomically).")
+                         ] = False,
         as_json: Annotated[bool, typer.Option("--json", help="Print the contract as the last line.")] = False,
     ) -> None:
-        """Export a policy for a robot: an ONNX graph, its contract (inputs, units, timing) and model card."""
-        from flipper_rl.export import export_policy_dir
-        from flipper_rl.storage import CheckpointError
+        """Export a policy for a robot: an ONNX graph, its contract (inputs, units, timing) and model card,
+        written as one unit (a temporary folder beside --out renamed into place)."""
+        from flipper_rl.export import OutError, export_policy_dir
+        from flipper_rl.storage import CheckpointError, RunDirError, StorageError
 
         try:
-            contract = export_policy_dir(policy, out)
-        except (FileNotFoundError, CheckpointError, ValueError) as exc:
+            contract = export_policy_dir(policy, out, force=force)
+        except (StorageError, RunDirError, OutError) as exc:
+            fail(f"--out {out!r}: {exc}")
+        except (FileNotFoundError, CheckpointError, ValueError, RuntimeError) as exc:
             fail(f"--policy {policy!r}: {exc}")
         check = contract["export_check"]
         typer.echo(f"{out}/policy.onnx ({contract['kind']} policy, {policy}), {out}/contract.json; ONNX Runtime vs "

@@ -1,7 +1,8 @@
 """ROS 2 bags of the deployed path without ROS: record raw sensor messages, read them back, replay a policy.
 
 A bag written here is what the robot's drivers would publish (:data:`TOPICS`), so the same files serve
-three ways: an episode of the simulated robot recorded through :class:`BagRecorder` (a listener of
+three ways: an episode of the simulated robot recorded through the
+:class:`~flipper_rl.integrations.ros2.recorder.BagRecorder` (a listener of
 :class:`~flipper_rl.control.deployed.DeployedController`, :func:`record_episode`), a bag recorded on the
 robot with ``ros2 bag record``, and :func:`replay`, which runs :class:`~flipper_rl.deploy.Runtime` over
 either offline. Only the ``rosbags`` library is needed (pure Python; rosbag2 version 9, MCAP or sqlite3).
@@ -19,13 +20,12 @@ depth message of its camera and stamp (like a command's action and status) that 
 from __future__ import annotations
 
 import heapq
-from collections import Counter
 from collections.abc import Collection, Iterator
 from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
-from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.rosbag2 import Reader, StoragePlugin
 from rosbags.typesys import Stores, get_typestore
 
 from flipper_rl.deploy.messages import NS, Message
@@ -87,12 +87,6 @@ _DEPTH_TOPIC = {info.camera: topic for topic, info in TOPICS.items() if info.msg
 _INFO_TOPIC = {info.camera: topic for topic, info in TOPICS.items() if info.part == "camera_info"}
 _OWNER = {_RANK[topic]: _RANK[_DEPTH_TOPIC[info.camera] if info.camera else "/flipper_rl/command"]
           for topic, info in TOPICS.items() if info.part in ("action", "status", "camera_info")}  # part -> message
-
-
-def _check_new(path: Path) -> Path:
-    if path.exists():
-        raise ValueError(f"{path} exists already: a bag is written to a new directory (remove it or pick another)")
-    return path
 
 
 def _header(stamp_ns: int, frame_id: str):
@@ -250,52 +244,3 @@ def message_counts(bag_path: Path | str) -> dict[str, int]:
     """Messages per topic of a bag."""
     with Reader(Path(bag_path)) as reader:
         return {topic: info.msgcount for topic, info in sorted(reader.topics.items())}
-
-
-class BagRecorder:
-    """A listener (``recorder(message)``) that writes every :class:`Message` into a new rosbag2 directory.
-
-    Use it as a context manager or call :meth:`close`: the bag is readable only once closed.
-
-    Args:
-        path: The bag directory to create.
-        storage: ``"mcap"`` (default) or ``"sqlite3"``.
-        start_ns: Absolute time of stamp 0 (module docstring).
-
-    Raises:
-        ValueError: ``path`` exists, or an unknown storage.
-    """
-
-    def __init__(self, path: Path | str, storage: str = "mcap", start_ns: int = DEFAULT_START_NS) -> None:
-        if storage not in STORAGES:
-            raise ValueError(f"storage {storage!r}; allowed: {', '.join(STORAGES)}")
-        self.path = _check_new(Path(path))
-        self.start_ns = int(start_ns)
-        self.counts: Counter[str] = Counter()
-        self._writer = Writer(self.path, version=9, storage_plugin=STORAGES[storage])
-        self._writer.open()
-        self._connections: dict[str, Any] = {}
-
-    def write(self, topic: str, msg: Any, log_time_ns: int) -> None:
-        """Write one ROS message (its type from :data:`TOPICS` or :data:`REPLAY_TOPICS`)."""
-        if topic not in self._connections:
-            msgtype = TOPICS[topic].msgtype if topic in TOPICS else REPLAY_TOPICS[topic]
-            self._connections[topic] = self._writer.add_connection(topic, msgtype, typestore=TYPESTORE)
-        self._writer.write(self._connections[topic], log_time_ns, TYPESTORE.serialize_cdr(msg, msg.__msgtype__))
-        self.counts[topic] += 1
-
-    def __call__(self, message: Message) -> None:
-        for topic, msg in to_ros(message, self.start_ns):
-            self.write(topic, msg, self.start_ns + message.stamp_ns)  # log time = stamp: replays see no latency
-
-    def close(self) -> None:
-        """Finish the bag (write its index and metadata); a second call does nothing."""
-        if self._writer is not None:
-            self._writer.close()
-            self._writer = None
-
-    def __enter__(self) -> BagRecorder:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()  # also after an error: a partial bag shows what led to it

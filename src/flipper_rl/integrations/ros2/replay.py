@@ -27,12 +27,11 @@ from flipper_rl.integrations.ros2.bag import (
     STRING,
     TOPICS,
     TYPESTORE,
-    BagRecorder,
-    _check_new,
     _entries,
     _joint_state,
 )
 from flipper_rl.integrations.ros2.camera_info import CAMERA_INFO, camera_model, intrinsics, unusable
+from flipper_rl.integrations.ros2.recorder import BagRecorder, check_new_bag
 
 ROBOT_CAMERA = "default"
 """``camera`` of :func:`record_episode` meaning :class:`~flipper_rl.sim.sensors.RobotCameraSpec`'s defaults:
@@ -143,12 +142,13 @@ def replay(bag_path: Path | str, model_dir: Path | str, out_path: Path | str | N
     Raises:
         ValueError: The bag has no depth image, images that need a field of view (off the policy's grid,
             no CameraInfo) or do not match ``camera`` or their CameraInfo, or ``out_path`` exists.
-            FileNotFoundError: no bag there.
+            FileNotFoundError: no bag there. StorageError: ``out_path`` names no folder, lies under a file,
+            or the OS will not write it (checked before the replay).
         ContractError: ``model_dir`` is not an exported model.
     """
     bag_path = Path(bag_path)
     if out_path is not None:
-        _check_new(Path(out_path))
+        check_new_bag(out_path)
     contract = load_contract(model_dir)
     targets = {i["name"].split("_")[0]: i["camera"] for i in contract.input("depth")}
     with Reader(bag_path) as reader:
@@ -190,25 +190,18 @@ def _write_replay(reader: Reader, out_path: Path, storage: str, stamps_ns: list[
         extra += [(stamp, "/flipper_rl/replay_command", _joint_state(stamp, c.names, c.command)),
                   (stamp, "/flipper_rl/replay_status", TYPESTORE.types[STRING](c.status))]
     with BagRecorder(out_path, storage) as out:
-        copies = {}
         for c in reader.connections:
             if c.topic in REPLAY_TOPICS:  # an earlier replay's: replaced by this one
                 continue
-            has_def = c.msgdef.data and c.digest
-            if not has_def and c.msgtype not in TYPESTORE.types:
+            if not (c.msgdef.data and c.digest) and c.msgtype not in TYPESTORE.types:
                 continue  # no definition to write it with
-            copies[c.id] = out._writer.add_connection(
-                c.topic, c.msgtype, typestore=TYPESTORE, msgdef=c.msgdef.data if has_def else None,
-                rihs01=c.digest if has_def else None, serialization_format=c.ext.serialization_format,
-                offered_qos_profiles=c.ext.offered_qos_profiles)
+            out.add_copy(c)
         i = 0
         for c, log_ns, raw in reader.messages():
             while i < len(extra) and extra[i][0] < log_ns:  # after the sensor messages of its instant
                 out.write(*extra[i][1:], extra[i][0])
                 i += 1
-            if c.id in copies:
-                out._writer.write(copies[c.id], log_ns, raw)
-                out.counts[c.topic] += 1
+            out.copy(c, log_ns, raw)
         for stamp, topic, msg in extra[i:]:
             out.write(topic, msg, stamp)
 
@@ -246,6 +239,7 @@ def record_episode(model_dir: Path | str, out_path: Path | str, terrain: Any = "
 
     Raises:
         ValueError: ``out_path`` exists. ContractError: ``model_dir`` is not an exported model.
+        StorageError: ``out_path`` names no folder, lies under a file, or the OS will not write it.
     """
     import gymnasium as gym
 
@@ -257,7 +251,7 @@ def record_episode(model_dir: Path | str, out_path: Path | str, terrain: Any = "
 
     if camera == ROBOT_CAMERA:
         camera = RobotCameraSpec()
-    _check_new(Path(out_path))  # before the model and env are built
+    check_new_bag(out_path)  # before the model and env are built
     controller = DeployedController(model_dir, camera, listeners=list(listeners))
     env_id = env_id_for(terrain) if isinstance(terrain, str) and terrain in TERRAINS else flipper_rl.ENV_ID
     robot = controller.runtime.contract.raw.get("robot", {}).get("name")  # the robot the policy was exported for
