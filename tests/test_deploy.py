@@ -231,7 +231,7 @@ def test_a_missing_camera_holds_then_goes_safe_and_stays_safe_until_reset(export
     assert [c.status for c in statuses] == ["ok", "ok", "hold", "hold", "safe", "safe", "safe", "safe"]
     hold, safe = statuses[2], statuses[4]
     np.testing.assert_array_equal(hold.command, statuses[1].command)
-    assert hold.drive and "front depth" in hold.reason
+    assert not hold.drive and "front depth" in hold.reason  # a hold stops the belts (F8)
     assert not safe.drive and safe.command.tolist() == pytest.approx([0.2, -0.2])
     assert "latched" in statuses[-1].reason
     rt.reset()

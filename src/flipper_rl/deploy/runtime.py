@@ -13,12 +13,9 @@ It keeps the frame stacks (4 frames, one per control step, the first one repeate
 start, as in training), the IMU readings (:mod:`flipper_rl.deploy.imu`), the previous action
 (the proprioception's second half), a recurrent policy's LSTM state and a discrete policy's targets.
 
-Faults, each configurable (:class:`RuntimeConfig`): a camera's newest frame older than
-``depth_timeout_s``, no IMU sample in the period, encoders older than ``joints_timeout_s`` or NaN
-make the step a *hold* (the last command again, the network not run, the stacks not advanced); a
-fault lasting ``safe_after_s`` makes it *safe*: the flippers held at the measured angles (or
-``safe_flippers_rad``) and ``drive`` False (stop the belts). ``latch_safe``: stay safe until
-:meth:`Runtime.reset` (a person must decide to go on).
+Faults (docs/deploy.md, "Fault semantics", clauses F1-F9, each with its test; :class:`RuntimeConfig`):
+a bad or stale input makes the step a *hold* (the last command, the network not run); faults lasting
+``safe_after_s`` make it *safe* (flippers held, belts stopped), latched until :meth:`Runtime.reset`.
 """
 
 from __future__ import annotations
@@ -28,23 +25,42 @@ from dataclasses import dataclass, field
 import numpy as np
 import onnxruntime as ort
 
+from flipper_rl.deploy import inputs
 from flipper_rl.deploy.camera import CameraModel, DepthResampler
 from flipper_rl.deploy.contract import Contract, load_contract
 from flipper_rl.deploy.imu import MODES, ImuAverager
 from flipper_rl.validation import bounds, check_choice, validate_fields
 
 STATUSES = ("ok", "hold", "safe")
+JOINT_RANGE_RAD = float(np.pi / 2)  # the widest flipper range a robot description allows (limit_deg <= 90)
 
 
 @dataclass(frozen=True)
 class RuntimeConfig:
-    """How the runtime treats late, missing and bad inputs (times in seconds)."""
+    """How the runtime treats late, missing and bad inputs (times in seconds; docs/deploy.md, F1-F9).
+
+    Attributes:
+        depth_timeout_s, imu_timeout_s, joints_timeout_s: The oldest a sensor's newest valid input may be.
+        safe_after_s: How long faults last before the step is safe. safe_flippers_rad: The safe posture's
+            front and rear flipper angles (None: where the encoders last said), within +-pi/2 and the
+            model's flipper limits. latch_safe: Safe until ``reset()``.
+        future_tolerance_s: How far after a step's time an input's stamp may lie (clock skew).
+        blind_fraction: A frame with fewer valid pixels (of the policy's grid) is blind.
+        blind_timeout_s: How long a camera may send only blind frames (0: not at all). The policy was
+            trained with them: the front camera saw nothing for up to 9 s of a scripted climb.
+        encoder_margin_rad: How far outside the flipper limits an encoder reading is still taken.
+    """
 
     depth_timeout_s: float = field(default=0.3, metadata=bounds(gt=0, le=60))
     imu_timeout_s: float = field(default=0.3, metadata=bounds(gt=0, le=60))
     joints_timeout_s: float = field(default=0.3, metadata=bounds(gt=0, le=60))
     safe_after_s: float = field(default=1.0, metadata=bounds(ge=0, le=600))
-    safe_flippers_rad: tuple[float, float] | None = None
+    safe_flippers_rad: tuple[float, float] | None = field(
+        default=None, metadata=bounds(ge=-JOINT_RANGE_RAD, le=JOINT_RANGE_RAD, min_len=2, max_len=2))
+    future_tolerance_s: float = field(default=0.05, metadata=bounds(ge=0, le=1))
+    blind_fraction: float = field(default=0.05, metadata=bounds(ge=0, le=1))
+    blind_timeout_s: float = field(default=10.0, metadata=bounds(ge=0, le=600))
+    encoder_margin_rad: float = field(default=0.05, metadata=bounds(ge=0, le=0.5))
     latch_safe: bool = True
     imu_mode: str = "period_mean"
     threads: int = field(default=1, metadata=bounds(ge=1, le=256))
@@ -61,7 +77,7 @@ class Command:
     Attributes:
         stamp_s: The step's time. status: ``"ok"``, ``"hold"`` or ``"safe"``. reason: why not ok.
         command: Physical command per ``names`` (rad; belt speed in m/s). action: the env-scale action.
-        drive: False: stop the belts (safe). names: the command components.
+        drive: False: stop the belts (every hold and safe step). names: the command components.
     """
 
     stamp_s: float
@@ -119,16 +135,28 @@ class Runtime:
             self._offset = np.array([c["offset"] for c in comps], np.float32)
         self._n_act = len(self._scale)
         self._state_shapes = [(s["input"], s["output"], s["shape"][1]) for s in raw.get("state", [])]
-        self.imu_averager = ImuAverager(self.config.imu_mode)
+        self.limits = inputs.flipper_limits(self.contract)
+        inputs.check_within_limits("safe_flippers_rad", self.config.safe_flippers_rad, self.limits)
+        self.imu_gate = inputs.ImuGate(ImuAverager(self.config.imu_mode))
+        self.imu_averager = self.imu_gate.averager
+        self._cameras = {side: inputs.Channel(f"{side} depth") for side in self._resamplers}
+        self._encoders = inputs.Channel("flipper encoders")
+        self._refused = 0
         self.reset()
+
+    @property
+    def rejected(self) -> dict[str, int]:
+        """Inputs rejected since the runtime was made, per sensor, and refused steps (``"step"``)."""
+        return {**{side: c.rejected for side, c in self._cameras.items()}, "joints": self._encoders.rejected,
+                "imu": self.imu_gate.rejected, "step": self._refused}
 
     # --- messages --------------------------------------------------------------------------------
     def reset(self) -> None:
         """A new episode: empty stacks, zero memory and previous action, the safe latch released."""
-        self._latest: dict[str, tuple[float, np.ndarray]] = {}
+        for channel in (*self._cameras.values(), self._encoders):
+            channel.reset()
         self._stacks: dict[str, np.ndarray] = {}
         self._imu_stack: np.ndarray | None = None
-        self._joints: tuple[float, np.ndarray] | None = None
         self._prev_action = np.zeros(self._n_act, np.float32)
         self._last: Command | None = None
         self._last_step_s: float | None = None
@@ -136,40 +164,48 @@ class Runtime:
         self._safe = False
         self._state = {i: np.zeros((1, n), np.float32) for i, _, n in self._state_shapes}
         self._targets = np.zeros(2)
-        self.imu_averager.reset()
+        self.imu_gate.reset()
 
-    def depth(self, camera: str, image, stamp_s: float) -> None:
-        """A depth image of camera ``"front"`` or ``"back"`` at the robot camera's resolution and units.
+    def depth(self, camera: str, image, stamp_s: float) -> bool:
+        """A depth image of camera ``"front"`` or ``"back"`` at the robot camera's resolution and units;
+        False if rejected (a stamp that is not finite). A blind frame is taken (clause F5).
 
         Raises:
             ValueError: Another camera name, or an image of another shape than its camera model.
         """
         check_choice("camera", camera, tuple(self._resamplers))
-        self._latest[camera] = (float(stamp_s), self._resamplers[camera](image))
+        frame = self._resamplers[camera](image)
+        return self._cameras[camera].offer(float(stamp_s), frame, inputs.sighted(frame, self.config.blind_fraction))
 
     def imu(self, stamp_s: float, gyro_rad_s, accel_mps2) -> bool:
-        """One IMU sample (body frame, contract axes); False if rejected (NaN, out of order)."""
-        return self.imu_averager.add(float(stamp_s), gyro_rad_s, accel_mps2)
+        """One IMU sample (body frame, contract axes); False if rejected (NaN, inf, out of order)."""
+        return self.imu_gate.add(float(stamp_s), gyro_rad_s, accel_mps2)
 
     def joints(self, stamp_s: float, front_rad: float, rear_rad: float) -> bool:
-        """The flipper encoders (rad, positive = tip raised); False if rejected (NaN or inf)."""
+        """The flipper encoders (rad, positive = tip raised); False if rejected (a stamp or angle that is not
+        finite, an angle outside the flipper limits by more than ``encoder_margin_rad``)."""
         angles = np.array([front_rad, rear_rad], np.float64)
-        if not np.all(np.isfinite(angles)):
-            return False
-        self._joints = (float(stamp_s), angles)
-        return True
+        why = inputs.encoder_problem(angles, self.limits, self.config.encoder_margin_rad)
+        return self._encoders.reject(why) if why else self._encoders.offer(float(stamp_s), angles)
 
     # --- the control step ------------------------------------------------------------------------
     def step(self, stamp_s: float) -> Command:
-        """The command for time ``stamp_s`` from what has arrived up to it."""
+        """The command for time ``stamp_s`` from what has arrived up to it (docs/deploy.md, F1-F9)."""
         t = float(stamp_s)
-        imu = self.imu_averager.reading(self._last_step_s, t) if self._imu_frames else None
-        faults = [f"{side} depth frame older than {self.config.depth_timeout_s} s" for side in self._resamplers
-                  if side not in self._latest or t - self._latest[side][0] > self.config.depth_timeout_s]
-        if self._imu_frames and imu is None:
-            faults.append(f"no IMU sample since {self._last_step_s}")
-        if self._joints is None or t - self._joints[0] > self.config.joints_timeout_s:
-            faults.append(f"flipper encoders older than {self.config.joints_timeout_s} s")
+        refused = inputs.step_time_problem(t, self._last_step_s)
+        if refused is not None:
+            return self._refuse(t, refused)
+        cfg = self.config
+        faults = []
+        for channel in self._cameras.values():
+            problem = channel.take(t, cfg.future_tolerance_s, cfg.depth_timeout_s)
+            faults.append(problem or channel.blind_problem(t, cfg.blind_timeout_s))
+        imu = None
+        if self._imu_frames:
+            imu, problem = self.imu_gate.take(self._last_step_s, t, cfg.future_tolerance_s, cfg.imu_timeout_s)
+            faults.append(problem)
+        faults.append(self._encoders.take(t, cfg.future_tolerance_s, cfg.joints_timeout_s))
+        faults = [f for f in faults if f]
         self._last_step_s = t
         if not faults and not self._safe:
             command = self._act(t, imu)
@@ -180,10 +216,21 @@ class Runtime:
             faults.append("the network gave a non-finite action")
         return self._fault(t, "; ".join(faults) or "safe (latched): call reset() to drive again")
 
+    def _refuse(self, t: float, why: str) -> Command:
+        """Clause F7: a refused step runs nothing and takes nothing; the belts stop, the flippers stay."""
+        self._refused += 1
+        if self._fault_since is None:
+            self._fault_since = self._last_step_s  # a clock fault is a fault from the last good time
+        command = self._posture() if self._safe or self._last is None else self._clamp(self._last.command.copy())
+        status = "safe" if self._safe else "hold"
+        stamp = self._last_step_s if self._last_step_s is not None else 0.0
+        return Command(stamp, status, command, self._action_of(command), False, self.contract.command_names,
+                       f"{why}: step refused, belts stopped")
+
     def _act(self, t: float, imu: np.ndarray | None) -> Command | None:
         feeds = {}
         for side, entry in self._depth.items():
-            frame = self._latest[side][1]
+            frame = self._cameras[side].valid[1]
             if side not in self._stacks:
                 self._stacks[side] = np.repeat(frame[None], self.frames[side], axis=0)
             else:
@@ -197,7 +244,7 @@ class Runtime:
                 self._imu_stack = np.concatenate([self._imu_stack[1:], imu[None]])
             feeds["imu"] = self._imu_stack.mean(axis=0, dtype=np.float32)[None]
         if self.contract.input("proprio"):
-            angles = self._joints[1] / self._angle_scale
+            angles = self._encoders.valid[1] / self._angle_scale
             feeds["proprio"] = np.clip(np.concatenate([angles, self._prev_action]), -1, 1).astype(np.float32)[None]
         feeds.update(self._state)
         out = dict(zip(self._outputs, self.session.run(self._outputs, feeds), strict=True))
@@ -214,7 +261,7 @@ class Runtime:
         for i, o, _ in self._state_shapes:
             self._state[i] = out[o]
         self._prev_action = action.astype(np.float32)
-        return Command(t, "ok", command, action, True, self.contract.command_names)
+        return Command(t, "ok", self._clamp(command), action, True, self.contract.command_names)
 
     def _fault(self, t: float, reason: str) -> Command:
         if self._fault_since is None:
@@ -227,19 +274,26 @@ class Runtime:
             posture = self._posture()
             return Command(t, "hold", posture, self._action_of(posture), False, self.contract.command_names,
                            reason + " (no command yet: flippers held where they are, belts stopped)")
+        # the flippers keep their last target, the belts stop: nothing drives on an input that is not valid
         last = self._last
-        return Command(t, "hold", last.command.copy(), last.action.copy(), True, last.names, reason)
+        return Command(t, "hold", last.command.copy(), last.action.copy(), False, last.names, reason)
 
     def _action_of(self, command: np.ndarray) -> np.ndarray:
         """The env-scale action of a physical command (the contract's map, inverted)."""
         return np.clip((command - self._offset) / self._scale, -1.0, 1.0).astype(np.float32)
 
+    def _clamp(self, command: np.ndarray) -> np.ndarray:
+        """``command`` with its flipper components inside the contract's flipper limits (clause F9)."""
+        command = command.astype(np.float32)
+        command[:2] = np.clip(command[:2], self.limits[0], self.limits[1])
+        return command
+
     def _posture(self) -> np.ndarray:
-        """The safe posture's command: flippers at ``safe_flippers_rad`` or where they are; the rest as last
-        commanded (zero before any command)."""
+        """The safe posture's command: flippers at ``safe_flippers_rad`` or where the encoders last validly
+        said, within the flipper limits; the rest as last commanded (zero before any command)."""
         command = self._last.command.copy() if self._last is not None else np.zeros(self._n_act, np.float32)
         if self.config.safe_flippers_rad is not None:
             command[:2] = self.config.safe_flippers_rad
-        elif self._joints is not None:
-            command[:2] = self._joints[1]
-        return command.astype(np.float32)
+        elif self._encoders.valid is not None:
+            command[:2] = self._encoders.valid[1]
+        return self._clamp(command)
