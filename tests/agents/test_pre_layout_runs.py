@@ -50,11 +50,20 @@ def digest(x, h) -> None:
 
 
 def _cpu_model() -> str:
+    """The CPU as the fixtures name it: lscpu's model name, with " avx512" where the CPU has AVX-512.
+
+    "AMD EPYC" names several generations; the SAC-family fixtures' float results differ between those
+    with AVX-512 and those without (measured 2026-12-24: rsac and sac_synth resume to other bits on an
+    AVX-512 EPYC at the fixtures' own commit), so the instruction set is part of the name. The fixtures
+    were made without it: on an AVX-512 machine the resume still runs and is checked, the bits are not.
+    """
     try:
         out = subprocess.run(["lscpu"], capture_output=True, text=True, check=True).stdout
     except (OSError, subprocess.CalledProcessError):
         return platform.processor()
-    return next((line.split(":", 1)[1].strip() for line in out.splitlines() if line.startswith("Model name")), "")
+    name = next((line.split(":", 1)[1].strip() for line in out.splitlines() if line.startswith("Model name")), "")
+    flags = next((line.split(":", 1)[1].split() for line in out.splitlines() if line.startswith("Flags")), [])
+    return name + (" avx512" if "avx512f" in flags else "")
 
 
 def test_there_is_a_fixture_per_algorithm():
