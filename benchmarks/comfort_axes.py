@@ -23,8 +23,8 @@ from tqdm import tqdm
 
 from flipper_rl.agents.policies.load import controller_factory
 from flipper_rl.envs.seat_log import SeatComfort
-from flipper_rl.sim.terrain.catalogue import env_id_for
 from flipper_rl.experiments.robustness_cells import COMFORT_PASSENGERS, COMFORT_PHYSICS_DT_S
+from flipper_rl.sim.terrain.catalogue import env_id_for
 from flipper_rl.validation import with_needs
 
 ROBOT = "tracked-chair-cushion"

@@ -26,8 +26,8 @@ def ride(name: str) -> tuple[np.ndarray, np.ndarray, float, dict]:
     from flipper_rl.agents.policies.load import controller_factory
     from flipper_rl.control.evaluation import run_episode
     from flipper_rl.envs.seat_log import SeatLog
-    from flipper_rl.sim.comfort import weighted
     from flipper_rl.experiments.robustness_cells import COMFORT_PHYSICS_DT_S
+    from flipper_rl.sim.comfort import weighted
 
     make, needs = controller_factory(name, flipper_rl.ENV_ID, "tracked-chair-cushion")
     env = gym.make(flipper_rl.ENV_ID, **{**needs, "robot": "tracked-chair-cushion", "passenger_kg": 80.0,

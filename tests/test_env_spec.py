@@ -137,3 +137,20 @@ def test_parts_are_frozen_and_their_defaults_are_the_envs():
     assert env.start_jitter == EpisodePart().start_jitter
     assert SensorsPart().camera_spec == DepthCameraSpec()
     assert spec.to_keywords() == {}
+
+
+def test_the_passenger_chair_env_carries_a_drawn_person_on_flights_and_courses():
+    env = gym.make(flipper_rl.PASSENGER_ENV_ID)
+    spec = env.unwrapped.env_spec
+    assert spec.chair.robot == "tracked-chair-cushion" and spec.layout.groups == ("flippers", "seat", "speed")
+    assert env.action_space.shape == (4,) and spec.timing.physics_dt_s == 0.00125
+    kinds, masses = set(), []
+    for seed in range(12):
+        _, info = env.reset(seed=seed)
+        kinds.add(info["terrain_kind"])
+        masses.append(info["perturbation"].passenger_kg)
+    assert kinds == {"stairs-up", "stairs-down", "mixed"}
+    assert all(40.0 <= m <= 120.0 for m in masses) and len(set(masses)) == 12
+    # a matrix cell's passenger is that cell's
+    _, info = gym.make(flipper_rl.PASSENGER_ENV_ID, passenger_kg=120.0).reset(seed=0)
+    assert info["perturbation"].passenger_kg == 120.0

@@ -1,7 +1,8 @@
 """flipper_rl: learned flipper control for tracked robots on stairs.
 
-Importing the package registers ``flipper_rl/FlipperStairs-v0`` (a flight up, 150 steps) and
-``flipper_rl/FlipperTerrain-v0`` (every terrain, default the ``mixed`` course, 400 steps) with Gymnasium.
+Importing the package registers ``flipper_rl/FlipperStairs-v0`` (a flight up, 150 steps),
+``flipper_rl/FlipperTerrain-v0`` (every terrain, default the ``mixed`` course, 400 steps) and
+``flipper_rl/PassengerChair-v0`` (the chair that carries a person) with Gymnasium.
 
 The registration waits for Gymnasium: done at once if it is imported already, else as soon as
 anything imports it, before that import returns. Importing Gymnasium (and NumPy with it) takes
@@ -47,12 +48,26 @@ TERRAIN_MAX_EPISODE_STEPS = 400
 DISCRETE_ENV_ID = "flipper_rl/FlipperStairsDiscrete-v0"
 """The stairs env with the paper's future-work discrete actions: 9 moves of the two flipper targets."""
 
+PASSENGER_ENV_ID = "flipper_rl/PassengerChair-v0"
+"""The chair that carries a person: ``tracked-chair-cushion`` with a passenger drawn per episode (40-120 kg and
+their centre of mass), every lever (flippers, seat, belt speed), flights up and down and mixed courses, at
+the 1.25 ms physics step where the seat's ride figures converge (docs/comfort.md)."""
+PASSENGER_ENV_KWARGS: dict[str, Any] = {
+    "terrain": "carry-random", "robot": "tracked-chair-cushion", "randomization": "passenger",
+    "actions": ("flippers", "seat", "speed"), "proprioception": True, "physics_dt_s": 0.00125,
+}
+
+FLIPPER_ENV_IDS = (ENV_ID, TERRAIN_ENV_ID, PASSENGER_ENV_ID)
+"""The ids of the continuous flipper env (the discrete one wraps it): what the reference controllers drive."""
+
 _ENVS: dict[str, dict[str, Any]] = {
     ENV_ID: dict(entry_point="flipper_rl.envs.flipper:FlipperStairsEnv", max_episode_steps=MAX_EPISODE_STEPS),
     DISCRETE_ENV_ID: dict(entry_point="flipper_rl.envs.discrete:make_discrete_env",
                           max_episode_steps=MAX_EPISODE_STEPS),
     TERRAIN_ENV_ID: dict(entry_point="flipper_rl.envs.flipper:FlipperStairsEnv",
                          max_episode_steps=TERRAIN_MAX_EPISODE_STEPS, kwargs={"terrain": "mixed"}),
+    PASSENGER_ENV_ID: dict(entry_point="flipper_rl.envs.flipper:FlipperStairsEnv",
+                           max_episode_steps=TERRAIN_MAX_EPISODE_STEPS, kwargs=PASSENGER_ENV_KWARGS),
 }
 """Gymnasium id -> ``register`` arguments of every env of the package."""
 

@@ -60,10 +60,14 @@ def test_presets():
     speed = make_config("finetune-comfort-speed")
     assert speed.agent.init_policy == "docs/comfort/climb-comfort-run/student.pt" and speed.env.reward == "comfort"
     assert speed.env.env_kwargs["actions"] == ride.env.env_kwargs["actions"]  # the student's action space
+    carry = make_config("carry-teacher")  # the constrained teacher: held-out terrain, the heaviest passenger
+    assert carry.algo == "sac-lag" and carry.env.env_id == "flipper_rl/PassengerChair-v0"
+    assert carry.env.env_kwargs["terrain"] == "carry-train" and carry.env.eval_env_kwargs["terrain"] == "carry-heldout"
+    assert carry.env.eval_env_kwargs["passenger_kg"] == 120.0 and carry.agent.network.actor_privileged
     assert set(PRESETS) == {"paper", "fast", "climb", "scratch", "scratch-fast", "climb-multi", "climb-passenger",
                             "climb-comfort", "finetune", "finetune-qf", "finetune-comfort", "finetune-comfort-speed",
                             "recurrent", "teacher-student", "teacher-student-multi",
-                            "teacher-student-multi-kinds"}
+                            "teacher-student-multi-kinds", "carry-teacher"}
     assert make_config() == fast  # no preset and no algo: fast
     assert make_config(algo="ddpg").agent.actor_lr == 1e-4
 

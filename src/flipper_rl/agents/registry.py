@@ -16,6 +16,7 @@ ALGORITHMS: dict[str, tuple[str, str, str]] = {
     "distil": ("flipper_rl.agents.algorithms.distil", "DistilConfig", "Distil"),
     "td3": ("flipper_rl.agents.algorithms.td3", "TD3Config", "TD3"),
     "sac": ("flipper_rl.agents.algorithms.sac", "SACConfig", "SAC"),
+    "sac-lag": ("flipper_rl.agents.algorithms.sac_lag", "SACLagConfig", "SACLag"),
     "dqn": ("flipper_rl.agents.algorithms.dqn", "DQNConfig", "DQN"),
     "naf": ("flipper_rl.agents.algorithms.naf", "NAFConfig", "NAF"),
     "rsac": ("flipper_rl.agents.algorithms.rsac", "RSACConfig", "RSAC"),

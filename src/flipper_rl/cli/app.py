@@ -142,11 +142,11 @@ def eval_cmd(
     allow_passenger_outside_range: OutsideRangeOpt = False,
 ) -> None:
     """Evaluate a controller over seeded episodes and print a table (and JSON)."""
-    from flipper_rl import ENV_ID, TERRAIN_ENV_ID
+    from flipper_rl import FLIPPER_ENV_IDS
     from flipper_rl.control.eval_table import format_table
     from flipper_rl.control.evaluation import evaluate
 
-    flipper_envs = (ENV_ID, TERRAIN_ENV_ID)
+    flipper_envs = FLIPPER_ENV_IDS
     if env is None or env in flipper_envs:
         env_id, terrain_kwargs = _terrain(terrain, rise_m, tread_m, num_steps, friction)
         env_id = env or env_id

@@ -27,7 +27,7 @@ import numpy as np
 import torch
 from gymnasium import spaces
 
-from flipper_rl import ENV_ID, TERRAIN_ENV_ID
+from flipper_rl import ENV_ID, FLIPPER_ENV_IDS
 from flipper_rl.agents.common import make_adam
 from flipper_rl.agents.imitation import DemoDataset, bc_epoch
 from flipper_rl.agents.net_config import NetConfig
@@ -100,8 +100,8 @@ class DAgger:
 
     def __init__(self, config: DAggerConfig, spec: ObsSpec, action_space: spaces.Box,
                  seeds: np.random.SeedSequence, env_id: str = ENV_ID, device: str = "cpu", expert: Any = None) -> None:
-        if expert is None and env_id not in (ENV_ID, TERRAIN_ENV_ID):
-            raise ValueError(f"env_id={env_id!r}: dagger needs {ENV_ID} or {TERRAIN_ENV_ID} (its expert reads "
+        if expert is None and env_id not in FLIPPER_ENV_IDS:
+            raise ValueError(f"env_id={env_id!r}: dagger needs one of {', '.join(FLIPPER_ENV_IDS)} (its expert reads "
                              "the terrain's true state)")
         self.cfg, self.spec, self.env_id = config, spec, env_id
         self.low, self.high = action_bounds(action_space)

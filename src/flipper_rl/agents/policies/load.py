@@ -9,7 +9,7 @@ from pathlib import Path
 
 import gymnasium as gym
 
-from flipper_rl import ENV_ID, TERRAIN_ENV_ID
+from flipper_rl import ENV_ID, FLIPPER_ENV_IDS
 from flipper_rl.agents.policies.actor import PolicyController, load_policy
 from flipper_rl.control.shipped import PRETRAINED, policy_path, pretrained_dir, pretrained_path, shipped_policies
 from flipper_rl.sim.robot_description import DEFAULT_ROBOT, load_robot
@@ -73,8 +73,8 @@ def controller_factory(spec: str, env_id: str = ENV_ID, robot=None, allow_robot_
     from flipper_rl.control.reference import REFERENCE_CONTROLLERS, make_controller
 
     if spec in REFERENCE_CONTROLLERS:
-        if env_id not in (ENV_ID, TERRAIN_ENV_ID):
-            raise ValueError(f"the reference controller {spec!r} drives only {ENV_ID} and {TERRAIN_ENV_ID}, "
+        if env_id not in FLIPPER_ENV_IDS:
+            raise ValueError(f"the reference controller {spec!r} drives only {', '.join(FLIPPER_ENV_IDS)}, "
                              f"not {env_id}")
         return (lambda seed: make_controller(spec, seed)), {}
     import torch

@@ -13,6 +13,7 @@ never drew from. A mixed course is held-out when every obstacle in it is.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -153,10 +154,14 @@ def random_flights(rng: np.random.Generator, split: str = "all") -> StairSpec | 
     return _one_of(FLIGHT_KINDS, rng, split)
 
 
+CARRY_KINDS = ("stairs-up", "stairs-down", "mixed")
+"""The kinds ``carry`` mixes: what a chair carrying a person meets (flights up and down, mixed courses)."""
 MIXTURES: dict[str, tuple[Callable[[np.random.Generator, str], StairSpec | CourseSpec], tuple[str, ...]]] = {
     "multi": (random_multi, KINDS), "flights": (random_flights, FLIGHT_KINDS),
+    "carry": (functools.partial(_one_of, CARRY_KINDS), CARRY_KINDS),
 }
-"""The draws that mix kinds per episode, and the kinds each gives: every kind, or flights up and down."""
+"""The draws that mix kinds per episode, and the kinds each gives: every kind, flights up and down, or
+flights and mixed courses."""
 
 
 MIXED_PRESET = CourseSpec(
@@ -170,7 +175,7 @@ class TerrainEntry:
     """One named terrain.
 
     Attributes:
-        kind: One of ``KINDS`` or a mixture (``"multi"``, ``"flights"``).
+        kind: One of ``KINDS`` or a mixture of :data:`MIXTURES`.
         description: One line for ``flipper-rl terrains``.
         spec: The fixed terrain of a preset (None for a random one).
         draw: ``draw(rng, split)`` for a random one (None for a preset).
@@ -232,6 +237,7 @@ TERRAINS: dict[str, TerrainEntry] = {
     **_randoms("mixed-", "mixed", "courses of 2-4 obstacles (flights, curbs, ramps)"),
     **_randoms("multi-", "multi", "terrain of a random kind per episode"),
     **_randoms("flights-", "flights", "flights up or down (even odds, the ascent's ranges)"),
+    **_randoms("carry-", "carry", "flights up, flights down or mixed courses (a third each)"),
 }
 """Every terrain name the env's ``terrain`` argument and ``--terrain`` accept."""
 

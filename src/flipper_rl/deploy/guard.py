@@ -1,0 +1,129 @@
+"""A tip-over guard on what a robot has: the IMU's attitude and rates, and the flipper encoders.
+
+It sits between a policy and the servos. Each control step it updates an attitude estimate from the
+step's mean gyro and specific force (a complementary filter: the gyro's integral, pulled towards the
+accelerometer's gravity direction), predicts the pitch ``horizon_s`` ahead from the pitch rate, and
+when that prediction passes ``engage_deg`` it takes over: the flipper pair on the side the chair is
+tipping towards is pressed to its limit (tips down, the support polygon extended that way) and,
+with ``stop_belts``, the belts stop. It hands back once the chair has been back under ``release_deg``
+and turning slower than ``release_rate_deg_s`` for ``hold_s``.
+
+Why these signals (measured in the simulation, ``benchmarks/tip_guard.py``): on held-out flights down
+with a 120 kg passenger, every chair that went over pitched past 45 deg 0.5-1.75 s before it did and
+turned towards it at 0.3-1 rad/s, while no chair that did not go over pitched past 44 deg. The
+force-angle margin needs the contacts, which a robot does not measure.
+
+Sign conventions (the chassis' body frame, as :mod:`flipper_rl.sim.sensors` reports it): pitch > 0 is
+nose up; the pitch rate is ``-gyro_y``; the accelerometer's pitch is ``atan2(f_x, f_z)``; a flipper
+angle > 0 raises its tips, so pressing a pair down is its negative limit.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from flipper_rl.validation import bounds, validate_fields
+
+
+@dataclass(frozen=True)
+class GuardConfig:
+    """When the guard takes over and hands back.
+
+    Attributes:
+        engage_deg: Predicted pitch beyond which it takes over (deg).
+        horizon_s: How far ahead it predicts the pitch from its rate (s).
+        release_deg: It hands back below this pitch... (deg)
+        release_rate_deg_s: ...turning slower than this (deg/s)...
+        hold_s: ...for this long (s).
+        filter_gain: Weight of the gyro's integral against the accelerometer's pitch per step, 0-1
+            (1: gyro only, drifts; 0: accelerometer only, which reads the chair's own acceleration too).
+        stop_belts: Stop the belts while it holds the chair.
+    """
+
+    engage_deg: float = field(default=45.0, metadata=bounds(gt=0.0, le=90.0))
+    horizon_s: float = field(default=0.25, metadata=bounds(ge=0.0, le=5.0))
+    release_deg: float = field(default=15.0, metadata=bounds(ge=0.0, le=90.0))
+    release_rate_deg_s: float = field(default=10.0, metadata=bounds(gt=0.0, le=1000.0))
+    hold_s: float = field(default=0.5, metadata=bounds(ge=0.0, le=60.0))
+    filter_gain: float = field(default=0.85, metadata=bounds(ge=0.0, le=1.0))
+    stop_belts: bool = False
+
+    def __post_init__(self) -> None:
+        validate_fields(self)
+        if self.release_deg >= self.engage_deg:
+            raise ValueError(f"release_deg={self.release_deg!r} with engage_deg={self.engage_deg!r}; allowed: "
+                             "release_deg < engage_deg (else it would hand back as soon as it took over)")
+
+
+@dataclass(frozen=True)
+class GuardDecision:
+    """One step's verdict.
+
+    Attributes:
+        active: The guard holds the chair (the command below replaces the policy's).
+        flippers_rad: The flipper command (front pair, rear pair), rad.
+        drive: False: stop the belts.
+        pitch_deg: The estimated pitch. predicted_deg: The pitch predicted ``horizon_s`` ahead.
+    """
+
+    active: bool
+    flippers_rad: tuple[float, float]
+    drive: bool
+    pitch_deg: float
+    predicted_deg: float
+
+
+class TipGuard:
+    """The guard's state across one episode (module docstring).
+
+    Args:
+        config: When it takes over and hands back.
+        limit_rad: The flippers' travel limit (the export contract's), the posture it presses to.
+        dt_s: The control period (s).
+    """
+
+    def __init__(self, config: GuardConfig, limit_rad: float, dt_s: float) -> None:
+        if not (math.isfinite(limit_rad) and limit_rad > 0 and math.isfinite(dt_s) and dt_s > 0):
+            raise ValueError(f"TipGuard needs a positive finite limit_rad and dt_s, not {limit_rad!r}, {dt_s!r}")
+        self.config, self.limit_rad, self.dt_s = config, float(limit_rad), float(dt_s)
+        self.reset()
+
+    def reset(self) -> None:
+        """A new episode: level, not engaged."""
+        self.pitch_rad = 0.0
+        self.active = False
+        self._towards = 0.0
+        self._calm_s = 0.0
+        self.interventions = 0
+
+    def step(self, gyro_rad_s: np.ndarray, accel_mps2: np.ndarray, policy_flippers_rad: np.ndarray) -> GuardDecision:
+        """Update with the step's mean gyro (3,) and specific force (3,), and decide on the policy's
+        flipper command (2,). A non-finite reading leaves the estimate as it was (the runtime's own
+        fault handling deals with dead sensors)."""
+        c = self.config
+        gyro = np.asarray(gyro_rad_s, dtype=np.float64)
+        accel = np.asarray(accel_mps2, dtype=np.float64)
+        rate = -float(gyro[1]) if np.all(np.isfinite(gyro)) else 0.0
+        if np.all(np.isfinite(accel)) and (accel[0] != 0.0 or accel[2] != 0.0):
+            measured = math.atan2(float(accel[0]), float(accel[2]))
+            self.pitch_rad = c.filter_gain * (self.pitch_rad + rate * self.dt_s) + (1 - c.filter_gain) * measured
+        else:
+            self.pitch_rad += rate * self.dt_s
+        predicted = self.pitch_rad + rate * c.horizon_s
+        if not self.active and abs(predicted) > math.radians(c.engage_deg):
+            self.active, self._towards, self._calm_s = True, math.copysign(1.0, predicted), 0.0
+            self.interventions += 1
+        elif self.active:
+            calm = abs(self.pitch_rad) < math.radians(c.release_deg) and abs(rate) < math.radians(c.release_rate_deg_s)
+            self._calm_s = self._calm_s + self.dt_s if calm else 0.0
+            if self._calm_s >= c.hold_s:
+                self.active = False
+        flippers = np.clip(np.asarray(policy_flippers_rad, dtype=np.float64)[:2], -self.limit_rad, self.limit_rad)
+        if self.active:
+            # tipping nose-down: the front pair's tips down ahead; nose-up: the rear pair's tips down behind
+            flippers[0 if self._towards < 0 else 1] = -self.limit_rad
+        return GuardDecision(self.active, (float(flippers[0]), float(flippers[1])),
+                             not (self.active and c.stop_belts), math.degrees(self.pitch_rad), math.degrees(predicted))
