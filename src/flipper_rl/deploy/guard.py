@@ -28,34 +28,36 @@ import numpy as np
 from flipper_rl.validation import bounds, validate_fields
 
 
+def _setting(default: float, **limits: float) -> float:
+    """A guard setting with its default and its range (checked by ``validate_fields``)."""
+    return field(default=default, metadata=bounds(**limits))
+
+
 @dataclass(frozen=True)
 class GuardConfig:
-    """When the guard takes over and hands back.
+    """When the guard takes over and hands back."""
 
-    Attributes:
-        engage_deg: Predicted pitch beyond which it takes over (deg).
-        horizon_s: How far ahead it predicts the pitch from its rate (s).
-        release_deg: It hands back below this pitch... (deg)
-        release_rate_deg_s: ...turning slower than this (deg/s)...
-        hold_s: ...for this long (s).
-        filter_gain: Weight of the gyro's integral against the accelerometer's pitch per step, 0-1
-            (1: gyro only, drifts; 0: accelerometer only, which reads the chair's own acceleration too).
-        stop_belts: Stop the belts while it holds the chair.
-    """
-
-    engage_deg: float = field(default=45.0, metadata=bounds(gt=0.0, le=90.0))
-    horizon_s: float = field(default=0.25, metadata=bounds(ge=0.0, le=5.0))
-    release_deg: float = field(default=15.0, metadata=bounds(ge=0.0, le=90.0))
-    release_rate_deg_s: float = field(default=10.0, metadata=bounds(gt=0.0, le=1000.0))
-    hold_s: float = field(default=0.5, metadata=bounds(ge=0.0, le=60.0))
-    filter_gain: float = field(default=0.85, metadata=bounds(ge=0.0, le=1.0))
+    engage_deg: float = _setting(45.0, gt=0.0, le=90.0)
+    """Predicted pitch beyond which it takes over (deg)."""
+    horizon_s: float = _setting(0.25, ge=0.0, le=5.0)
+    """How far ahead it predicts the pitch from its rate (s)."""
+    release_deg: float = _setting(15.0, ge=0.0, le=90.0)
+    """It hands back below this pitch (deg)..."""
+    release_rate_deg_s: float = _setting(10.0, gt=0.0, le=1000.0)
+    """...turning slower than this (deg/s)..."""
+    hold_s: float = _setting(0.5, ge=0.0, le=60.0)
+    """...for this long (s)."""
+    filter_gain: float = _setting(0.85, ge=0.0, le=1.0)
+    """Weight of the gyro's integral against the accelerometer's pitch per step, 0-1 (1: gyro only, which
+    drifts; 0: accelerometer only, which reads the chair's own acceleration too)."""
     stop_belts: bool = False
+    """Stop the belts while it holds the chair."""
 
     def __post_init__(self) -> None:
         validate_fields(self)
-        if self.release_deg >= self.engage_deg:
+        if self.release_deg >= self.engage_deg:  # else it would hand back as soon as it took over
             raise ValueError(f"release_deg={self.release_deg!r} with engage_deg={self.engage_deg!r}; allowed: "
-                             "release_deg < engage_deg (else it would hand back as soon as it took over)")
+                             "release_deg < engage_deg")
 
 
 @dataclass(frozen=True)
