@@ -61,7 +61,7 @@ class EpisodeResult:
             episode (stairs env only).
         robot: Name of the robot description (stairs env only).
         max_tilt_deg: The episode's largest chassis tilt from upright (stairs env only): the measure that
-            separates a pivot over a nosing from a chair going over (past 45 deg, :mod:`flipper_rl.sim.costs`).
+            separates a pivot over a nosing from a chair going over (:mod:`flipper_rl.sim.costs`).
         physics_failure: The simulation diverged and ended the episode (stairs env only): neither a
             success nor a flip, counted apart.
         comfort_av_mps2: ISO 2631-1 point vibration total value at the seat (weighted RMS of the three

@@ -9,7 +9,9 @@ instead of trading it against the reward at a fixed weight. The env reports the 
 - ``tilt``: the chassis tilted more than ``tilt_limit_deg`` from upright. Stairs and ramps tilt a chair
   by at most 39 deg (the steepest flight of the catalogue); on held-out flights down with a 120 kg
   passenger, every chair that went over passed 45 deg 0.5-1.75 s before it did, and none of the 187
-  that did not go over reached 44 deg (``pretrained-passenger``, 200 episodes, 2026-12-24). The
+  that did not go over reached 44 deg (``pretrained-passenger``, 200 episodes, 2026-12-24). A light
+  chair rears further without going over: ``b-free`` (22 kg) climbing held-out flights reached 46.7 deg
+  (``pretrained-finetune``, 20 episodes), so the limit is for a chair with a passenger. The
   force-angle margin held for a second does not separate the two there (the chairs that did not go
   over held it as low as -12 deg), so it is reported (``min_sustained_margin_deg``) but costs nothing.
 - ``seat``: the seat more than ``seat_limit_deg`` from level (a passenger slides, or is thrown).

@@ -131,17 +131,20 @@ PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
     # The passenger chair's teacher: SAC with a Lagrange multiplier on the safety cost (tip-over, a chassis
     # past 45 deg, a seat past 15 deg from level) on the privileged state, every lever, the comfort
     # reward, the passenger drawn per episode from the training half, flights up and down and mixed
-    # courses (docs/guard.md has what it reached). Scored on held-out terrain with a 120 kg passenger.
+    # courses, at the 2.5 ms physics step (twice the env steps of the 1.25 ms one; evaluated at 1.25 ms,
+    # where the seat's figures converge). lambda at most 10 and slow: at 100 and 0.05 per unit of cost it
+    # saturated within 30 episodes and the chair learned to stand still (docs/guard.md).
     "carry-teacher": ("sac-lag", dict(
         env_id="flipper_rl/PassengerChair-v0",
-        env_kwargs={"terrain": "carry-train", "randomization": "passenger:train", "privileged": True},
+        env_kwargs={"terrain": "carry-train", "randomization": "passenger:train", "privileged": True,
+                    "physics_dt_s": 0.0025},
         eval_env_kwargs={"terrain": "carry-heldout", "randomization": None, "passenger_kg": 120.0,
-                         "passenger_com_above_seat_m": 0.36},
+                         "passenger_com_above_seat_m": 0.36, "physics_dt_s": 0.00125},
         reward="comfort", actor_privileged=True, critic_depth=False, asymmetric_critic=True, vector_dim=32,
         hidden=(128, 128), batch_size=256, buffer_size=200_000, learning_starts=2000, n_step=3,
-        updates_per_step=0.5, cost_limit=0.5, lambda_lr=0.05, total_steps=300_000, eval_every=20_000,
-        eval_episodes=10, eval_seed=10_000_000, checkpoint_every=None, checkpoint_every_s=300, log_every=1000,
-        num_envs=1, torch_threads=1)),
+        updates_per_step=0.5, cost_limit=1.0, lambda_lr=0.01, lambda_max=10.0, total_steps=150_000,
+        eval_every=25_000, eval_episodes=10, eval_seed=10_000_000, checkpoint_every=None, checkpoint_every_s=300,
+        log_every=1000, num_envs=1, torch_threads=1)),
     "scratch": ("sac", _SCRATCH),
     # `scratch` with 3-step returns, one env and a 20k-step budget (docs/results.md).
     "scratch-fast": ("sac", dict(_SCRATCH, n_step=3, num_envs=1, total_steps=20_000)),
