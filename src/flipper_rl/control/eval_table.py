@@ -28,13 +28,14 @@ def format_table(summary: dict, title: str, physics_dt_s: float | None = None) -
     ]
     unconverged = physics_dt_s is not None and physics_dt_s > CONVERGED_PHYSICS_DT_S * (1 + 1e-9)
     mark = " *" if unconverged else ""
+    # the accelerations' figures depend on the physics step; the seat's angle and its rate do not
     rows += [(name + mark, summary.get(key), fmt) for name, key, fmt in (
         ("seat comfort a_v, ISO 2631-1 (m/s^2)", "mean_comfort_av_mps2", "{:.3f}"),
         ("seat vertical VDV (m/s^1.75)", "mean_comfort_vdv_z_mps175", "{:.3f}"),
         ("largest crest factor", "max_comfort_crest_factor", "{:.1f}"),
-        ("mean peak jerk (m/s^3)", "mean_peak_jerk_mps3", "{:.0f}"),
-        ("largest seat pitch (deg)", "max_seat_pitch_deg", "{:.1f}"),
-        ("largest seat pitch rate (deg/s)", "max_seat_pitch_rate_deg_s", "{:.0f}"))]
+        ("mean peak jerk (m/s^3)", "mean_peak_jerk_mps3", "{:.0f}"))]
+    rows += [("largest seat pitch (deg)", summary.get("max_seat_pitch_deg"), "{:.1f}"),
+             ("largest seat pitch rate (deg/s)", summary.get("max_seat_pitch_rate_deg_s"), "{:.0f}")]
     stairs = summary.get("mean_sq_gyro") is not None
     shown = [(k, "-" if v is None else fmt.format(v)) for k, v, fmt in rows
              if v is not None or (stairs and k.startswith("mean time"))]
