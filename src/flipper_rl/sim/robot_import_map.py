@@ -1,0 +1,160 @@
+"""The map file of a robot import (:mod:`flipper_rl.sim.robot_import`): what a URDF cannot say about a
+robot in this project's terms, as TOML. docs/robots.md describes it field by field.
+
+It names the URDF's parts (the chassis link, the two track links, the front and rear flipper joints,
+the camera, IMU and seat links) and states what a URDF has no element for (servo gains, the camera's
+field of view, the flipper tip pulley, the passenger). Geometry it states wins over the bounding boxes
+the import would measure; masses, joint origins, limits, efforts and velocities always come from the
+URDF. Every error is one line naming the map file, the field, the value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from flipper_rl.sim.robot_parts import Passenger, Seat
+from flipper_rl.validation import show
+
+SEAT_FROM_LINK = ("x_m", "z_m", "mass_kg")
+"""The [seat] fields that come from the URDF when the map names the seat's link."""
+FROM_LINK: tuple[tuple[str, str, tuple[str, ...], tuple[str, ...]], ...] = (
+    ("seat", "link", SEAT_FROM_LINK, ()),
+    ("cameras", "front_link", ("x_m", "z_m"), ("tilt_deg",)),
+    ("cameras", "imu_link", ("imu_z_m",), ()),
+)
+"""Values a link's pose gives, or the map states: (table, link key, the values it gives, and those it
+may measure but a map without the link must state too). A map gives the link or the values, not both."""
+TABLES: dict[str, dict[str, str]] = {
+    "xacro": {"args": "table of text"},
+    "packages": {},
+    "chassis": {"link": "link", "length_m": "number", "width_m": "number", "height_m": "number", "z_m": "number"},
+    "tracks": {"links": "links", "pulley_radius_m": "number", "width_m": "number", "gauge_m": "number"},
+    "flippers": {"front": "joints", "rear": "joints", "tip_radius_m": "number", "length_m": "number",
+                 "width_m": "number"},
+    "servos": {"kp_nm_per_rad": "number", "armature": "number"},
+    "cameras": {"front_link": "link", "rear_link": "link", "imu_link": "link", "fovy_deg": "number",
+                "tilt_deg": "number", "x_m": "number", "z_m": "number", "imu_z_m": "number"},
+    "seat": {"link": "link", **{f: "any" for f in Seat.__dataclass_fields__}},
+    "passenger": {f: "any" for f in Passenger.__dataclass_fields__},
+}
+"""Each table of a map file, its keys and what each holds ('links'/'joints': two names, left then right;
+[packages] holds any names, each a folder)."""
+REQUIRED: dict[str, tuple[str, ...]] = {
+    "chassis": ("link",), "tracks": ("links",), "flippers": ("front", "rear", "tip_radius_m"),
+    "servos": ("kp_nm_per_rad", "armature"), "cameras": ("fovy_deg",),
+    "seat": ("mechanism",), "passenger": tuple(Passenger.__dataclass_fields__),
+}
+"""The keys a map file must state (a table listed here is required)."""
+
+
+@dataclass(frozen=True)
+class RobotMap:
+    """A read map file: its tables as given (checked for keys and kinds), and where it is.
+
+    Attributes:
+        path: The map file. origin: ``map file 'path'``, the prefix of its errors.
+        name: The robot's name. source: Its source note ('' when the map gives none).
+        tables: Each table of :data:`TABLES` the file has, as plain data.
+    """
+
+    path: Path
+    origin: str
+    name: str
+    source: str
+    tables: dict[str, dict[str, Any]]
+
+    def get(self, table: str, key: str, default: Any = None) -> Any:
+        """``[table] key``, or ``default`` where the file leaves it out."""
+        return self.tables.get(table, {}).get(key, default)
+
+    def packages(self) -> dict[str, Path]:
+        """``[packages]``: the folder each ROS package name stands for (``package://NAME`` in mesh URIs,
+        ``$(find NAME)`` in xacro), relative to the map file's own."""
+        return {name: self.path.parent / folder for name, folder in self.tables.get("packages", {}).items()}
+
+
+def _check_value(origin: str, table: str, key: str, value: Any) -> None:
+    kind, where = TABLES[table][key], f"{origin}: [{table}] {key}={show(value)}"
+    if kind in ("link", ) and not (isinstance(value, str) and value):
+        raise ValueError(f"{where} is not a link name; allowed: the name of a <link> of the URDF")
+    if kind in ("links", "joints") and not (isinstance(value, list) and len(value) == 2
+                                          and all(isinstance(v, str) and v for v in value)):
+        raise ValueError(f"{where} is not two {kind[:-1]} names; allowed: [\"LEFT\", \"RIGHT\"], "
+                         f"<{kind[:-1]}> names of the URDF")
+    if kind == "number" and (isinstance(value, bool) or not isinstance(value, (int, float))):
+        raise ValueError(f"{where} is not a number; allowed: a number (the description checks its range)")
+    if kind == "table of text" and not (isinstance(value, dict) and all(isinstance(v, str) for v in value.values())):
+        raise ValueError(f"{where} is not a table of text; allowed: {{ NAME = \"TEXT\", ... }}")
+
+
+def read_map(path: Path) -> RobotMap:
+    """Read and check a map file's layout (the values' ranges are the description's to check).
+
+    Raises:
+        ValueError: An unreadable or invalid TOML file, an unknown or missing table or key, a value of
+            the wrong kind, or [seat] fields given beside its link; each naming the file and the field.
+    """
+    path = Path(path)
+    origin = f"map file {str(path)!r}"
+    try:
+        data = tomllib.loads(path.read_bytes().decode("utf-8"))
+    except OSError as exc:
+        raise ValueError(f"{origin} cannot be read: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{origin} is not UTF-8 text (byte {exc.start}); allowed: a UTF-8 TOML file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{origin} is not valid TOML: {exc}") from None
+    allowed = ("name", "source", *TABLES)
+    unknown = [k for k in data if k not in allowed]
+    if unknown:
+        raise ValueError(f"{origin}: unknown key(s) {', '.join(map(repr, unknown))}; allowed: {', '.join(allowed)}")
+    name, source = data.get("name"), data.get("source", "")
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"{origin}: name={show(name)}; allowed: non-empty text (the imported robot's name)")
+    if not isinstance(source, str):
+        raise ValueError(f"{origin}: source={show(source)}; allowed: text")
+    missing = [t for t in REQUIRED if t not in data]
+    if missing:
+        raise ValueError(f"{origin}: missing table(s) {', '.join(f'[{t}]' for t in missing)}; required: "
+                         f"{', '.join(f'[{t}]' for t in REQUIRED)}")
+    tables = {}
+    for table, keys in TABLES.items():
+        if table not in data:
+            continue
+        given = data[table]
+        if not isinstance(given, dict):
+            raise ValueError(f"{origin}: [{table}] must be a table, got {show(given)}")
+        if table == "packages":
+            bad = [k for k, v in given.items() if not isinstance(v, str)]
+            if bad:
+                raise ValueError(f"{origin}: [packages] {bad[0]}={show(given[bad[0]])}; allowed: a folder (text, "
+                                 "relative to the map file)")
+            tables[table] = dict(given)
+            continue
+        bad = [k for k in given if k not in keys]
+        if bad:
+            raise ValueError(f"{origin}: [{table}] has unknown key(s) {', '.join(map(repr, bad))}; allowed: "
+                             f"{', '.join(keys)}")
+        absent = [k for k in REQUIRED.get(table, ()) if k not in given]
+        if absent:
+            raise ValueError(f"{origin}: [{table}] is missing {', '.join(absent)}; required: "
+                             f"{', '.join(REQUIRED[table])}")
+        for key, value in given.items():
+            _check_value(origin, table, key, value)
+        tables[table] = dict(given)
+    for table, link, gives, measures in FROM_LINK:
+        given = tables[table]
+        if link in given:
+            doubled = [k for k in gives if k in given]
+            if doubled:
+                raise ValueError(f"{origin}: [{table}] gives {', '.join(doubled)} beside {link}={given[link]!r}; "
+                                 f"allowed: either the link (the URDF then gives them) or {', '.join(gives)}")
+        else:
+            absent = [k for k in (*gives, *measures) if k not in given]
+            if absent:
+                raise ValueError(f"{origin}: [{table}] has no {link} and no {', '.join(absent)}; allowed: the "
+                                 f"link {link} or the values {', '.join((*gives, *measures))}")
+    return RobotMap(path, origin, name, source, tables)
