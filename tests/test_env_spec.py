@@ -154,3 +154,14 @@ def test_the_passenger_chair_env_carries_a_drawn_person_on_flights_and_courses()
     # a matrix cell's passenger is that cell's
     _, info = gym.make(flipper_rl.PASSENGER_ENV_ID, passenger_kg=120.0).reset(seed=0)
     assert info["perturbation"].passenger_kg == 120.0
+
+
+def test_a_policy_trained_on_an_env_id_that_names_its_robot_is_checked_against_that_robot():
+    """A run on PassengerChair-v0 names no robot in its env_kwargs: the registered one is its robot."""
+    from types import SimpleNamespace
+
+    from flipper_rl.agents.policies.load import trained_robot
+
+    assert trained_robot(SimpleNamespace(env_kwargs={}, env_id=flipper_rl.PASSENGER_ENV_ID)) == "tracked-chair-cushion"
+    assert trained_robot(SimpleNamespace(env_kwargs={}, env_id=flipper_rl.ENV_ID)) == "b-free"
+    assert trained_robot(SimpleNamespace(env_kwargs={"robot": "tracked-chair"}, env_id="")) == "tracked-chair"

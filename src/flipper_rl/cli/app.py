@@ -166,7 +166,11 @@ def eval_cmd(
         fail(str(exc))
     summary = {"policy": policy, "env": env_id, "terrain": terrain if env_id in flipper_envs else None,
                "robot": env_kwargs.get("robot", "b-free") if env_id in flipper_envs else None, **summary}
-    physics_dt_s = env_kwargs.get("physics_dt_s", 0.0025) if env_id in flipper_envs else None
+    physics_dt_s = None
+    if env_id in flipper_envs:  # the step the episodes ran at: asked for, else the env id's registered one
+        import gymnasium as gym
+
+        physics_dt_s = env_kwargs.get("physics_dt_s", gym.spec(env_id).kwargs.get("physics_dt_s", 0.0025))
     typer.echo(format_table(summary, f"{policy} on {where}", physics_dt_s))
     if as_json:
         typer.echo(json.dumps(summary))

@@ -36,9 +36,13 @@ def load_controller(spec: str) -> PolicyController:
 
 
 def trained_robot(policy) -> str:
-    """The robot a learned policy was trained on (its run's ``env_kwargs["robot"]``; ``b-free`` for
-    policies from before robot descriptions existed)."""
-    return str(policy.env_kwargs.get("robot", DEFAULT_ROBOT))
+    """The robot a learned policy was trained on: its run's ``env_kwargs["robot"]``, else the robot its
+    env id is registered with (``flipper_rl/PassengerChair-v0`` names one), else ``b-free`` (policies from
+    before robot descriptions existed)."""
+    if "robot" in policy.env_kwargs:
+        return str(policy.env_kwargs["robot"])
+    registered = gym.registry.get(policy.env_id) if policy.env_id else None
+    return str((registered.kwargs if registered is not None else {}).get("robot", DEFAULT_ROBOT))
 
 
 def check_robot_for(policy, spec: str, robot, allow_mismatch: bool = False) -> None:
@@ -84,8 +88,8 @@ def controller_factory(spec: str, env_id: str = ENV_ID, robot=None, allow_robot_
     torch.set_num_threads(1)
     controller = load_controller(spec)
     needs = dict(controller.env_kwargs)
-    if robot is None and "robot" in controller.policy.env_kwargs:
-        needs["robot"] = robot = controller.policy.env_kwargs["robot"]  # no robot asked for: its own
+    if robot is None and trained_robot(controller.policy) != DEFAULT_ROBOT:
+        needs["robot"] = robot = trained_robot(controller.policy)  # no robot asked for: its own
     check_robot_for(controller.policy, spec, robot, allow_robot_mismatch)
     check_env_for(controller.policy, env_id, needs)
     return (lambda seed: controller), needs
