@@ -19,6 +19,7 @@ and the step's safety costs, ``cost`` and ``cost_<term>`` (:mod:`flipper_rl.sim.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections import deque
 from typing import Any
 
@@ -41,8 +42,11 @@ the flips measured on the 120 kg cells took about 1 s from a positive margin to 
 
 
 def _deg(angle_rad: float) -> float | None:
-    """Degrees, None where there is no value (no ground contact: airborne; no step measured yet)."""
-    return float(np.degrees(angle_rad)) if np.isfinite(angle_rad) else None
+    """Degrees, None where there is no value (no ground contact: airborne; no step measured yet).
+
+    ``math`` on the plain float: the same product as ``np.degrees`` (x * (180 / pi)) without a ufunc call.
+    """
+    return math.degrees(angle_rad) if math.isfinite(angle_rad) else None
 
 
 class Chair:
@@ -125,16 +129,16 @@ class Chair:
         """The chair's entries of a step's info: tip-over margins (this step's and the episode's
         running minimum), seat pitch, belt speed, the perturbation and the robot's name."""
         reading = self.stability.measure(data)
-        if np.isfinite(reading.dynamic_rad):
+        if math.isfinite(reading.dynamic_rad):
             self._min_margin_rad = min(self._min_margin_rad, reading.dynamic_rad)
         # The margin held for SUSTAIN_STEPS steps: the best of the last few, once there are that many
         # (the instantaneous one dips below 0 at every pivot over a nosing and every drop onto the tracks).
-        self._recent.append(reading.dynamic_rad if np.isfinite(reading.dynamic_rad) else -np.inf)
+        self._recent.append(reading.dynamic_rad if math.isfinite(reading.dynamic_rad) else -math.inf)
         if len(self._recent) == SUSTAIN_STEPS:
             self._min_sustained_rad = min(self._min_sustained_rad, max(self._recent))
         self._max_tilt_rad = max(self._max_tilt_rad, self.robot.tilt_rad)
         return dict(stability_margin_deg=_deg(reading.dynamic_rad), static_margin_deg=_deg(reading.static_rad),
-                    max_tilt_deg=float(np.degrees(self._max_tilt_rad)),
+                    max_tilt_deg=math.degrees(self._max_tilt_rad),
                     min_stability_margin_deg=_deg(self._min_margin_rad),
                     min_sustained_margin_deg=_deg(self._min_sustained_rad), seat_pitch_rad=self.robot.seat_pitch_rad,
                     belt_speed_mps=self.robot.belt_speed_mps, perturbation=self.perturbation,

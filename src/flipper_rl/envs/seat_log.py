@@ -33,9 +33,11 @@ class SeatLog:
         # seat_accel, seat_gyro, seat_quat are adjacent in the sensor list: one slice copy per physics step
         if int(m.sensor("seat_gyro").adr[0]) != lo + 3 or int(m.sensor("seat_quat").adr[0]) != lo + 6:
             raise ValueError("the robot's seat sensors are not adjacent (seat_accel, seat_gyro, seat_quat)")
-        self._slice = slice(lo, lo + 10)
-        self._data = env.data
-        self._rows = [env.data.sensordata[self._slice].copy()]
+        # A view of the ten values, made once: MjData's buffers stay where they are for the data's life, and
+        # building the view anew (sensordata, then the slice) each physics step was half the hook's time.
+        self._seat = env.data.sensordata[lo:lo + 10]
+        self._rows = [self._seat.copy()]
+        self._append = self._rows.append
         self._env = env
         env.physics_hooks.append(self._on_physics)
         self.fs_hz = 1.0 / env.physics_dt_s
@@ -46,7 +48,7 @@ class SeatLog:
         self._env = None
 
     def _on_physics(self, env) -> None:
-        self._rows.append(self._data.sensordata[self._slice].copy())
+        self._append(self._seat.copy())
 
     @property
     def samples(self) -> np.ndarray:

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from flipper_rl.sim.contact_forces import contact_forces
+from flipper_rl.sim.hull import corner_stacks as _corner_stacks
 from flipper_rl.sim.hull import hull_2d as _hull_2d
 from flipper_rl.validation import check_instance, show
 
@@ -91,13 +93,32 @@ def force_angle_margin_rad(points_w, com_w, force_w) -> float:
     return _margin(points, com, force / peak)  # scaled: squaring a force of 1e-200 N would underflow
 
 
-def _margin(points: np.ndarray, com: np.ndarray, force: np.ndarray) -> float:
-    """:func:`force_angle_margin_rad` on checked arrays, at least one point and a force of order 1.
+def _margin(points: np.ndarray, com: np.ndarray, force) -> float:
+    """:func:`force_angle_margin_rad` on checked arrays, at least one point and a force of order 1
+    (three floats or an array)."""
+    return _margin_on(*_support(points, com), force)
+
+
+def _support(points: np.ndarray, com: np.ndarray) -> tuple[np.ndarray, list[list[float]], float]:
+    """The points relative to the centre of mass (array and rows) and the tolerance their extent sets:
+    what the static and the dynamic margin of one state share."""
+    rel = points - com
+    # The support's extent, but no less than rounding in ``points - com`` can fake: a support at
+    # the centre of mass would otherwise be sized (and shaped) by that noise alone. (max and -min
+    # of plain floats: the largest |x| without two numpy reductions.)
+    flat, at = rel.ravel().tolist(), com.tolist()
+    size = max(max(flat), -min(flat), 1e-5 * max(max(at), -min(at))) or np.finfo(float).tiny
+    return rel, rel.tolist(), _REL_TOL * size
+
+
+def _margin_on(rel: np.ndarray, rows: list[list[float]], tol: float, force) -> float:
+    """:func:`_margin` on a :func:`_support`.
 
     Past the projection the work is on plain floats: a support has a handful of edges, and each
-    numpy call on arrays that small costs more (a few us) than the arithmetic itself.
+    numpy call on arrays that small costs more (a few us) than the arithmetic itself. The projection
+    stays a matmul: its rounding (BLAS's, fused multiply-adds where the CPU has them) is the margin's.
     """
-    fx, fy, fz = force.tolist()
+    fx, fy, fz = force.tolist() if isinstance(force, np.ndarray) else force
     norm = math.sqrt(fx * fx + fy * fy + fz * fz)
     fx, fy, fz = fx / norm, fy / norm, fz / norm
     # (u, v, up) right-handed with up = -f: a counter-clockwise hull in (u, v) runs
@@ -110,14 +131,13 @@ def _margin(points: np.ndarray, com: np.ndarray, force: np.ndarray) -> float:
     n_u = math.sqrt(ux * ux + uy * uy + uz * uz)
     ux, uy, uz = ux / n_u, uy / n_u, uz / n_u
     vx, vy, vz = -fy * uz + fz * uy, -fz * ux + fx * uz, -fx * uy + fy * ux
-    rel = points - com
-    q = rel @ np.array([[ux, vx], [uy, vy], [uz, vz]])
-    rows = rel.tolist()
-    # The support's extent, but no less than rounding in ``points - com`` can fake: a support at
-    # the centre of mass would otherwise be sized (and shaped) by that noise alone.
-    size = max(float(np.abs(rel).max()), 1e-5 * float(np.abs(com).max())) or np.finfo(float).tiny
-    tol = _REL_TOL * size
-    hull = _hull_2d(q, tol)
+    if fx == fy == 0.0 and fz == -1.0:
+        # Gravity along -z (the static margin): u = -y, v = x, so the matmul's products are by 0 and
+        # +-1, exact; its q is (-y, x) but for the sign of a zero, which no test of the hull sees.
+        qx, qy = [-r[1] for r in rows], [r[0] for r in rows]
+    else:
+        qx, qy = (rel @ np.array([[ux, vx], [uy, vy], [uz, vz]])).T.tolist()
+    hull = _hull_2d(qx, qy, tol)
     on_com = tol * tol  # a lever this short is none: its direction would be noise
 
     if len(hull) == 1:
@@ -133,49 +153,41 @@ def _margin(points: np.ndarray, com: np.ndarray, force: np.ndarray) -> float:
     # Points stacked along the force project onto one corner, and which of them a tip-over axis
     # runs through is then undecided (a sort's tie-break would pick one, differently once the
     # whole is turned): each is tried and the worst axis counts.
-    near = np.abs(q[:, None, :] - q[hull][None, :, :]).max(axis=2) <= tol  # (point, corner)
-    if near.sum() == len(hull):  # the common case: no stacks, each corner is one point
-        stacks = [[rows[c]] for c in hull]
-    else:
-        stacks = []
-        for flags in near.T.tolist():
-            stack: list[list[float]] = []
-            for i, flag in enumerate(flags):
-                if flag and all(max(abs(a - b) for a, b in zip(rows[i], s, strict=True)) > tol for s in stack):
-                    stack.append(rows[i])
-            stacks.append(stack)
-    best = math.inf
+    stacks = _corner_stacks(qx, qy, rows, hull, tol)
     m = len(hull)
-    for k in range(m):  # a segment's two "edges" run both ways: p0->p1, p1->p0
-        for p in stacks[k]:
-            for n in stacks[(k + 1) % m]:
-                best = min(best, _axis_angle_rad(p, n, (fx, fy, fz), on_com))
+    # a segment's two "edges" run both ways: p0->p1, p1->p0
+    return _worst_axis_rad([(p, n) for k in range(m) for p in stacks[k] for n in stacks[(k + 1) % m]],
+                           fx, fy, fz, on_com)
+
+
+def _worst_axis_rad(axes: list[tuple[list[float], list[float]]], fx: float, fy: float, fz: float,
+                    on_com: float) -> float:
+    """The smallest signed force angle about the axes p -> n (both relative to the centre of mass),
+    unit force f; inf without an axis. One loop for all of them rather than a Python call per axis."""
+    best = math.inf
+    for (px, py, pz), n in axes:
+        ax, ay, az = n[0] - px, n[1] - py, n[2] - pz
+        n_a = math.sqrt(ax * ax + ay * ay + az * az)
+        if n_a == 0:
+            continue  # one point in both neighbouring stacks: no axis
+        ax, ay, az = ax / n_a, ay / n_a, az / n_a
+        d = px * ax + py * ay + pz * az  # lever l: com -> axis, orthogonal to the axis
+        lx, ly, lz = px - d * ax, py - d * ay, pz - d * az
+        if lx * lx + ly * ly + lz * lz <= on_com:
+            best = min(best, 0.0)  # an axis through the centre of mass: no lever, the angle is 0
+            continue
+        e = fx * ax + fy * ay + fz * az  # g: the force orthogonal to the axis
+        gx, gy, gz = fx - e * ax, fy - e * ay, fz - e * az
+        # g and l are orthogonal to the axis, so g x l lies along it: its component is
+        # |g||l| sin(theta), negative (P&R's sigma) when the line passes inside. atan2 keeps
+        # the precision that arccos loses near 0.
+        sin = -((gy * lz - gz * ly) * ax + (gz * lx - gx * lz) * ay + (gx * ly - gy * lx) * az)
+        if abs(sin) <= _SIN_TOL * math.sqrt((gx * gx + gy * gy + gz * gz) * (lx * lx + ly * ly + lz * lz)):
+            # The force's line meets the axis, to rounding: the angle is 0, or pi for a force pointing
+            # away from the axis (no moment about it), not +-pi by the sign of a rounding error.
+            sin = 0.0
+        best = min(best, math.atan2(sin, gx * lx + gy * ly + gz * lz))
     return best
-
-
-def _axis_angle_rad(p: list[float], n: list[float], f: tuple[float, float, float], on_com: float) -> float:
-    """Signed force angle about the axis p -> n (both relative to the centre of mass), unit force f."""
-    (px, py, pz), (fx, fy, fz) = p, f
-    ax, ay, az = n[0] - px, n[1] - py, n[2] - pz
-    n_a = math.sqrt(ax * ax + ay * ay + az * az)
-    if n_a == 0:
-        return math.inf  # one point in both neighbouring stacks: no axis
-    ax, ay, az = ax / n_a, ay / n_a, az / n_a
-    d = px * ax + py * ay + pz * az  # lever l: com -> axis, orthogonal to the axis
-    lx, ly, lz = px - d * ax, py - d * ay, pz - d * az
-    if lx * lx + ly * ly + lz * lz <= on_com:
-        return 0.0  # an axis through the centre of mass: no lever, the angle is 0
-    e = fx * ax + fy * ay + fz * az  # g: the force orthogonal to the axis
-    gx, gy, gz = fx - e * ax, fy - e * ay, fz - e * az
-    # g and l are orthogonal to the axis, so g x l lies along it: its component is
-    # |g||l| sin(theta), negative (P&R's sigma) when the line passes inside. atan2 keeps
-    # the precision that arccos loses near 0.
-    sin = -((gy * lz - gz * ly) * ax + (gz * lx - gx * lz) * ay + (gx * ly - gy * lx) * az)
-    if abs(sin) <= _SIN_TOL * math.sqrt((gx * gx + gy * gy + gz * gz) * (lx * lx + ly * ly + lz * lz)):
-        # The force's line meets the axis, to rounding: the angle is 0, or pi for a force pointing
-        # away from the axis (no moment about it), not +-pi by the sign of a rounding error.
-        sin = 0.0
-    return math.atan2(sin, gx * lx + gy * ly + gz * lz)
 
 
 @dataclass(frozen=True)
@@ -228,7 +240,8 @@ class StabilityMeter:
         # One more entry, False: a contact's geom -1 (a flex side, not a geom) reads it.
         self._robot_geom = np.append(in_subtree[model.geom_bodyid], False)
         self.mass_kg = float(model.body_subtreemass[self.root_id])
-        self._force6 = np.zeros(6)
+        self._checked: mujoco.MjData | None = None
+        self._sign = np.array([-1.0, 1.0])  # by whether the robot is a contact's geom2
 
     def measure(self, data: mujoco.MjData) -> StabilityReading:
         """The static and dynamic margins of the robot in ``data``'s present contacts.
@@ -242,39 +255,41 @@ class StabilityMeter:
         Raises:
             ValueError: If ``data`` is not an ``MjData`` of this meter's model.
         """
-        check_instance("data", data, mujoco.MjData)
-        if data.geom_xpos.shape[0] != self.model.ngeom:
-            raise ValueError(f"data has {data.geom_xpos.shape[0]} geoms, the meter's model "
-                             f"{self.model.ngeom}; allowed: an MjData of the meter's model")
+        if data is not self._checked:  # once per MjData (an env makes one per episode), not per step
+            check_instance("data", data, mujoco.MjData)
+            if data.geom_xpos.shape[0] != self.model.ngeom:
+                raise ValueError(f"data has {data.geom_xpos.shape[0]} geoms, the meter's model "
+                                 f"{self.model.ngeom}; allowed: an MjData of the meter's model")
+            self._checked = data
         nan = float("nan")
-        ncon = data.ncon
-        if ncon == 0:
+        if data.ncon == 0:
             return StabilityReading(nan, nan, 0)
         contact = data.contact
         robot = self._robot_geom[contact.geom]  # (ncon, 2): is geom1 / geom2 the robot's
         candidates = np.flatnonzero(robot[:, 0] != robot[:, 1])
-        buf, rows = self._force6, []
-        for i in candidates.tolist():
-            mujoco.mj_contactForce(self.model, data, i, buf)
-            rows.append(buf.tolist())  # cheaper than a row view of a (k, 6) array per contact
-        local = np.array(rows).reshape(-1, 6)
+        local = contact_forces(self.model, data, candidates)
         pushing = local[:, 0] > 0  # found within a margin but not pushing: no support
         kept = candidates[pushing]
         if len(kept) == 0:
             return StabilityReading(nan, nan, 0)
+        if len(kept) < len(candidates):
+            local = local[pushing]
         # mj_contactForce gives the force in the contact frame (rows: normal from geom1 to geom2,
         # then the tangents) as exerted on geom2: a positive normal pushes geom2 away from geom1.
         # On a robot that is geom1 it acts the other way.
-        on_robot = local[pushing, :3] * np.where(robot[kept, 1], 1.0, -1.0)[:, None]
-        f_contact = np.einsum("kj,kji->i", on_robot, contact.frame[kept].reshape(-1, 3, 3))
+        on_robot = local * self._sign[robot[kept, 1].view(np.uint8)][:, None]
+        f_contact = np.einsum("kj,kji->i", on_robot, contact.frame[kept].reshape(-1, 3, 3)).tolist()
 
         # Coincident contacts (a belt's corner and its pulley's) are one point to the hull: fewer
         # points for its Python loop, the same polygon.
-        points = np.array(list(dict.fromkeys(map(tuple, contact.pos[kept].tolist()))))
-        com = data.subtree_com[self.root_id]
-        weight = self.mass_kg * self.model.opt.gravity
-        # Scaled to order 1 as force_angle_margin_rad does; the inputs are MuJoCo's, already finite.
-        static = _margin(points, com, weight / np.abs(weight).max()) if np.any(weight) else nan
+        support = _support(np.array(list(dict.fromkeys(map(tuple, contact.pos[kept].tolist())))),
+                           data.subtree_com[self.root_id])
+        # Scaled to order 1 as force_angle_margin_rad does (on plain floats: the same quotients as
+        # numpy's, without its per-call cost); the inputs are MuJoCo's, already finite.
+        weight = [self.mass_kg * g for g in self.model.opt.gravity.tolist()]
+        peak = max(max(weight), -min(weight))
+        static = _margin_on(*support, [w / peak for w in weight]) if peak else nan
         # Newton: m*a = m*g + F_contact, so P&R's net non-support force m*g - m*a is -F_contact.
-        dynamic = _margin(points, com, -f_contact / np.abs(f_contact).max()) if np.any(f_contact) else nan
+        peak = max(max(f_contact), -min(f_contact))
+        dynamic = _margin_on(*support, [-f / peak for f in f_contact]) if peak else nan
         return StabilityReading(dynamic, static, len(kept))
