@@ -43,7 +43,7 @@ def _steps(env, agent, n: int, end_episode: bool = False):
 
 
 def test_only_the_stairs_env_is_accepted(env):
-    with pytest.raises(ValueError, match=r"env_id='Pendulum-v1': dagger needs " + flipper_rl.ENV_ID):
+    with pytest.raises(ValueError, match=r"env_id=.Pendulum-v1.: dagger needs one of " + flipper_rl.ENV_ID):
         DAgger(DAggerConfig(), ObsSpec.from_space(env.observation_space), env.action_space,
                np.random.SeedSequence(0), env_id="Pendulum-v1")
 

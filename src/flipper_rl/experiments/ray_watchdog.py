@@ -51,6 +51,7 @@ def _watch_ray(ray_dir: str, rescan_s: float = 1.0) -> None:
     without this package).
     """
     import os
+    import re
     import select
     import signal
     import sys
@@ -63,6 +64,10 @@ def _watch_ray(ray_dir: str, rescan_s: float = 1.0) -> None:
     sys.stdout.flush()
     watched: dict[int, int] = {}
     others: set[tuple[int, int]] = set()  # (pid, start) of the driver's children that are not Ray's
+    # The Ray session this driver started (its directory names the driver's pid): a process of it that
+    # the last rescan missed (started within rescan_s of the driver's death) is found by it at the end.
+    session = re.compile(rb"/session_[0-9_-]+")
+    sessions: set[bytes] = set()
     while True:
         table = _proc_table()
         alive = {pid: start for pid, (_, start, ended) in table.items() if not ended}
@@ -73,11 +78,12 @@ def _watch_ray(ray_dir: str, rescan_s: float = 1.0) -> None:
                 continue
             try:
                 with open(f"/proc/{pid}/cmdline", "rb") as f:
-                    ours = ray_dir.encode() in f.read()
+                    cmdline = f.read()
             except OSError:  # it exited since the scan
                 continue
-            if ours:
+            if ray_dir.encode() in cmdline:
                 watched[pid] = start
+                sessions.update(session.findall(cmdline))
             else:
                 others.add((pid, start))
         grew = True
@@ -90,6 +96,16 @@ def _watch_ray(ray_dir: str, rescan_s: float = 1.0) -> None:
         readable, _, _ = select.select([sys.stdin], [], [], rescan_s)
         if readable and not os.read(sys.stdin.fileno(), 1024):
             break
+    for pid, (_, start, ended) in (_proc_table().items() if sessions else ()):
+        if ended or pid == me or pid in watched:
+            continue
+        try:
+            with open(f"/proc/{pid}/cmdline", "rb") as f:
+                cmdline = f.read()
+        except OSError:  # it exited since the listing
+            continue
+        if ray_dir.encode() in cmdline and sessions & set(session.findall(cmdline)):
+            watched[pid] = start
     for pid, start in watched.items():
         if _proc_table().get(pid, (0, None, True))[1:] == (start, False):  # not a reused pid, not ended
             try:
