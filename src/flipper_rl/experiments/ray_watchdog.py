@@ -34,6 +34,15 @@ def _proc_table() -> dict[int, tuple[int, int, bool]]:
     return table
 
 
+def _cmdline(pid: int) -> bytes | None:
+    """A process's command line (NUL-separated), None once it has exited. Self-contained."""
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as f:
+            return f.read()
+    except OSError:  # it exited since the listing
+        return None
+
+
 def _watch_ray(ray_dir: str, rescan_s: float = 1.0) -> None:
     """The watchdog: once its parent (the driver) ends, however it ends, SIGKILL at once every Ray
     process the driver started after it (one whose command line runs a file of ``ray_dir``, Ray's
@@ -76,10 +85,8 @@ def _watch_ray(ray_dir: str, rescan_s: float = 1.0) -> None:
             new_child = ppid == driver and pid != me and pid not in before and pid not in watched
             if not new_child or pid not in alive or (pid, start) in others:
                 continue
-            try:
-                with open(f"/proc/{pid}/cmdline", "rb") as f:
-                    cmdline = f.read()
-            except OSError:  # it exited since the scan
+            cmdline = _cmdline(pid)
+            if cmdline is None:
                 continue
             if ray_dir.encode() in cmdline:
                 watched[pid] = start
@@ -97,14 +104,8 @@ def _watch_ray(ray_dir: str, rescan_s: float = 1.0) -> None:
         if readable and not os.read(sys.stdin.fileno(), 1024):
             break
     for pid, (_, start, ended) in (_proc_table().items() if sessions else ()):
-        if ended or pid == me or pid in watched:
-            continue
-        try:
-            with open(f"/proc/{pid}/cmdline", "rb") as f:
-                cmdline = f.read()
-        except OSError:  # it exited since the listing
-            continue
-        if ray_dir.encode() in cmdline and sessions & set(session.findall(cmdline)):
+        cmdline = None if ended or pid == me or pid in watched else _cmdline(pid)
+        if cmdline is not None and ray_dir.encode() in cmdline and sessions & set(session.findall(cmdline)):
             watched[pid] = start
     for pid, start in watched.items():
         if _proc_table().get(pid, (0, None, True))[1:] == (start, False):  # not a reused pid, not ended
@@ -121,7 +122,7 @@ def start_watchdog() -> subprocess.Popen | None:
     if not sys.platform.startswith("linux"):
         return None
     try:
-        source = "\n\n".join(textwrap.dedent(inspect.getsource(f)) for f in (_proc_table, _watch_ray))
+        source = "\n\n".join(textwrap.dedent(inspect.getsource(f)) for f in (_proc_table, _cmdline, _watch_ray))
     except OSError:  # no source files (a frozen install)
         return None
     import ray

@@ -17,12 +17,11 @@ value; ``flipper-rl robots --show NAME`` prints a complete file.
 
 from __future__ import annotations
 
-import tomllib
 from importlib import resources
 from pathlib import Path
 
 from flipper_rl.sim.robot_parts import FEATURES, Cameras, Chassis, Flippers, Passenger, Seat, Servos, Tracks
-from flipper_rl.sim.robot_schema import SECTIONS, RobotDescription, from_dict
+from flipper_rl.sim.robot_schema import SECTIONS, RobotDescription, from_dict, read_toml
 from flipper_rl.sim.robot_settle import check_integrable
 from flipper_rl.validation import show
 
@@ -65,15 +64,7 @@ def load_robot(robot: str | Path | RobotDescription | None = None) -> RobotDescr
     else:
         raise ValueError(f"robot={show(robot)}; allowed: {', '.join(presets)} or a .toml file")
     origin = f"robot file {str(path)!r}"
-    try:
-        data = tomllib.loads(path.read_bytes().decode("utf-8"))
-    except OSError as exc:
-        raise ValueError(f"{origin} cannot be read: {exc.strerror or exc}") from None
-    except UnicodeDecodeError as exc:
-        raise ValueError(f"{origin} is not UTF-8 text (byte {exc.start}: {exc.reason}); allowed: a UTF-8 "
-                         "TOML file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{origin} is not valid TOML: {exc}") from None
+    data = read_toml(path, origin)
     return _integrable(from_dict(data, origin=origin), origin)
 
 

@@ -10,12 +10,12 @@ URDF. Every error is one line naming the map file, the field, the value and what
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from flipper_rl.sim.robot_parts import Passenger, Seat
+from flipper_rl.sim.robot_schema import read_toml
 from flipper_rl.validation import show
 
 SEAT_FROM_LINK = ("x_m", "z_m", "mass_kg")
@@ -99,14 +99,7 @@ def read_map(path: Path) -> RobotMap:
     """
     path = Path(path)
     origin = f"map file {str(path)!r}"
-    try:
-        data = tomllib.loads(path.read_bytes().decode("utf-8"))
-    except OSError as exc:
-        raise ValueError(f"{origin} cannot be read: {exc.strerror or exc}") from None
-    except UnicodeDecodeError as exc:
-        raise ValueError(f"{origin} is not UTF-8 text (byte {exc.start}); allowed: a UTF-8 TOML file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{origin} is not valid TOML: {exc}") from None
+    data = read_toml(path, origin)
     allowed = ("name", "source", *TABLES)
     unknown = [k for k in data if k not in allowed]
     if unknown:

@@ -11,7 +11,9 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import tomllib
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from flipper_rl.sim.robot_parts import FEATURES, Cameras, Chassis, Flippers, Passenger, Seat, Servos, Tracks
@@ -196,3 +198,20 @@ def from_dict(data: dict[str, Any], origin: str = "robot description") -> RobotD
         return RobotDescription(**parts)
     except ValueError as exc:  # a rule across tables: name the file too
         raise ValueError(f"{origin}: {exc}") from None
+
+
+def read_toml(path: Path, origin: str) -> dict[str, Any]:
+    """The parsed TOML file at ``path`` (a robot file, an import map), every failure one line naming ``origin``.
+
+    Raises:
+        ValueError: The file cannot be read, is not UTF-8 or is not valid TOML.
+    """
+    try:
+        return tomllib.loads(Path(path).read_bytes().decode("utf-8"))
+    except OSError as exc:
+        raise ValueError(f"{origin} cannot be read: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{origin} is not UTF-8 text (byte {exc.start}: {exc.reason}); allowed: a UTF-8 "
+                         "TOML file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{origin} is not valid TOML: {exc}") from None

@@ -42,19 +42,16 @@ class UrdfTree:
 
     def joint(self, name: str, field: str) -> object:
         """The joint ``name`` (named by the map file's ``field``)."""
-        joints = self.model.joint_map
-        if name not in joints:
-            raise ValueError(f"{field}={name!r} is not a joint of {self.origin}; allowed: "
-                             f"{', '.join(sorted(joints))}")
-        return joints[name]
+        return self._named("joint", self.model.joint_map, name, field)
 
     def link(self, name: str, field: str) -> object:
         """The link ``name`` (named by the map file's ``field``)."""
-        links = self.model.link_map
-        if name not in links:
-            raise ValueError(f"{field}={name!r} is not a link of {self.origin}; allowed: "
-                             f"{', '.join(sorted(links))}")
-        return links[name]
+        return self._named("link", self.model.link_map, name, field)
+
+    def _named(self, kind: str, table: dict, name: str, field: str) -> object:
+        if name not in table:
+            raise ValueError(f"{field}={name!r} is not a {kind} of {self.origin}; allowed: {', '.join(sorted(table))}")
+        return table[name]
 
     def mass_kg(self, link: str) -> float:
         """The link's ``<inertial><mass>`` (0 where it has no ``<inertial>``)."""
