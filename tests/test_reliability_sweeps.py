@@ -345,6 +345,31 @@ def _processes() -> dict[int, tuple[int, int, str]]:
     return table
 
 
+def _left_after_kill(proc: subprocess.Popen, watchdogs: list[int], within_s: float = 15.0) -> list[str]:
+    """The command lines still running of a killed driver's session and its watchdogs, once none is left
+    or ``within_s`` has passed."""
+    deadline = time.monotonic() + within_s
+    while True:
+        left = sorted(cmd[:60] for pid, (sid, _, cmd) in _processes().items()
+                      if (sid == proc.pid or pid in watchdogs) and pid != os.getpid())
+        if not left or time.monotonic() > deadline:
+            return left
+        time.sleep(0.5)
+
+
+def _end_driver(proc: subprocess.Popen, watchdogs: list[int]) -> None:
+    """Whatever a failed kill test left: the driver, its session, its watchdogs."""
+    if proc.poll() is None:
+        proc.kill()
+        proc.wait()
+    _kill_session(proc.pid)
+    for pid in watchdogs:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+
+
 @pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the fate-sharing of Ray's processes is Linux's")
 def test_a_sweep_driver_killed_with_sigkill_leaves_no_ray_process_behind(tmp_path):
@@ -369,22 +394,7 @@ def test_a_sweep_driver_killed_with_sigkill_leaves_no_ray_process_behind(tmp_pat
         watchdogs = [pid for pid, (sid, ppid, _) in table.items() if ppid == proc.pid and sid != proc.pid]
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
-        deadline = time.monotonic() + 15
-        while True:
-            table = _processes()
-            left = sorted(cmd[:60] for pid, (sid, _, cmd) in table.items()
-                          if (sid == proc.pid or pid in watchdogs) and pid != os.getpid())
-            if not left or time.monotonic() > deadline:
-                break
-            time.sleep(0.5)
+        left = _left_after_kill(proc, watchdogs)
         assert not left, f"still running 15 s after the driver was killed: {left}"
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-        _kill_session(proc.pid)
-        for pid in watchdogs:
-            try:
-                os.kill(pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
+        _end_driver(proc, watchdogs)

@@ -18,8 +18,7 @@ import time
 from pathlib import Path
 
 import pytest
-from test_reliability_sweeps import _processes
-from test_sweep import _kill_session
+from test_reliability_sweeps import _end_driver, _left_after_kill, _processes
 from typer.testing import CliRunner
 
 from flipper_rl.control.deployed import deployed_factory
@@ -132,25 +131,11 @@ def test_a_matrix_driver_killed_with_sigkill_leaves_no_worker_and_writes_no_chun
         assert watchdogs, "no watchdog beside the driver"
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
-        killed = time.monotonic()
         at_kill = {p.name for p in out.glob("chunks/*/*/*.json")}
-        while True:
-            left = sorted(cmd[:60] for pid, (sid, _, cmd) in _processes().items()
-                          if (sid == proc.pid or pid in watchdogs) and pid != os.getpid())
-            if not left or time.monotonic() > killed + 15:
-                break
-            time.sleep(0.5)
+        left = _left_after_kill(proc, watchdogs)
         assert not left, f"still running 15 s after the driver was killed: {left}"
         time.sleep(2)  # a worker that survived unseen would write its next chunk within this (episodes ~0.3 s)
         after = {p.name for p in out.glob("chunks/*/*/*.json")}
         assert after == at_kill, f"chunks written after the kill: {sorted(after - at_kill)}"
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-        _kill_session(proc.pid)
-        for pid in watchdogs:
-            try:
-                os.kill(pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
+        _end_driver(proc, watchdogs)
