@@ -144,8 +144,9 @@ class Chair:
                     belt_speed_mps=self.robot.belt_speed_mps, perturbation=self.perturbation,
                     robot=self.description.name)
 
-    def costs(self, flipped: bool) -> dict[str, float]:
-        """The step's safety costs (:mod:`flipper_rl.sim.costs`) as ``cost_<term>`` and their sum ``cost``."""
+    def costs(self, flipped: bool, tilt_rad: float) -> dict[str, float]:
+        """The step's safety costs (:mod:`flipper_rl.sim.costs`) as ``cost_<term>`` and their sum ``cost``, for the
+        chassis' ``tilt_rad`` the env measured."""
         # the seat's pitch from level: the chassis' pitch less the seat's own (positive = front down)
-        terms = self.safety.terms(flipped, self.robot.tilt_rad, self.robot.pitch_rad - self.robot.seat_pitch_rad)
+        terms = self.safety.terms(flipped, tilt_rad, self.robot.pitch_rad - self.robot.seat_pitch_rad)
         return {"cost": float(sum(terms.values())), **{f"cost_{k}": v for k, v in terms.items()}}

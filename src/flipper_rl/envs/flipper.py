@@ -32,11 +32,12 @@ from flipper_rl.envs.options import (  # noqa: F401  (names re-exported: the env
 )
 from flipper_rl.envs.seat_log import SeatStream
 from flipper_rl.envs.spec import FlipperEnvSpec
+from flipper_rl.sim.divergence import physics_failed
 from flipper_rl.sim.privileged import privileged_state
 from flipper_rl.sim.rendering import SceneRenderer
 from flipper_rl.sim.rewards import TERMS
 from flipper_rl.sim.robot import RobotHandles
-from flipper_rl.sim.scene import build_model, physics_failed
+from flipper_rl.sim.scene import build_model
 from flipper_rl.sim.sensors import DepthCamera, Imu
 from flipper_rl.sim.terrain.course import CourseSpec
 from flipper_rl.sim.terrain.stairs import StairSpec
@@ -168,7 +169,7 @@ class FlipperStairsEnv(gym.Env):
         if self._seat_stream is not None:
             self._seat_stream.attach(self)
         obs, info = self._report(np.zeros(3), {t: 0.0 for t in TERMS}, 0.0)
-        info.update(self.chair.costs(False), physics_failure=False)
+        info.update(self.chair.costs(False, info["tilt_rad"]), physics_failure=False)
         return obs, info
 
     def step(self, action):
@@ -216,7 +217,7 @@ class FlipperStairsEnv(gym.Env):
         reward = float(sum(terms.values()))
         self._prev_action = act.astype(np.float32)
         obs, info = self._report(sq_gyro, terms, delta, tilt)
-        info.update(self.chair.costs(bool(flipped)), physics_failure=failed)
+        info.update(self.chair.costs(bool(flipped), tilt), physics_failure=failed)
         return obs, reward, bool(flipped or goal or failed), False, info
 
     @property

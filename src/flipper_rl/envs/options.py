@@ -104,7 +104,7 @@ def check_robot(robot: Any) -> RobotDescription:
 
 
 def check_start_jitter(x_m: Any, y_m: Any, yaw_deg: Any) -> tuple[float, float, float]:
-    """The start jitter ``(x_m, y_m, yaw_rad)``: each within 0 and its ``MAX_START_*`` limit.
+    """The start jitter ``(x_m, y_m, yaw_deg)`` as plain floats: each within 0 and its ``MAX_START_*`` limit.
 
     Raises:
         ValueError: Naming the first value out of its range.
@@ -112,7 +112,7 @@ def check_start_jitter(x_m: Any, y_m: Any, yaw_deg: Any) -> tuple[float, float, 
     x_m = check_number("start_x_jitter_m", x_m, ge=0.0, le=MAX_START_X_JITTER_M)
     y_m = check_number("start_y_jitter_m", y_m, ge=0.0, le=MAX_START_Y_JITTER_M)
     yaw_deg = check_number("start_yaw_jitter_deg", yaw_deg, ge=0.0, le=MAX_START_YAW_JITTER_DEG)
-    return float(x_m), float(y_m), float(np.radians(yaw_deg))
+    return float(x_m), float(y_m), float(yaw_deg)
 
 
 def check_timing(control_dt_s: float, physics_dt_s: float, imu_samples_per_step: Any) -> tuple[int, list[int]]:

@@ -32,6 +32,7 @@ from flipper_rl.envs.options import (
 )
 from flipper_rl.envs.perturbed import check_randomization
 from flipper_rl.sim.robot_description import RobotDescription
+from flipper_rl.sim.robot_passenger import check_passenger_kg
 from flipper_rl.sim.sensors import DepthCameraSpec, ImuSpec
 from flipper_rl.sim.terrain.course import CourseSpec
 from flipper_rl.sim.terrain.stairs import StairDistribution, StairSpec
@@ -90,7 +91,8 @@ class ChairPart:
         kg = self.passenger_kg
         com = self.passenger_com_above_seat_m
         _set(self, description=desc,
-             passenger_kg=None if kg is None else check_number("passenger_kg", kg, ge=0.1, le=200.0),
+             # the bounds any passenger may have; the robot's and a policy's ranges are the CLI's check
+             passenger_kg=None if kg is None else check_passenger_kg(desc, kg, allow_outside_range=True),
              passenger_com_above_seat_m=None if com is None else check_number(
                  "passenger_com_above_seat_m", com, ge=0.0, le=1.0))
         # Kept as a shift from the description's own seated centre of mass (what the model holds).
@@ -193,8 +195,7 @@ class EpisodePart:
 
     def __post_init__(self) -> None:
         flip = check_number("flip_tilt_deg", self.flip_tilt_deg, ge=30.0, le=180.0)
-        x_m, y_m, _ = check_start_jitter(self.start_x_jitter_m, self.start_y_jitter_m, self.start_yaw_jitter_deg)
-        yaw_deg = check_number("start_yaw_jitter_deg", self.start_yaw_jitter_deg)  # in range: checked above
+        x_m, y_m, yaw_deg = check_start_jitter(self.start_x_jitter_m, self.start_y_jitter_m, self.start_yaw_jitter_deg)
         _set(self, flip_tilt_deg=flip, start_x_jitter_m=x_m, start_y_jitter_m=y_m, start_yaw_jitter_deg=yaw_deg)
 
     @property

@@ -19,9 +19,8 @@ instead of trading it against the reward at a fixed weight. The env reports the 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
-
-import numpy as np
 
 from flipper_rl.validation import bounds, validate_fields
 
@@ -52,5 +51,5 @@ class SafetyCosts:
             tilt_rad: The chassis' tilt from upright (its up axis against the vertical).
             seat_from_level_rad: The seat's pitch from level.
         """
-        return {"tip": float(flipped), "tilt": float(tilt_rad > np.radians(self.tilt_limit_deg)),
-                "seat": float(abs(seat_from_level_rad) > np.radians(self.seat_limit_deg))}
+        return {"tip": float(flipped), "tilt": float(tilt_rad > math.radians(self.tilt_limit_deg)),
+                "seat": float(abs(seat_from_level_rad) > math.radians(self.seat_limit_deg))}

@@ -88,6 +88,8 @@ def _run(d: RobotDescription, timestep_s: float) -> str:
     """The settle itself (200 steps of the robot alone on a plane, about 10 ms with the compile)."""
     import mujoco  # here: reading a robot file (robot_description imports this module) needs no MuJoCo
 
+    from flipper_rl.sim.divergence import physics_failed
+
     model = mujoco.MjModel.from_xml_string(FLAT_FLOOR.format(timestep=timestep_s),
                                            {"robot.xml": robot_mjcf(d).encode()})
     model.geom_surfacevel[:] = 0.0  # belts still
@@ -100,8 +102,9 @@ def _run(d: RobotDescription, timestep_s: float) -> str:
     for i in range(steps):
         data.ctrl[flippers] = targets[4 * i // steps]
         mujoco.mj_step(model, data)
-        if not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))):
-            return f"the state went non-finite after {(i + 1) * timestep_s:.3f} s"
+        # MuJoCo resets a state that blew up to a finite one: its warning, not the state, says so
+        if physics_failed(data) or not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))):
+            return f"the simulation diverged (a non-finite or huge state) after {(i + 1) * timestep_s:.3f} s"
         speed = float(np.linalg.norm(data.qvel[:3]))
         if speed > MAX_SPEED_MPS:
             return f"the chassis reached {speed:.3g} m/s (allowed: {MAX_SPEED_MPS:g})"

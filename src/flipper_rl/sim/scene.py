@@ -62,13 +62,3 @@ def build_model(spec: StairSpec | CourseSpec, timestep_s: float = 0.002,
     """Compile ``robot`` (default ``b-free``) on the terrain ``spec``."""
     assets = {"robot.xml": robot_xml(robot).encode()}
     return mujoco.MjModel.from_xml_string(scene_xml(spec, timestep_s), assets)
-
-
-_DIVERGED = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL)
-
-
-def physics_failed(data: mujoco.MjData) -> bool:
-    """Whether the simulation diverged since ``data`` was made: MuJoCo found a NaN, infinite or huge
-    acceleration, position or velocity, warned, and reset the state to the model's reference pose (so the
-    episode's state after that is not a continuation of its physics)."""
-    return any(data.warning[int(w)].number > 0 for w in _DIVERGED)

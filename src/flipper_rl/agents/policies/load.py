@@ -88,8 +88,9 @@ def controller_factory(spec: str, env_id: str = ENV_ID, robot=None, allow_robot_
     torch.set_num_threads(1)
     controller = load_controller(spec)
     needs = dict(controller.env_kwargs)
-    if robot is None and trained_robot(controller.policy) != DEFAULT_ROBOT:
-        needs["robot"] = robot = trained_robot(controller.policy)  # no robot asked for: its own
+    trained = trained_robot(controller.policy)
+    if robot is None and ("robot" in controller.policy.env_kwargs or trained != DEFAULT_ROBOT):
+        needs["robot"] = robot = trained  # no robot asked for: its own
     check_robot_for(controller.policy, spec, robot, allow_robot_mismatch)
     check_env_for(controller.policy, env_id, needs)
     return (lambda seed: controller), needs
