@@ -64,10 +64,18 @@ def test_presets():
     assert carry.algo == "sac-lag" and carry.env.env_id == "flipper_rl/PassengerChair-v0"
     assert carry.env.env_kwargs["terrain"] == "carry-train" and carry.env.eval_env_kwargs["terrain"] == "carry-heldout"
     assert carry.env.eval_env_kwargs["passenger_kg"] == 120.0 and carry.agent.network.actor_privileged
+    every_mass = make_config("carry-teacher-all")  # the same teacher on the whole 40-120 kg range
+    assert every_mass.env.env_kwargs == {**carry.env.env_kwargs, "randomization": "passenger"}
+    assert every_mass.to_json()["agent"] == carry.to_json()["agent"] and every_mass.loop.total_steps == 300_000
+    student = make_config("carry-student")  # the camera student of the committed teacher, every lever
+    assert student.algo == "dagger" and student.agent.expert == "docs/guard/carry-teacher-s0/best.pt"
+    assert student.env.env_kwargs["privileged"] and not student.agent.network.actor_privileged
+    assert student.env.env_kwargs["randomization"] == "full:train" and student.agent.standard_fraction == 0.0
+    assert make_config("climb").agent.expert == "scripted"
     assert set(PRESETS) == {"paper", "fast", "climb", "scratch", "scratch-fast", "climb-multi", "climb-passenger",
                             "climb-comfort", "finetune", "finetune-qf", "finetune-comfort", "finetune-comfort-speed",
                             "recurrent", "teacher-student", "teacher-student-multi",
-                            "teacher-student-multi-kinds", "carry-teacher"}
+                            "teacher-student-multi-kinds", "carry-teacher", "carry-teacher-all", "carry-student"}
     assert make_config() == fast  # no preset and no algo: fast
     assert make_config(algo="ddpg").agent.actor_lr == 1e-4
 

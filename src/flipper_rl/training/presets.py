@@ -44,6 +44,25 @@ _TEACHER_STUDENT_MULTI: dict[str, Any] = dict(
        "agent.student.standard_fraction": 0.15, "agent.student.capacity": 400_000})
 """The ``teacher-student-multi`` preset's fields (``teacher-student-multi-kinds`` changes two)."""
 
+# The passenger chair's teacher: SAC with a Lagrange multiplier on the safety cost (tip-over, a chassis
+# past 45 deg, a seat past 15 deg from level) on the privileged state, every lever, the comfort reward, the
+# passenger drawn per episode from the training half, flights up and down and mixed courses, at the 2.5 ms
+# physics step (twice the env steps of the 1.25 ms one; evaluated at 1.25 ms, where the seat's figures
+# converge). lambda at most 10 and slow: at 100 and 0.05 per unit of cost it saturated within 30 episodes
+# and the chair learned to stand still (docs/guard.md).
+_CARRY_TEACHER: dict[str, Any] = dict(
+    env_id="flipper_rl/PassengerChair-v0",
+    env_kwargs={"terrain": "carry-train", "randomization": "passenger:train", "privileged": True,
+                "physics_dt_s": 0.0025},
+    eval_env_kwargs={"terrain": "carry-heldout", "randomization": None, "passenger_kg": 120.0,
+                     "passenger_com_above_seat_m": 0.36, "physics_dt_s": 0.00125},
+    reward="comfort", actor_privileged=True, critic_depth=False, asymmetric_critic=True, vector_dim=32,
+    hidden=(128, 128), batch_size=256, buffer_size=200_000, learning_starts=2000, n_step=3,
+    updates_per_step=0.5, cost_limit=1.0, lambda_lr=0.01, lambda_max=10.0, total_steps=150_000,
+    eval_every=25_000, eval_episodes=10, eval_seed=10_000_000, checkpoint_every=None, checkpoint_every_s=300,
+    log_every=1000, num_envs=1, torch_threads=1)
+"""The ``carry-teacher`` preset's fields (``carry-teacher-all`` changes two)."""
+
 PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
     # The paper's DDPG learning setup; what it leaves open uses the DDPG paper's values
     # (docs/paper-reproduction.md; `ddpg-paper` in docs/benchmark.md).
@@ -128,23 +147,27 @@ PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
                                        "eval_env_kwargs": {"terrain": "standard", "passenger_kg": 80.0,
                                                            "randomization": None},
                                        "reward": "comfort"}),
-    # The passenger chair's teacher: SAC with a Lagrange multiplier on the safety cost (tip-over, a chassis
-    # past 45 deg, a seat past 15 deg from level) on the privileged state, every lever, the comfort
-    # reward, the passenger drawn per episode from the training half, flights up and down and mixed
-    # courses, at the 2.5 ms physics step (twice the env steps of the 1.25 ms one; evaluated at 1.25 ms,
-    # where the seat's figures converge). lambda at most 10 and slow: at 100 and 0.05 per unit of cost it
-    # saturated within 30 episodes and the chair learned to stand still (docs/guard.md).
-    "carry-teacher": ("sac-lag", dict(
+    # The passenger chair's teacher (the comment above _CARRY_TEACHER): docs/guard.md.
+    "carry-teacher": ("sac-lag", _CARRY_TEACHER),
+    # `carry-teacher` with the passenger drawn from the whole 40-120 kg range (`passenger`, split `all`): the
+    # training half of `passenger:train` holds 40-60 and 80-100 kg only, so that teacher never carried the
+    # 100-120 kg passengers it is judged with (docs/guard.md). Held out stay the terrain and the seeds.
+    "carry-teacher-all": ("sac-lag", {**_CARRY_TEACHER, "env_kwargs": {**_CARRY_TEACHER["env_kwargs"],
+                                                                       "randomization": "passenger"},
+                                      "total_steps": 300_000}),
+    # The passenger chair's camera student: DAgger from the `carry-teacher` (seed 0 at 300k env steps, its best
+    # snapshot committed in docs/guard/carry-teacher-s0/; run from the repository root) under the training half
+    # of the `full` randomisation (friction, servos, belt speed, action delay, sensor noise and the passenger),
+    # acting on every lever (docs/guard.md).
+    "carry-student": ("dagger", dict(
         env_id="flipper_rl/PassengerChair-v0",
-        env_kwargs={"terrain": "carry-train", "randomization": "passenger:train", "privileged": True,
+        env_kwargs={"terrain": "carry-train", "randomization": "full:train", "privileged": True,
                     "physics_dt_s": 0.0025},
         eval_env_kwargs={"terrain": "carry-heldout", "randomization": None, "passenger_kg": 120.0,
                          "passenger_com_above_seat_m": 0.36, "physics_dt_s": 0.00125},
-        reward="comfort", actor_privileged=True, critic_depth=False, asymmetric_critic=True, vector_dim=32,
-        hidden=(128, 128), batch_size=256, buffer_size=200_000, learning_starts=2000, n_step=3,
-        updates_per_step=0.5, cost_limit=1.0, lambda_lr=0.01, lambda_max=10.0, total_steps=150_000,
-        eval_every=25_000, eval_episodes=10, eval_seed=10_000_000, checkpoint_every=None, checkpoint_every_s=300,
-        log_every=1000, num_envs=1, torch_threads=1)),
+        expert="docs/guard/carry-teacher-s0/best.pt", total_steps=None, eval_every=None, checkpoint_every=None,
+        checkpoint_every_s=300, eval_episodes=5, eval_seed=10_000_000, torch_threads=1, iterations=10,
+        episodes_per_iteration=24, standard_fraction=0.0, capacity=400_000)),
     "scratch": ("sac", _SCRATCH),
     # `scratch` with 3-step returns, one env and a 20k-step budget (docs/results.md).
     "scratch-fast": ("sac", dict(_SCRATCH, n_step=3, num_envs=1, total_steps=20_000)),

@@ -2,8 +2,10 @@
 
 The paper's future work lists "imitation RL": learn from a teacher's demonstrations first.
 Here the teacher is :class:`~flipper_rl.control.reference.ScriptedController` (it reads the true
-pose and the stair geometry), or any controller given as ``expert`` (the ``distil`` algorithm
-gives its RL teacher, :mod:`flipper_rl.agents.algorithms.distil`); the student is the paper's
+pose and the stair geometry), another reference controller or a trained policy named by the config's
+``expert`` (the ``carry-student`` preset: the constrained RL teacher, which reads the privileged state),
+or any controller given as ``expert`` (the ``distil`` algorithm gives its RL teacher,
+:mod:`flipper_rl.agents.algorithms.distil`); the student is the paper's
 actor network and sees only what a real robot has: the two depth cameras, the IMU, and (with
 the env's ``proprioception``) its flipper angles and previous action. DAgger fixes plain behaviour cloning's compounding
 errors: in round ``i`` the expert acts at a step with probability ``beta_decay ** i`` and the
@@ -33,10 +35,12 @@ from flipper_rl.agents.imitation import DemoDataset, bc_epoch
 from flipper_rl.agents.net_config import NetConfig
 from flipper_rl.agents.networks import build_actor
 from flipper_rl.agents.obs import ObsSpec, obs_to_tensors
-from flipper_rl.agents.policies.actor import Policy, action_bounds
+from flipper_rl.agents.policies.actor import Policy, action_bounds, load_policy
 from flipper_rl.agents.protocol import Transition
-from flipper_rl.control.reference import ScriptedController
+from flipper_rl.control.reference import REFERENCE_CONTROLLERS, make_controller
+from flipper_rl.control.shipped import policy_path
 from flipper_rl.sim.terrain.stairs import PRESETS
+from flipper_rl.storage import CheckpointError
 from flipper_rl.validation import bounds, validate_fields
 
 
@@ -67,9 +71,49 @@ class DAggerConfig:
     """Adam learning rate."""
     capacity: int = field(default=200_000, metadata=bounds(ge=1, le=2_000_000))
     """Most samples kept (oldest overwritten)."""
+    expert: str = "scripted"
+    """Who labels the states: a reference controller (``"scripted"``,
+    :class:`~flipper_rl.control.reference.ScriptedController`, reads the true state; ``"scripted-careful"``
+    its variant for a passenger) or a trained policy (a shipped name, a run directory or a checkpoint), for
+    example a teacher that reads the ``privileged`` observation (the env must then give it:
+    ``privileged=True``). The student never reads what the expert alone reads."""
 
     def __post_init__(self) -> None:
         validate_fields(self)  # a network that is not a NetConfig is refused here, by name
+
+
+class PolicyExpert:
+    """A trained policy as DAgger's expert (``reset``, ``act(obs, env)`` in [-1, 1]): its deterministic action.
+
+    Args:
+        name: A shipped policy's name, a run directory or a checkpoint.
+        spec: The training env's observation layout (it must hold what the policy reads).
+        action_space: The training env's action Box (the policy must act in its bounds).
+
+    Raises:
+        ValueError: It cannot be loaded, reads what the env does not give, or acts in other bounds.
+    """
+
+    def __init__(self, name: str, spec: ObsSpec, action_space: spaces.Box) -> None:
+        try:
+            self.policy = load_policy(policy_path(name))
+        except (FileNotFoundError, CheckpointError) as exc:
+            raise ValueError(f"expert={name!r}: {exc}") from None
+        missing = [k.name for k in self.policy.spec.keys if k.name not in {key.name for key in spec.keys}]
+        if missing:
+            raise ValueError(f"expert={name!r} reads {missing}, which the training env does not give (for the "
+                             "privileged state: privileged=True)")
+        self.low, self.high = action_bounds(action_space)
+        if not (np.allclose(self.low, self.policy.low) and np.allclose(self.high, self.policy.high)):
+            raise ValueError(f"expert={name!r} acts in [{self.policy.low.tolist()}, {self.policy.high.tolist()}], "
+                             f"the env in [{self.low.tolist()}, {self.high.tolist()}]")
+
+    def reset(self, seed: int | None = None) -> None:
+        """The policy keeps no state between steps."""
+
+    def act(self, obs: Any, env: Any = None) -> np.ndarray:
+        action = self.policy(obs)  # in the env's bounds: back to [-1, 1], as the student learns it
+        return (2.0 * (action - self.low) / (self.high - self.low) - 1.0).astype(np.float32)
 
 
 class DAgger:
@@ -100,7 +144,8 @@ class DAgger:
 
     def __init__(self, config: DAggerConfig, spec: ObsSpec, action_space: spaces.Box,
                  seeds: np.random.SeedSequence, env_id: str = ENV_ID, device: str = "cpu", expert: Any = None) -> None:
-        if expert is None and env_id not in FLIPPER_ENV_IDS:
+        reference = config.expert in REFERENCE_CONTROLLERS
+        if expert is None and reference and env_id not in FLIPPER_ENV_IDS:
             raise ValueError(f"env_id={env_id!r}: dagger needs one of {', '.join(FLIPPER_ENV_IDS)} (its expert reads "
                              "the terrain's true state)")
         self.cfg, self.spec, self.env_id = config, spec, env_id
@@ -110,7 +155,11 @@ class DAgger:
         self.optimizer = make_adam(self.actor.parameters(), config.lr)
         self.dataset = DemoDataset(spec, len(self.low), config.capacity)
         self.rng = np.random.default_rng(seeds)
-        self.expert = ScriptedController() if expert is None else expert
+        if expert is None:
+            # a reference controller's own draws (the random one's) from the run's seeds, never unseeded
+            expert = (make_controller(config.expert, seed=int(seeds.generate_state(1)[0])) if reference
+                      else PolicyExpert(config.expert, spec, action_space))
+        self.expert = expert
         self.iteration, self.episodes_in_round = 0, 0
         self._label: np.ndarray | None = None
         self.finished, self.milestone = False, False
