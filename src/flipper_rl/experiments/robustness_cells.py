@@ -101,6 +101,11 @@ def comfort_cells(extra: dict | None = None, suffix: str = "") -> tuple[Cell, ..
                  for terrain in ("heldout", "stairs-down-heldout") for kg, com in COMFORT_PASSENGERS)
 
 
+CARRY_KWARGS: dict[str, Any] = {"actions": ["flippers", "seat", "speed"], "physics_dt_s": COMFORT_PHYSICS_DT_S}
+"""The passenger chair's cells beside their passenger: every lever, at the step where the seat's figures
+converge, as ``flipper_rl/PassengerChair-v0`` has them."""
+
+
 MATRICES: dict[str, tuple[Cell, ...]] = {
     # The every-controller table's comfort columns: b-free (every controller but the passenger ones is
     # trained on it) with a cushion under its 22 kg payload, the paper's flight and the held-out flights.
@@ -116,6 +121,11 @@ MATRICES: dict[str, tuple[Cell, ...]] = {
         ("passenger-chair-speed", {"actions": ["flippers", "speed"]}, "_speed"),
         ("sensors-chair", {"randomization": "sensors:heldout"}, "_sensors"),
         ("full-chair", {"randomization": "full:heldout"}, "_full"))},
+    # the chair that carries a person (flipper_rl/PassengerChair-v0's robot and levers), nominal and under
+    # the held-out half of the `full` randomisation, each cell's passenger kept (docs/guard.md)
+    **{name: passenger_cells("tracked-chair-cushion", extra, suffix) for name, extra, suffix in (
+        ("carry", CARRY_KWARGS, "_carry"),
+        ("carry-full", {**CARRY_KWARGS, "randomization": "full:heldout"}, "_carry_full"))},
 }
 """Named matrices (``--matrix NAME``)."""
 

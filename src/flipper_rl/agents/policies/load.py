@@ -31,8 +31,21 @@ def load_controller(spec: str) -> PolicyController:
         FileNotFoundError, CheckpointError: Nothing loadable there.
     """
     policy = load_policy(policy_path(spec))
-    env_kwargs = {k: v for k, v in policy.env_kwargs.items() if k in OBSERVATION_KWARGS}
-    return PolicyController(policy, env_kwargs)
+    return PolicyController(policy, observation_kwargs(policy))
+
+
+def _registered_kwargs(policy) -> dict:
+    """The keywords the policy's training env id is registered with (none for an id not registered)."""
+    registered = gym.registry.get(policy.env_id) if policy.env_id else None
+    return dict(registered.kwargs) if registered is not None else {}
+
+
+def observation_kwargs(policy) -> dict:
+    """The env keywords of :data:`OBSERVATION_KWARGS` a learned policy was trained with: its run's, over
+    those its env id is registered with (``flipper_rl/PassengerChair-v0`` has proprioception and every
+    lever), so that it gets the same observation and action in any env."""
+    merged = {**_registered_kwargs(policy), **policy.env_kwargs}
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in merged.items() if k in OBSERVATION_KWARGS}
 
 
 def trained_robot(policy) -> str:
@@ -41,8 +54,7 @@ def trained_robot(policy) -> str:
     before robot descriptions existed)."""
     if "robot" in policy.env_kwargs:
         return str(policy.env_kwargs["robot"])
-    registered = gym.registry.get(policy.env_id) if policy.env_id else None
-    return str((registered.kwargs if registered is not None else {}).get("robot", DEFAULT_ROBOT))
+    return str(_registered_kwargs(policy).get("robot", DEFAULT_ROBOT))
 
 
 def check_robot_for(policy, spec: str, robot, allow_mismatch: bool = False) -> None:
@@ -92,7 +104,7 @@ def controller_factory(spec: str, env_id: str = ENV_ID, robot=None, allow_robot_
     if robot is None and ("robot" in controller.policy.env_kwargs or trained != DEFAULT_ROBOT):
         needs["robot"] = robot = trained  # no robot asked for: its own
     check_robot_for(controller.policy, spec, robot, allow_robot_mismatch)
-    check_env_for(controller.policy, env_id, needs)
+    check_env_for(controller.policy, env_id, {**needs, "robot": robot} if robot is not None else needs)
     return (lambda seed: controller), needs
 
 
