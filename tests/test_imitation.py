@@ -62,6 +62,41 @@ def test_bc_epochs_fit_a_fixed_target(env):
     assert last < first / 10
 
 
+class _Recorder(torch.nn.Module):
+    """An actor that remembers the depth it was shown (and learns a bias, so the optimiser has work)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.bias = torch.nn.Parameter(torch.zeros(2))
+        self.seen: list[torch.Tensor] = []
+
+    def forward(self, obs):
+        self.seen.append(obs["front_depth"].clone())
+        return self.bias.expand(obs["front_depth"].shape[0], 2)
+
+
+def test_bc_epochs_shift_the_depth_stacks_by_at_most_the_pad_and_reproducibly(env):
+    spec = ObsSpec.from_space(env.observation_space)
+    data = DemoDataset(spec, 2, capacity=8)
+    obs, _ = env.reset(seed=0)
+    for _ in range(8):
+        data.add(obs, np.zeros(2, np.float32))
+        obs, *_ = env.step(np.zeros(2, np.float32))
+    runs = []
+    for shift in (0, 2, 2):
+        actor = _Recorder()
+        bc_epoch(actor, torch.optim.SGD(actor.parameters(), lr=0.1), data, 8, np.random.default_rng(0), shift)
+        runs.append(actor.seen[0])
+    plain, shifted, again = runs
+    order = np.random.default_rng(0).permutation(8)  # the epoch's minibatch order, as the epoch drew it
+    assert torch.equal(plain, data.batch(order)[0]["front_depth"])  # no shift: the stored stacks
+    assert not torch.equal(shifted, plain) and torch.equal(shifted, again)  # shifted, the same for one seed
+    pad = torch.nn.functional.pad(plain, (2, 2, 2, 2), mode="replicate")
+    windows = {(dy, dx) for dy in range(5) for dx in range(5)}
+    for i in range(8):  # each sample one window of its padded stacks, every frame by the same offset
+        assert any(torch.equal(shifted[i], pad[i, :, dy:dy + 34, dx:dx + 34]) for dy, dx in windows)
+
+
 def test_bad_dagger_config():
     with pytest.raises(ValueError, match="beta_decay"):
         DAggerConfig(beta_decay=1.5)

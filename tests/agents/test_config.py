@@ -68,7 +68,7 @@ def test_presets():
     assert every_mass.env.env_kwargs == {**carry.env.env_kwargs, "randomization": "passenger"}
     assert every_mass.to_json()["agent"] == carry.to_json()["agent"] and every_mass.loop.total_steps == 300_000
     student = make_config("carry-student")  # the camera student of the committed teacher, every lever
-    assert student.algo == "dagger" and student.agent.expert == "docs/guard/carry-teacher-s0/best.pt"
+    assert student.algo == "dagger" and student.agent.expert == "docs/guard/carry-teacher-s0/best-500k.pt"
     assert student.env.env_kwargs["privileged"] and not student.agent.network.actor_privileged
     assert student.env.env_kwargs["randomization"] == "full:train" and student.agent.standard_fraction == 0.0
     assert make_config("climb").agent.expert == "scripted"

@@ -155,7 +155,7 @@ PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
     "carry-teacher-all": ("sac-lag", {**_CARRY_TEACHER, "env_kwargs": {**_CARRY_TEACHER["env_kwargs"],
                                                                        "randomization": "passenger"},
                                       "total_steps": 300_000}),
-    # The passenger chair's camera student: DAgger from the `carry-teacher` (seed 0 at 300k env steps, its best
+    # The passenger chair's camera student: DAgger from the `carry-teacher` (seed 0 at 500k env steps, its best
     # snapshot committed in docs/guard/carry-teacher-s0/; run from the repository root) under the training half
     # of the `full` randomisation (friction, servos, belt speed, action delay, sensor noise and the passenger),
     # acting on every lever (docs/guard.md).
@@ -165,7 +165,7 @@ PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
                     "physics_dt_s": 0.0025},
         eval_env_kwargs={"terrain": "carry-heldout", "randomization": None, "passenger_kg": 120.0,
                          "passenger_com_above_seat_m": 0.36, "physics_dt_s": 0.00125},
-        expert="docs/guard/carry-teacher-s0/best.pt", total_steps=None, eval_every=None, checkpoint_every=None,
+        expert="docs/guard/carry-teacher-s0/best-500k.pt", total_steps=None, eval_every=None, checkpoint_every=None,
         checkpoint_every_s=300, eval_episodes=5, eval_seed=10_000_000, torch_threads=1, iterations=10,
         episodes_per_iteration=24, standard_fraction=0.0, capacity=400_000)),
     "scratch": ("sac", _SCRATCH),

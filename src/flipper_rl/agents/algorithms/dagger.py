@@ -71,6 +71,8 @@ class DAggerConfig:
     """Adam learning rate."""
     capacity: int = field(default=200_000, metadata=bounds(ge=1, le=2_000_000))
     """Most samples kept (oldest overwritten)."""
+    augment_shift_px: int = field(default=0, metadata=bounds(ge=0, le=8))
+    """DrQ random shift of the depth stacks in the behaviour-cloning minibatches (pixels; 0: off)."""
     expert: str = "scripted"
     """Who labels the states: a reference controller (``"scripted"``,
     :class:`~flipper_rl.control.reference.ScriptedController`, reads the true state) or a trained policy (a shipped name, a run directory or a checkpoint), for
@@ -199,7 +201,8 @@ class DAgger:
         beta = self.beta
         loss = float("nan")
         for _ in range(self.cfg.epochs_per_iteration):
-            loss = bc_epoch(self.actor, self.optimizer, self.dataset, self.cfg.batch_size, self.rng)
+            loss = bc_epoch(self.actor, self.optimizer, self.dataset, self.cfg.batch_size, self.rng,
+                            self.cfg.augment_shift_px)
         self.iteration += 1
         self.episodes_in_round = 0
         self.milestone = True
