@@ -33,7 +33,8 @@ def carry_policy(tmp_path_factory):
 
 
 def test_the_registered_ids_keywords_are_the_policys_observation_keywords(carry_policy):
-    assert load_controller(carry_policy).env_kwargs == {"proprioception": True, "actions": ["flippers", "seat", "speed"]}
+    expected = {"proprioception": True, "actions": ["flippers", "seat", "speed"]}
+    assert load_controller(carry_policy).env_kwargs == expected
 
 
 @pytest.mark.parametrize("env_id", [flipper_rl.ENV_ID, flipper_rl.TERRAIN_ENV_ID])

@@ -75,7 +75,8 @@ class DAggerConfig:
     """DrQ random shift of the depth stacks in the behaviour-cloning minibatches (pixels; 0: off)."""
     expert: str = "scripted"
     """Who labels the states: a reference controller (``"scripted"``,
-    :class:`~flipper_rl.control.reference.ScriptedController`, reads the true state) or a trained policy (a shipped name, a run directory or a checkpoint), for
+    :class:`~flipper_rl.control.reference.ScriptedController`, reads the true state) or a trained policy
+    (a shipped name, a run directory or a checkpoint), for
     example a teacher that reads the ``privileged`` observation (the env must then give it:
     ``privileged=True``). The student never reads what the expert alone reads."""
 
