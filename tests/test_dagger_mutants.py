@@ -111,20 +111,20 @@ def test_observe_stores_the_label_once_and_counts_finished_episodes(env):
 def test_update_retrains_only_at_the_end_of_a_round(env, monkeypatch):
     calls = []
 
-    def fake_bc_epoch(actor, optimizer, dataset, batch_size, rng):
-        calls.append((actor, optimizer, dataset, batch_size, rng))
+    def fake_bc_epoch(actor, optimizer, dataset, batch_size, rng, shift_px):
+        calls.append((actor, optimizer, dataset, batch_size, rng, shift_px))
         return 10.0 - len(calls)
 
     monkeypatch.setattr(dagger_module, "bc_epoch", fake_bc_epoch)
     agent = _agent(env, episodes_per_iteration=2, epochs_per_iteration=3, iterations=2, batch_size=7,
-                   beta_decay=0.5)
+                   beta_decay=0.5, augment_shift_px=3)
     _steps(env, agent, 3, end_episode=True)
     assert agent.update() == {} and calls == [] and agent.iteration == 0  # one episode of two
     _steps(env, agent, 2, end_episode=True)
     out = agent.update()
     assert out == {"bc_loss": 7.0, "dataset_size": 5.0, "beta": 1.0, "round": 1.0}  # the last epoch's loss
     assert len(calls) == 3
-    assert all(c == (agent.actor, agent.optimizer, agent.dataset, 7, agent.rng) for c in calls)
+    assert all(c == (agent.actor, agent.optimizer, agent.dataset, 7, agent.rng, 3) for c in calls)
     assert agent.iteration == 1 and agent.episodes_in_round == 0 and agent.milestone
     assert not agent.finished and agent.beta == 0.5
     _steps(env, agent, 1, end_episode=True)
