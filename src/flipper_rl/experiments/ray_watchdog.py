@@ -13,8 +13,9 @@ import sys
 import textwrap
 
 
-def _proc_table() -> dict[int, tuple[int, int, bool]]:
-    """pid -> (parent pid, start time, whether it has exited) of every process, from Linux's /proc.
+def _proc_table() -> dict[int, tuple[int, int, bool, int]]:
+    """pid -> (parent pid, start time, whether it has exited, session id) of every process, from Linux's
+    /proc.
 
     Self-contained (the watchdog runs its source alone, without this package).
     """
@@ -30,7 +31,7 @@ def _proc_table() -> dict[int, tuple[int, int, bool]]:
         except OSError:  # it exited since the listing
             continue
         fields = stat[stat.rindex(b")") + 2:].split()  # after the command name, which may hold spaces
-        table[int(name)] = (int(fields[1]), int(fields[19]), fields[0] in (b"Z", b"X"))
+        table[int(name)] = (int(fields[1]), int(fields[19]), fields[0] in (b"Z", b"X"), int(fields[3]))
     return table
 
 
@@ -56,7 +57,10 @@ def _watch_ray(ray_dir: str, rescan_s: float = 1.0) -> None:
     same process) of each, rescanning every ``rescan_s`` and whenever the driver writes to its
     stdin; the driver's end is the end of that stdin (the kernel closes the driver's end of the
     pipe however the driver ends), or the driver's pid gone at a rescan. It writes one line once
-    it has listed the driver's children from before Ray. Self-contained (its source runs alone,
+    it has listed the driver's children from before Ray. At the end it also takes the processes of the
+    driver's terminal session started after it whose command line Ray has renamed (``ray::...``) and
+    whose parent is no Ray process: agents a busy raylet started since the last rescan, orphaned when
+    it died. Self-contained (its source runs alone,
     without this package).
     """
     import os
@@ -67,8 +71,8 @@ def _watch_ray(ray_dir: str, rescan_s: float = 1.0) -> None:
 
     me, driver = os.getpid(), os.getppid()
     table = _proc_table()
-    driver_start = table[driver][1]
-    before = {pid for pid, (ppid, _, _) in table.items() if ppid == driver and pid != me}
+    driver_start, driver_session = table[driver][1], table[driver][3]
+    before = {pid for pid, (ppid, _, _, _) in table.items() if ppid == driver and pid != me}
     sys.stdout.write("watching\n")
     sys.stdout.flush()
     watched: dict[int, int] = {}
@@ -79,9 +83,9 @@ def _watch_ray(ray_dir: str, rescan_s: float = 1.0) -> None:
     sessions: set[bytes] = set()
     while True:
         table = _proc_table()
-        alive = {pid: start for pid, (_, start, ended) in table.items() if not ended}
+        alive = {pid: start for pid, (_, start, ended, _) in table.items() if not ended}
         watched = {pid: start for pid, start in watched.items() if alive.get(pid) == start}
-        for pid, (ppid, start, _) in table.items():
+        for pid, (ppid, start, _, _) in table.items():
             new_child = ppid == driver and pid != me and pid not in before and pid not in watched
             if not new_child or pid not in alive or (pid, start) in others:
                 continue
@@ -95,7 +99,7 @@ def _watch_ray(ray_dir: str, rescan_s: float = 1.0) -> None:
                 others.add((pid, start))
         grew = True
         while grew:  # descendants of the watched ones, however deep
-            new = {pid: alive[pid] for pid, (ppid, _, _) in table.items() if ppid in watched and pid in alive}
+            new = {pid: alive[pid] for pid, (ppid, _, _, _) in table.items() if ppid in watched and pid in alive}
             grew = bool(new.keys() - watched.keys())
             watched.update(new)
         if alive.get(driver) != driver_start:
@@ -103,12 +107,22 @@ def _watch_ray(ray_dir: str, rescan_s: float = 1.0) -> None:
         readable, _, _ = select.select([sys.stdin], [], [], rescan_s)
         if readable and not os.read(sys.stdin.fileno(), 1024):
             break
-    for pid, (_, start, ended) in (_proc_table().items() if sessions else ()):
+    table = _proc_table()
+    for pid, (ppid, start, ended, sid) in table.items():
         cmdline = None if ended or pid == me or pid in watched else _cmdline(pid)
-        if cmdline is not None and ray_dir.encode() in cmdline and sessions & set(session.findall(cmdline)):
+        if cmdline is None:
+            continue
+        if ray_dir.encode() in cmdline and sessions & set(session.findall(cmdline)):
             watched[pid] = start
+        elif cmdline.startswith(b"ray::") and sid == driver_session and start >= driver_start:
+            # an agent the raylet started since the last rescan, orphaned by the raylet's death and
+            # already renamed (``ray::DashboardAgent``: no path, no session left in its command line);
+            # one whose parent is a live Ray process belongs to another Ray of this terminal session
+            parent = _cmdline(ppid) or b""
+            if ray_dir.encode() not in parent and not parent.startswith(b"ray::"):
+                watched[pid] = start
     for pid, start in watched.items():
-        if _proc_table().get(pid, (0, None, True))[1:] == (start, False):  # not a reused pid, not ended
+        if _proc_table().get(pid, (0, None, True, 0))[1:3] == (start, False):  # not a reused pid, not ended
             try:
                 os.kill(pid, signal.SIGKILL)
             except OSError:  # it ended meanwhile
