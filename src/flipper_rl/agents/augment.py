@@ -31,13 +31,16 @@ def random_shift(depth: torch.Tensor, pad: int, generator: torch.Generator) -> t
     frames = torch.arange(t, device=depth.device)[None, :, None, None]
     return padded[batch, frames, rows, cols]  # the conv branch puts it in its own layout
 
+def shift_stacks(obs: dict[str, torch.Tensor], spec: ObsSpec, pad: int,
+                 generator: torch.Generator) -> dict[str, torch.Tensor]:
+    """A copy of a batch of observations with every depth stack randomly shifted, in the dict's order."""
+    names = [k.name for k in spec.stack_keys]
+    return {k: random_shift(v, pad, generator) if k in names else v for k, v in obs.items()}
+
+
 def augment_batch(batch: Batch, spec: ObsSpec, pad: int, generator: torch.Generator) -> Batch:
     """A copy of ``batch`` with every depth stack of ``obs`` and ``next_obs`` randomly shifted."""
     if pad == 0:
         return batch
-    names = [k.name for k in spec.stack_keys]
-
-    def shifted(obs: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-        return {k: random_shift(v, pad, generator) if k in names else v for k, v in obs.items()}
-
-    return dataclasses.replace(batch, obs=shifted(batch.obs), next_obs=shifted(batch.next_obs))
+    return dataclasses.replace(batch, obs=shift_stacks(batch.obs, spec, pad, generator),
+                               next_obs=shift_stacks(batch.next_obs, spec, pad, generator))

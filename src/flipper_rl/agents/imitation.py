@@ -16,7 +16,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from flipper_rl.agents.augment import random_shift
+from flipper_rl.agents.augment import shift_stacks
 from flipper_rl.agents.obs import ObsSpec, decode_codes
 from flipper_rl.depth_codec import encode_depth
 
@@ -84,7 +84,7 @@ def bc_epoch(actor: nn.Module, optimizer: torch.optim.Optimizer, dataset: DemoDa
     the actor's and the expert's actions. Returns the mean loss.
 
     With ``shift_px`` > 0 every depth stack of a minibatch is shifted by up to that many pixels (DrQ's
-    random shift, :func:`~flipper_rl.agents.augment.random_shift`), its draws seeded from ``rng``: a
+    random shift, :func:`~flipper_rl.agents.augment.shift_stacks`), its draws seeded from ``rng``: a
     student that memorises its few tens of thousands of samples pixel by pixel does not generalise to
     the states it has not seen."""
     order = rng.permutation(dataset.size)
@@ -94,8 +94,7 @@ def bc_epoch(actor: nn.Module, optimizer: torch.optim.Optimizer, dataset: DemoDa
     for start in range(0, len(order), batch_size):
         obs, target = dataset.batch(order[start : start + batch_size])
         if generator is not None:
-            obs = {k.name: random_shift(obs[k.name], shift_px, generator) if k.kind == "stack" else obs[k.name]
-                   for k in dataset.spec.keys}
+            obs = shift_stacks(obs, dataset.spec, shift_px, generator)
         loss = nn.functional.mse_loss(actor(obs), target)
         optimizer.zero_grad(set_to_none=True)
         loss.backward()

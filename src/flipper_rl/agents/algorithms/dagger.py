@@ -35,12 +35,10 @@ from flipper_rl.agents.imitation import DemoDataset, bc_epoch
 from flipper_rl.agents.net_config import NetConfig
 from flipper_rl.agents.networks import build_actor
 from flipper_rl.agents.obs import ObsSpec, obs_to_tensors
-from flipper_rl.agents.policies.actor import Policy, action_bounds, load_policy
+from flipper_rl.agents.policies.actor import Policy, action_bounds, load_start_policy
 from flipper_rl.agents.protocol import Transition
 from flipper_rl.control.reference import REFERENCE_CONTROLLERS, make_controller
-from flipper_rl.control.shipped import policy_path
 from flipper_rl.sim.terrain.stairs import PRESETS
-from flipper_rl.storage import CheckpointError
 from flipper_rl.validation import bounds, validate_fields
 
 
@@ -97,18 +95,12 @@ class PolicyExpert:
     """
 
     def __init__(self, name: str, spec: ObsSpec, action_space: spaces.Box) -> None:
-        try:
-            self.policy = load_policy(policy_path(name))
-        except (FileNotFoundError, CheckpointError) as exc:
-            raise ValueError(f"expert={name!r}: {exc}") from None
+        self.policy = load_start_policy("expert", name, action_space)
         missing = [k.name for k in self.policy.spec.keys if k.name not in {key.name for key in spec.keys}]
         if missing:
             raise ValueError(f"expert={name!r} reads {missing}, which the training env does not give (for the "
                              "privileged state: privileged=True)")
-        self.low, self.high = action_bounds(action_space)
-        if not (np.allclose(self.low, self.policy.low) and np.allclose(self.high, self.policy.high)):
-            raise ValueError(f"expert={name!r} acts in [{self.policy.low.tolist()}, {self.policy.high.tolist()}], "
-                             f"the env in [{self.low.tolist()}, {self.high.tolist()}]")
+        self.low, self.high = self.policy.low, self.policy.high
 
     def reset(self, seed: int | None = None) -> None:
         """The policy keeps no state between steps."""

@@ -53,9 +53,7 @@ from flipper_rl.agents.networks import build_actor
 from flipper_rl.agents.noise import GaussianNoise
 from flipper_rl.agents.obs import PRIVILEGED_KEY, ObsSpec
 from flipper_rl.agents.off_policy import OffPolicyAgent, OffPolicyConfig
-from flipper_rl.agents.policies.actor import Policy, action_bounds, load_policy
-from flipper_rl.control.shipped import policy_path
-from flipper_rl.storage import CheckpointError
+from flipper_rl.agents.policies.actor import Policy, load_start_policy
 from flipper_rl.validation import bounds
 
 
@@ -97,22 +95,16 @@ class TD3Config(OffPolicyConfig):
             raise ValueError("bc_q_filter=True needs bc_alpha > 0 (a BC term to filter)")
 
 
-def load_start_policy(spec_name: str, spec: ObsSpec, action_space: spaces.Box) -> Policy:
+def _start_policy(spec_name: str, spec: ObsSpec, action_space: spaces.Box) -> Policy:
     """The policy a fine-tuning starts from, checked against the training env's spaces.
 
     Raises:
         ValueError: It cannot be loaded, or was trained on other observations or actions.
     """
-    try:
-        policy = load_policy(policy_path(spec_name))
-    except (FileNotFoundError, CheckpointError) as exc:
-        raise ValueError(f"init_policy={spec_name!r}: {exc}") from None
+    policy = load_start_policy("init_policy", spec_name, action_space)
     if spec.without(PRIVILEGED_KEY) != policy.spec:
         raise ValueError(f"init_policy={spec_name!r} reads {[k.name for k in policy.spec.keys]} but the env gives "
                          f"{[k.name for k in spec.without(PRIVILEGED_KEY).keys]} (match proprioception=...)")
-    low, high = action_bounds(action_space)
-    if not (np.allclose(low, policy.low) and np.allclose(high, policy.high)):
-        raise ValueError(f"init_policy={spec_name!r} acts in other bounds than the env's")
     return policy
 
 
@@ -132,7 +124,7 @@ class TD3(OffPolicyAgent):
         c = self.cfg
         self.anchor = None  # the frozen starting policy of a fine-tuning (TD3+BC's behaviour)
         if c.init_policy:
-            start = load_start_policy(c.init_policy, self.spec, self.action_space)
+            start = _start_policy(c.init_policy, self.spec, self.action_space)
             self.actor = start.actor.to(self.device).train()
             self.actor_network = start.network
             if c.bc_alpha > 0:

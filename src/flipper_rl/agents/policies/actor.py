@@ -206,3 +206,23 @@ def load_policy(path: Path | str) -> Policy:
         return Policy.from_payload(payload)
     except (KeyError, RuntimeError, ValueError, TypeError) as exc:
         raise CheckpointError(f"checkpoint {ckpt}: cannot rebuild the policy: {exc}") from exc
+
+
+def load_start_policy(field_name: str, name: str, action_space: spaces.Box) -> Policy:
+    """The trained policy a config field names (a shipped name, a run directory or a checkpoint), acting
+    in the bounds of ``action_space``: a fine-tuning's start (``init_policy``), DAgger's ``expert``.
+
+    Raises:
+        ValueError: Naming the field: it cannot be loaded, or acts in other bounds than the env.
+    """
+    from flipper_rl.control.shipped import policy_path  # reads files only; a low layer
+
+    try:
+        policy = load_policy(policy_path(name))
+    except (FileNotFoundError, CheckpointError) as exc:
+        raise ValueError(f"{field_name}={name!r}: {exc}") from None
+    low, high = action_bounds(action_space)
+    if not (np.allclose(low, policy.low) and np.allclose(high, policy.high)):
+        raise ValueError(f"{field_name}={name!r} acts in [{policy.low.tolist()}, {policy.high.tolist()}], "
+                         f"the env in [{low.tolist()}, {high.tolist()}]")
+    return policy
