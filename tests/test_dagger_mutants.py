@@ -111,7 +111,8 @@ def test_observe_stores_the_label_once_and_counts_finished_episodes(env):
 def test_update_retrains_only_at_the_end_of_a_round(env, monkeypatch):
     calls = []
 
-    def fake_bc_epoch(actor, optimizer, dataset, batch_size, rng, shift_px):
+    def fake_bc_epoch(actor, optimizer, dataset, batch_size, rng, shift_px, aux):
+        assert aux is None  # no auxiliary head unless asked for
         calls.append((actor, optimizer, dataset, batch_size, rng, shift_px))
         return 10.0 - len(calls)
 

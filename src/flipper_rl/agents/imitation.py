@@ -10,6 +10,7 @@ replay and acting use, so the network sees identical inputs in training and at r
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -78,27 +79,64 @@ class DemoDataset:
         self.size, self.cursor = n, int(state["cursor"])
 
 
+@dataclass
+class AuxTarget:
+    """An auxiliary regression for behaviour cloning: from the actor's encoder features, predict a vector
+    the dataset holds and the actor does not read (the ``privileged`` state: the distance to the next edge,
+    the flight's rise, the pitch), standardised per entry over the dataset.
+
+    Attributes:
+        head: Module from the actor's ``encoder.features_dim`` features to the key's length.
+        key: The dataset's vector key it predicts.
+        weight: Weight of its mean squared error (standardised units) beside the action error.
+        last_loss: The mean auxiliary loss of the last epoch (NaN before one).
+    """
+
+    head: nn.Module
+    key: str
+    weight: float
+    last_loss: float = float("nan")
+
+
 def bc_epoch(actor: nn.Module, optimizer: torch.optim.Optimizer, dataset: DemoDataset,
-             batch_size: int, rng: np.random.Generator, shift_px: int = 0) -> float:
+             batch_size: int, rng: np.random.Generator, shift_px: int = 0, aux: AuxTarget | None = None) -> float:
     """One pass over the dataset in random minibatches, minimising the squared error between
     the actor's and the expert's actions. Returns the mean loss.
 
     With ``shift_px`` > 0 every depth stack of a minibatch is shifted by up to that many pixels (DrQ's
     random shift, :func:`~flipper_rl.agents.augment.shift_stacks`), its draws seeded from ``rng``: a
     student that memorises its few tens of thousands of samples pixel by pixel does not generalise to
-    the states it has not seen."""
+    the states it has not seen.
+
+    With ``aux`` (an :class:`AuxTarget`; the actor must have ``encoder`` and ``from_features``, as
+    :class:`~flipper_rl.agents.networks.Actor` does) the encoder's features must also predict the target
+    vector, so that they carry what the expert reads and the student cannot (its ``optimizer`` must hold
+    the head's parameters too). The returned loss is the action error alone."""
     order = rng.permutation(dataset.size)
     generator = torch.Generator().manual_seed(int(rng.integers(2**63))) if shift_px else None
-    losses = []
+    if aux is not None and dataset.size:
+        column = torch.from_numpy(dataset.data[aux.key][: dataset.size])
+        mean, scale = column.mean(0), column.std(0, correction=0).clamp_min(1e-6)  # constant entries: 0 error
+    losses, aux_losses = [], []
     actor.train()
     for start in range(0, len(order), batch_size):
         obs, target = dataset.batch(order[start : start + batch_size])
         if generator is not None:
             obs = shift_stacks(obs, dataset.spec, shift_px, generator)
-        loss = nn.functional.mse_loss(actor(obs), target)
+        if aux is None:
+            loss = nn.functional.mse_loss(actor(obs), target)
+            total = loss
+        else:
+            features = actor.encoder(obs)
+            loss = nn.functional.mse_loss(actor.from_features(features), target)
+            aux_loss = nn.functional.mse_loss(aux.head(features), (obs[aux.key] - mean) / scale)
+            total = loss + aux.weight * aux_loss
+            aux_losses.append(aux_loss.item())
         optimizer.zero_grad(set_to_none=True)
-        loss.backward()
+        total.backward()
         optimizer.step()
         losses.append(loss.item())
     actor.eval()
+    if aux is not None:
+        aux.last_loss = float(np.mean(aux_losses)) if aux_losses else float("nan")
     return float(np.mean(losses)) if losses else float("nan")

@@ -200,7 +200,11 @@ class Actor(nn.Module):
 
     def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
         """``(B, action_dim)`` actions in [-1, 1]."""
-        return torch.tanh(self.out(self.trunk(self.encoder(obs))))
+        return self.from_features(self.encoder(obs))
+
+    def from_features(self, features: torch.Tensor) -> torch.Tensor:
+        """``(B, action_dim)`` actions from already encoded observations (``self.encoder(obs)``)."""
+        return torch.tanh(self.out(self.trunk(features)))
 
 
 class Critic(nn.Module):

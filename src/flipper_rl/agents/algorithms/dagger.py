@@ -22,19 +22,21 @@ never visited in training.
 from __future__ import annotations
 
 import copy
+import itertools
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import torch
 from gymnasium import spaces
+from torch import nn
 
 from flipper_rl import ENV_ID, FLIPPER_ENV_IDS
 from flipper_rl.agents.common import make_adam
-from flipper_rl.agents.imitation import DemoDataset, bc_epoch
+from flipper_rl.agents.imitation import AuxTarget, DemoDataset, bc_epoch
 from flipper_rl.agents.net_config import NetConfig
 from flipper_rl.agents.networks import build_actor
-from flipper_rl.agents.obs import ObsSpec, obs_to_tensors
+from flipper_rl.agents.obs import PRIVILEGED_KEY, ObsSpec, obs_to_tensors
 from flipper_rl.agents.policies.actor import Policy, action_bounds, load_start_policy
 from flipper_rl.agents.protocol import Transition
 from flipper_rl.control.reference import REFERENCE_CONTROLLERS, make_controller
@@ -71,6 +73,11 @@ class DAggerConfig:
     """Most samples kept (oldest overwritten)."""
     augment_shift_px: int = field(default=0, metadata=bounds(ge=0, le=8))
     """DrQ random shift of the depth stacks in the behaviour-cloning minibatches (pixels; 0: off)."""
+    aux_privileged_weight: float = field(default=0.0, metadata=bounds(ge=0, le=100))
+    """Weight of an auxiliary loss: a linear head on the student's encoder features predicts the
+    ``privileged`` state (standardised; :class:`~flipper_rl.agents.imitation.AuxTarget`), so that its
+    features must carry what the expert reads from it (0: off; needs ``privileged=True``). The head is
+    used in training only: the policy and its export are the actor alone."""
     expert: str = "scripted"
     """Who labels the states: a reference controller (``"scripted"``,
     :class:`~flipper_rl.control.reference.ScriptedController`, reads the true state) or a trained policy
@@ -126,7 +133,8 @@ class DAgger:
             [-1, 1]); None: the scripted controller.
 
     Raises:
-        ValueError: Another env than those two, with the scripted expert.
+        ValueError: Another env than those two, with the scripted expert; ``aux_privileged_weight`` > 0
+            without the privileged observation.
     """
 
     needs_env = True
@@ -146,7 +154,9 @@ class DAgger:
         self.low, self.high = action_bounds(action_space)
         self.actor = build_actor(spec, len(self.low), config.network)
         self.actor.eval()
-        self.optimizer = make_adam(self.actor.parameters(), config.lr)
+        self.aux = self._aux_target(config, spec)
+        self.optimizer = make_adam(itertools.chain(self.actor.parameters(),
+                                                   self.aux.head.parameters() if self.aux else ()), config.lr)
         self.dataset = DemoDataset(spec, len(self.low), config.capacity)
         self.rng = np.random.default_rng(seeds)
         if expert is None:
@@ -157,6 +167,16 @@ class DAgger:
         self.iteration, self.episodes_in_round = 0, 0
         self._label: np.ndarray | None = None
         self.finished, self.milestone = False, False
+
+    def _aux_target(self, config: DAggerConfig, spec: ObsSpec) -> AuxTarget | None:
+        if config.aux_privileged_weight == 0:
+            return None
+        privileged = next((k for k in spec.keys if k.name == PRIVILEGED_KEY), None)
+        if privileged is None:
+            raise ValueError(f"aux_privileged_weight={config.aux_privileged_weight} needs the "
+                             f"{PRIVILEGED_KEY!r} observation: make the env with privileged=True (env_kwargs)")
+        head = nn.Linear(self.actor.encoder.features_dim, privileged.shape[0])
+        return AuxTarget(head, PRIVILEGED_KEY, config.aux_privileged_weight)
 
     @property
     def beta(self) -> float:
@@ -195,25 +215,29 @@ class DAgger:
         loss = float("nan")
         for _ in range(self.cfg.epochs_per_iteration):
             loss = bc_epoch(self.actor, self.optimizer, self.dataset, self.cfg.batch_size, self.rng,
-                            self.cfg.augment_shift_px)
+                            self.cfg.augment_shift_px, self.aux)
         self.iteration += 1
         self.episodes_in_round = 0
         self.milestone = True
         self.finished = self.iteration >= self.cfg.iterations
-        return {"bc_loss": loss, "dataset_size": float(self.dataset.size), "beta": beta,
-                "round": float(self.iteration)}
+        stats = {"bc_loss": loss, "dataset_size": float(self.dataset.size), "beta": beta,
+                 "round": float(self.iteration)}
+        return stats | ({"aux_loss": self.aux.last_loss} if self.aux else {})
 
     def policy(self) -> Policy:
         return Policy(self.actor, self.spec, self.low, self.high, self.cfg.network, "dagger", self.env_id)
 
     # --- checkpoints ------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
-        return {"actor": self.actor.state_dict(), "optimizer": self.optimizer.state_dict(),
-                "dataset": self.dataset.state_dict(), "rng": self.rng.bit_generator.state,
-                "iteration": self.iteration, "episodes_in_round": self.episodes_in_round}
+        state = {"actor": self.actor.state_dict(), "optimizer": self.optimizer.state_dict(),
+                 "dataset": self.dataset.state_dict(), "rng": self.rng.bit_generator.state,
+                 "iteration": self.iteration, "episodes_in_round": self.episodes_in_round}
+        return state | ({"aux_head": self.aux.head.state_dict()} if self.aux else {})
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.actor.load_state_dict(state["actor"])
+        if self.aux:
+            self.aux.head.load_state_dict(state["aux_head"])
         self.optimizer.load_state_dict(copy.deepcopy(state["optimizer"]))
         self.dataset.load_state_dict(state["dataset"])
         self.rng.bit_generator.state = state["rng"]
