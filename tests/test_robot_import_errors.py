@@ -69,11 +69,27 @@ def test_the_unedited_case_imports(tmp_path):
      ("[cameras] gives imu_z_m beside imu_link='imu_link'",)),
     (('fovy_deg = 58.0', 'fovy_deg = 200.0'), ("[cameras] fovy_deg=200.0", "robot.urdf")),
     (('mass_kg = 60.0', 'mass_kg = 30.0'), ("[passenger] mass_kg=30.0", "range_kg")),
+    (('tip_radius_m = 0.05', 'tip_radius_m = 0.05\nflat_angle_rad = "flat"'),
+     ("[flippers] flat_angle_rad='flat'", "not an angle", "[FRONT, REAR]")),
+    (('tip_radius_m = 0.05', 'tip_radius_m = 0.05\nflat_angle_rad = [0.1, 0.2, 0.3]'),
+     ("[flippers] flat_angle_rad=[0.1, 0.2, 0.3]", "not an angle")),
+    (('fovy_deg = 58.0', 'fovy_deg = nan'), ("[cameras] fovy_deg=nan", "a finite number")),
+    (('links = ["left_track", "right_track"]\n', ''), ("[tracks] has no links and no mass_kg", "allowed: links")),
+    (('links = ["left_track", "right_track"]', 'links = ["left_track", "right_track"]\nmass_kg = 2.0'),
+     ("[tracks] gives mass_kg beside links=",)),
+    (('[packages]', '[xacro]\nenv = { FLAG = 1 }\n\n[packages]'), ("[xacro] env=", "not a table of text")),
 ])
 def test_bad_map_file(tmp_path, edit, fragments):
     urdf_path, map_path = _case(tmp_path, map_=[edit])
     message = _refused(urdf_path, map_path, *fragments)
     assert "robot.map.toml" in message
+
+
+def test_a_flat_angle_outside_a_joints_range(tmp_path):
+    """The tracker's joints allow -1.2..1.2 rad: lying flat at 1.5 leaves no range above it."""
+    urdf_path, map_path = _case(tmp_path, map_=[('tip_radius_m = 0.05', 'tip_radius_m = 0.05\nflat_angle_rad = 1.5')])
+    _refused(urdf_path, map_path, "robot.urdf", "joint 'front_left_flipper_joint'", "about its flat angle 1.5 rad",
+             "[flippers] flat_angle_rad")
 
 
 def test_missing_map_file(tmp_path):
@@ -90,7 +106,8 @@ def test_missing_map_file(tmp_path):
     (('<axis xyz="0 -1 0"/>', '<axis xyz="0 0 1"/>'), ("joint 'front_left_flipper_joint'", "sideways axis")),
     (('<origin xyz="0.32 0.335 0.1"/>', '<origin xyz="0.25 0.335 0.1"/>'), ("[flippers] front joints",
                                                                            "one axle")),
-    (('lower="-1.2"', 'lower="0.1"'), ("joint 'front_left_flipper_joint'", "range about 0")),
+    (('lower="-1.2"', 'lower="0.1"'), ("joint 'front_left_flipper_joint'", "a range about the flat angle",
+                                       "flat_angle_rad")),
     # a no-load speed of 1e9 rad/s: joint damping 1.2e-7 N m s/rad, which the load-time settle refuses
     (('velocity="1.5"', 'velocity="1000000000.0"'), ("cannot be simulated", "damping_nms_per_rad=1.2e-07")),
     (('<mass value="3.5"/>', '<mass value="0.0"/>'), ("link 'right_track'", "no mass")),

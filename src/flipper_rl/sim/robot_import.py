@@ -15,6 +15,7 @@ flipper joints become two pairs, with one torque limit per pair (the sum of the 
 from __future__ import annotations
 
 import hashlib
+import textwrap
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -53,7 +54,8 @@ def import_robot(urdf_path: Path, map_path: Path) -> ImportedRobot:
             naming the file and the field.
     """
     robot_map = read_map(Path(map_path))
-    tree = read_urdf(Path(urdf_path), robot_map.get("xacro", "args", {}), robot_map.packages(), robot_map.origin)
+    tree = read_urdf(Path(urdf_path), robot_map.get("xacro", "args", {}), robot_map.packages(), robot_map.origin,
+                     robot_map.get("xacro", "env", {}))
     try:
         imp = ImportFrame(tree, robot_map)
         groups = imp.groups()
@@ -87,4 +89,7 @@ def imported_toml(robot: ImportedRobot) -> str:
             f"# (that file's sha256 {digest}). Masses, flipper joint origins, limits, efforts and velocities are the",
             "# URDF's; the map file named the parts. Assumed or measured on the way:"]
     head += [f"#   - {note}" for note in robot.notes]
+    # the source note again as a comment, wrapped: where the robot came from (its repository, commit and
+    # licence, where the map says them) reads first, not only in the one long `source` line below
+    head += [f"# {line}" for line in textwrap.wrap(f"Source: {robot.description.source}", 100)]
     return "\n".join(head) + "\n" + to_toml(robot.description)

@@ -1,6 +1,7 @@
 """The frame and the masses of a robot import (:mod:`flipper_rl.sim.robot_import`): the mapped parts
 looked up in the URDF tree, the description's frame (the midpoint of the flipper axles, the chassis
-link's axes), every link's pose in it, each link's part, and the notes the import gathers.
+link's axes), every link's pose in it (and a flipper's at the joint angle where it lies flat), each
+link's part, and the notes the import gathers.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ means nothing and would only clutter the robot file."""
 
 def g(x: float) -> str:
     """A number for a note or an error (6 significant digits)."""
-    return f"{x:.6g}"
+    return f"{x + 0.0:.6g}"  # + 0.0: a -0.0 reads as 0
 
 
 def vec(v) -> str:
@@ -39,8 +40,8 @@ class ImportFrame:
         m = robot_map
         self.chassis = m.get("chassis", "link")
         tree.link(self.chassis, "[chassis] link")
-        self.tracks = m.get("tracks", "links")
-        for name in self.tracks:
+        self.tracks: list[str] | None = m.get("tracks", "links")  # None: the robot's tracks are its flippers
+        for name in self.tracks or ():
             tree.link(name, "[tracks] links")
         self.joints = {end: [tree.joint(j, f"[flippers] {end}") for j in m.get("flippers", end)]
                        for end in ("front", "rear")}
@@ -49,6 +50,7 @@ class ImportFrame:
                 if j.type not in ("revolute", "continuous"):
                     raise ValueError(f"[flippers] {end}={j.name!r} is a {j.type} joint of {tree.origin}; allowed: "
                                      "a revolute or continuous joint")
+        self.flat_rad = m.flat_angles_rad()
         self.seat = m.get("seat", "link")
         if self.seat is not None:
             tree.link(self.seat, "[seat] link")
@@ -93,11 +95,28 @@ class ImportFrame:
             parts.append(self.tree.corners(link) @ pose[:3, :3].T + pose[:3, 3])
         return np.concatenate(parts) if parts else np.zeros((0, 3))
 
+    def flipper_boxes(self, groups: dict[str, list[str]]) -> list[tuple[str, object, np.ndarray, np.ndarray]]:
+        """Each flipper's bounding box (end, joint, low corner, high corner) with its joint at the pair's
+        flat angle, about its pivot in the description's axes: the flipper as the description holds it,
+        lying flat. Flippers without geometry are left out."""
+        out = []
+        for end, joints in self.joints.items():
+            for j in joints:
+                pose = self.pose(j.child)
+                axis = np.asarray(j.axis if j.axis is not None else (1, 0, 0), float)
+                turn = pose @ _rotation(axis, self.flat_rad[end]) @ np.linalg.inv(pose)  # about the joint
+                pivot = np.eye(4)  # the description's axes at the pivot, whatever the joint's own rotation
+                pivot[:3, 3] = pose[:3, 3]
+                lo, hi = box(self.points(groups[j.child], np.linalg.inv(turn) @ pivot))
+                if lo is not None:
+                    out.append((end, j, lo, hi))
+        return out
+
     # --- masses ---------------------------------------------------------------------------
     def groups(self) -> dict[str, list[str]]:
         """Each mapped link's group: itself and the links whose nearest mapped ancestor it is; every link
         with no mapped ancestor joins the chassis."""
-        mapped = [self.chassis, *self.tracks, *(j.child for js in self.joints.values() for j in js)]
+        mapped = [self.chassis, *(self.tracks or ()), *(j.child for js in self.joints.values() for j in js)]
         mapped += [self.seat] if self.seat else []
         groups: dict[str, list[str]] = {name: [] for name in mapped}
         for link in self.tree.model.link_map:
@@ -122,6 +141,15 @@ class ImportFrame:
         if others:
             self.notes.append(f"{field}: link {head!r} carries the mass of {', '.join(others)}")
         return total
+
+
+def _rotation(axis: np.ndarray, angle_rad: float) -> np.ndarray:
+    """The 4x4 turn by ``angle_rad`` about ``axis`` through the origin (Rodrigues' formula)."""
+    k = axis / np.linalg.norm(axis)
+    cross = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    out = np.eye(4)
+    out[:3, :3] = np.eye(3) + math.sin(angle_rad) * cross + (1 - math.cos(angle_rad)) * cross @ cross
+    return out
 
 
 def box(points: np.ndarray) -> tuple[np.ndarray, np.ndarray] | tuple[None, None]:

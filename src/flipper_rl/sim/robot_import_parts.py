@@ -1,6 +1,12 @@
 """The tables of an imported robot description (:mod:`flipper_rl.sim.robot_import`), each from the
 URDF's masses, joints and bounding boxes (:class:`~flipper_rl.sim.robot_import_frame.ImportFrame`) and
 the map file, noting what each assumed.
+
+A robot whose tracks are its flippers (the map names no [tracks] links) gets the description's main
+tracks as an approximation: a belt between the front and rear flipper pivots, with the flippers' pivot
+pulley radius, width and gauge. The description has two main tracks with a flipper pair on each end's
+axle and no other topology; the real robot has no belt between its pivots (its body there is raised),
+the imported one drives on one.
 """
 
 from __future__ import annotations
@@ -31,12 +37,24 @@ def chassis_table(imp: ImportFrame, groups: dict[str, list[str]]) -> dict:
            for i, key in enumerate(("length_m", "width_m", "height_m"))}
     out["z_m"] = measured(imp, "chassis", "z_m", None if centre is None else centre[2], how, what)
     out["mass_kg"] = imp.mass(groups[imp.chassis], "chassis.mass_kg", imp.chassis)
+    if imp.tracks is None:  # the approximated main tracks' mass comes out of the chassis's: the URDF's total stays
+        tracks_kg = 2 * float(imp.map.get("tracks", "mass_kg"))
+        if tracks_kg >= out["mass_kg"]:
+            raise ValueError(f"[tracks] mass_kg={imp.map.get('tracks', 'mass_kg')!r} twice is not below the chassis "
+                             f"part's {g(out['mass_kg'])} kg it comes out of; allowed: below {g(out['mass_kg'] / 2)}")
+        out["mass_kg"] -= tracks_kg
+        imp.notes.append(f"chassis.mass_kg: less the approximated main tracks' 2 x {g(tracks_kg / 2)} kg ([tracks] "
+                         "mass_kg; their geoms are the chassis body's in the MJCF, so that body's mass is the same)")
     return out
 
 
 def tracks_table(imp: ImportFrame, groups: dict[str, list[str]]) -> dict:
     """[tracks]: the axle spacing between the flipper joints, the belt's run from the track parts' bounding
-    boxes (the map may state it), the mean of the two tracks' masses."""
+    boxes (the map may state it), the mean of the two tracks' masses; for a robot whose tracks are its
+    flippers, :func:`_tracks_from_flippers`."""
+    imp.notes.append(f"tracks.axle_spacing_m: {g(imp.axle_spacing_m)}, between the front and rear flipper joints")
+    if imp.tracks is None:
+        return _tracks_from_flippers(imp, groups)
     masses = [imp.mass(groups[t], "tracks.mass_kg", t) for t in imp.tracks]
     if masses[0] != masses[1]:
         imp.notes.append(f"tracks.mass_kg: the mean of the two tracks' {g(masses[0])} and {g(masses[1])} kg")
@@ -51,7 +69,6 @@ def tracks_table(imp: ImportFrame, groups: dict[str, list[str]]) -> dict:
             if abs(run - (imp.axle_spacing_m + 2 * radius)) > AXLE_TOLERANCE_M:
                 imp.notes.append(f"tracks: a belt runs {g(imp.axle_spacing_m)} m between the flipper axles plus its "
                                  f"pulleys; the track's geometry is {g(run)} m long")
-    imp.notes.append(f"tracks.axle_spacing_m: {g(imp.axle_spacing_m)}, between the front and rear flipper joints")
     how, what = "from the track links' bounding boxes", f"links {', '.join(map(repr, imp.tracks))}"
     return {"axle_spacing_m": round(imp.axle_spacing_m, GEOMETRY_DECIMALS),
             "pulley_radius_m": measured(imp, "tracks", "pulley_radius_m", radius, f"{how} (half the height)", what),
@@ -60,25 +77,56 @@ def tracks_table(imp: ImportFrame, groups: dict[str, list[str]]) -> dict:
             "mass_kg": math.fsum(masses) / 2}
 
 
+def _tracks_from_flippers(imp: ImportFrame, groups: dict[str, list[str]]) -> dict:
+    """[tracks] of a robot whose tracks are its flippers, approximated: a belt between the pivots with the
+    flippers' pivot pulley radius (half their boxes' height, lying flat), width and gauge (between the left
+    and right flippers' centres), and the map's mass; the description then puts the flippers outside it."""
+    boxes = imp.flipper_boxes(groups)
+    full = len(boxes) == 4  # every flipper measured
+    radius = float(np.mean([(hi - lo)[2] / 2 for _, _, lo, hi in boxes])) if full else None
+    width = float(np.mean([(hi - lo)[1] for _, _, lo, hi in boxes])) if full else None
+    gauge = None
+    if full:
+        centre = {(end, j.name): (imp.pose(j.child)[1, 3] + (hi + lo)[1] / 2) for end, j, lo, hi in boxes}
+        gauge = float(np.mean([abs(centre[(end, a.name)] - centre[(end, b.name)])
+                               for end, (a, b) in imp.joints.items()]))
+    imp.notes.append("tracks: APPROXIMATED. The map names no track links (the robot's tracks are its flippers); the "
+                     "description has two main tracks with a flipper pair on each end's axle, so its main tracks "
+                     "are a belt between the flipper pivots with the flippers' pivot pulley radius, width and gauge. "
+                     "The real robot has no belt there (its body between the pivots is raised); the imported one "
+                     "drives on one")
+    how = "from the flipper links' bounding boxes lying flat"
+    what = f"links {', '.join(repr(j.child) for js in imp.joints.values() for j in js)}"
+    mass = float(imp.map.get("tracks", "mass_kg"))
+    imp.notes.append(f"tracks.mass_kg: {g(mass)} from the map file (the URDF has no main track links)")
+    return {"axle_spacing_m": round(imp.axle_spacing_m, GEOMETRY_DECIMALS),
+            "pulley_radius_m": measured(imp, "tracks", "pulley_radius_m", radius,
+                                        f"{how} (half the height: the pivot pulley)", what),
+            "width_m": measured(imp, "tracks", "width_m", width, how, what),
+            "gauge_m": measured(imp, "tracks", "gauge_m", gauge, f"{how} (between the left and right ones' centres)",
+                                what),
+            "mass_kg": mass}
+
+
 def flippers_table(imp: ImportFrame, groups: dict[str, list[str]]) -> dict:
     """[flippers]: the reach and width of the flipper parts' bounding boxes from their pivots (the map may
     state them), the map's tip radius, the mean of the two pairs' masses."""
-    pair_kg, reach, width = {}, [], []
-    for end, joints in imp.joints.items():
-        sx = 1.0 if end == "front" else -1.0
-        pair_kg[end] = math.fsum(imp.mass(groups[j.child], f"flippers.pair_mass_kg ({end})", j.child)
-                                 for j in joints)
-        for j in joints:
-            pivot = np.eye(4)  # the description's axes at the pivot, whatever the joint's own rotation
-            pivot[:3, 3] = imp.pose(j.child)[:3, 3]
-            lo, hi = box(imp.points(groups[j.child], pivot))
-            if lo is not None:  # at joint angle 0, which the description takes as the flipper lying flat
-                reach.append(hi[0] if sx > 0 else -lo[0])
-                width.append(hi[1] - lo[1])
+    pair_kg = {end: math.fsum(imp.mass(groups[j.child], f"flippers.pair_mass_kg ({end})", j.child) for j in joints)
+               for end, joints in imp.joints.items()}
+    boxes = imp.flipper_boxes(groups)  # lying flat: at the pair's flat angle, the description's 0
+    reach = [hi[0] if end == "front" else -lo[0] for end, _, lo, hi in boxes]
+    width = [hi[1] - lo[1] for _, _, lo, hi in boxes]
     if pair_kg["front"] != pair_kg["rear"]:
         imp.notes.append(f"flippers.pair_mass_kg: the mean of the front pair's {g(pair_kg['front'])} and the rear "
                          f"pair's {g(pair_kg['rear'])} kg (the description has one pair mass)")
-    imp.notes.append("flippers: joint angle 0 in the URDF is taken as the flippers lying flat (the description's 0)")
+    flat = imp.flat_rad
+    if imp.map.get("flippers", "flat_angle_rad") is None:
+        imp.notes.append("flippers: joint angle 0 in the URDF is taken as the flippers lying flat (the "
+                         "description's 0)")
+    else:
+        imp.notes.append(f"flippers: URDF joint angle {g(flat['front'])} rad (front), {g(flat['rear'])} rad (rear) is "
+                         "the flippers lying flat ([flippers] flat_angle_rad), the description's 0: a joint's angle is "
+                         "its flat angle plus the description's (with the sign the joint's axis gives)")
     tip = float(imp.map.get("flippers", "tip_radius_m"))
     full = len(reach) == 4  # every flipper measured
     what = f"links {', '.join(repr(j.child) for js in imp.joints.values() for j in js)}"
@@ -96,7 +144,7 @@ def servos_table(imp: ImportFrame) -> dict:
 
     Raises:
         ValueError: A joint not about the sideways axis, without effort and velocity, or whose range does
-            not contain 0; naming the URDF and the joint.
+            not contain its pair's flat angle; naming the URDF and the joint.
     """
     limits, pair_torques, speeds = [], [], []
     for end, joints in imp.joints.items():
@@ -121,19 +169,21 @@ def servos_table(imp: ImportFrame) -> dict:
                 limits.append(math.radians(MAX_LIMIT_DEG))
                 imp.notes.append(f"servos.limit_deg: joint {j.name!r} is unlimited; the description's widest range")
                 continue
-            lower, upper = float(lim.lower), float(lim.upper)
+            flat = imp.flat_rad[end]  # the range about the flat angle: the description's 0
+            lower, upper = float(lim.lower) - flat, float(lim.upper) - flat
             if axis @ want < 0:  # this joint's positive turns the tip down: mirror its range
                 lower, upper = -upper, -lower
                 imp.notes.append(f"flippers: joint {j.name!r} turns the tip down for a positive angle; its range "
                                  "is mirrored")
             if min(-lower, upper) <= 0:
                 raise ValueError(f"{imp.tree.origin}: joint {j.name!r} ([flippers] {end}) has the range "
-                                 f"{g(lower)}..{g(upper)} rad (tip up positive); allowed: a range about 0, the "
-                                 "flippers lying flat")
+                                 f"{g(lower)}..{g(upper)} rad about its flat angle {g(flat)} rad (tip up positive); "
+                                 "allowed: a range about the flat angle (the flippers lying flat: [flippers] "
+                                 "flat_angle_rad in the map file, 0 where it states none)")
             limits.append(min(-lower, upper))
             if lower != -upper:
-                imp.notes.append(f"servos.limit_deg: joint {j.name!r}'s range {g(lower)}..{g(upper)} rad is not "
-                                 "symmetric; the description's +- range is the part within it")
+                imp.notes.append(f"servos.limit_deg: joint {j.name!r}'s range {g(lower)}..{g(upper)} rad about "
+                                 "its flat angle is not symmetric; the description's +- range is the part within it")
         pair_torques.append(torque)
     limit_deg = math.degrees(min(limits))
     if limit_deg > MAX_LIMIT_DEG:

@@ -102,9 +102,10 @@ class UrdfTree:
         return vertices * scale
 
 
-def _text(path: Path, xacro_args: dict[str, str], packages: PackageDirs, origin: str, map_origin: str) -> bytes:
+def _text(path: Path, xacro_args: dict[str, str], packages: PackageDirs, origin: str, map_origin: str,
+          xacro_env: dict[str, str] | None = None) -> bytes:
     """The URDF's XML: the file, or the xacro file expanded with ``xacro_args`` (``$(find NAME)`` through
-    ``packages``)."""
+    ``packages``, ``$(env NAME)`` and ``$(optenv NAME DEFAULT)`` through ``xacro_env`` alone)."""
     if not path.is_file():
         raise ValueError(f"{origin} cannot be read: no such file; allowed: a .urdf or .xacro file")
     if not path.name.endswith(".xacro"):
@@ -112,25 +113,43 @@ def _text(path: Path, xacro_args: dict[str, str], packages: PackageDirs, origin:
     import xacro
     from xacro import substitution_args
 
+    env = dict(xacro_env or {})
+
     def find(name: str) -> str:
         if name not in packages:
             raise ValueError(f"$(find {name}): [packages] of {map_origin} has no {name!r}; allowed: "
                              f"{', '.join(packages) or 'none given'}")
-        return str(packages[name])
+        return str(packages[name].resolve())  # xacro reads an include relative to the including file
+
+    def getenv(name: str) -> str:
+        if name not in env:
+            raise ValueError(f"$(env {name}): [xacro] env of {map_origin} has no {name!r}; allowed: "
+                             f"{', '.join(env) or 'none given'} (the shell's environment is not read)")
+        return env[name]
+
+    def optenv(name: str, default: str = "") -> str:
+        return env.get(name, default)
 
     # xacro finds packages through ROS 2's ament index, which a robot checked out without ROS lacks: the
-    # map file's [packages] stand in for it (xacro 2.x looks the package up through this one function)
-    ament_find = getattr(substitution_args, "_eval_find", None)
-    if ament_find is not None:  # another xacro keeps its own $(find), and [packages] serve meshes alone
-        substitution_args._eval_find = find
+    # map file's [packages] stand in for it. Its environment is the map's [xacro] env, not the shell's, so
+    # that the import depends on its two files only. xacro 2.x looks each up through these functions (and
+    # $(eval ...) through _eval_dict); another xacro keeps its own, and [packages] then serve meshes alone.
+    stand_ins = {"_eval_find": find, "_eval_env": getenv, "_eval_optenv": optenv}
+    saved = {name: getattr(substitution_args, name) for name in stand_ins if hasattr(substitution_args, name)}
+    eval_dict = getattr(substitution_args, "_eval_dict", {})
+    saved_eval = {key: eval_dict[key] for key in ("find", "env", "optenv") if key in eval_dict}
+    for name in saved:
+        setattr(substitution_args, name, stand_ins[name])
+    eval_dict.update({key: stand_ins[f"_eval_{key}"] for key in saved_eval})
     try:
         doc = xacro.process_file(str(path), mappings=dict(xacro_args))
     except Exception as exc:  # xacro raises XacroException, but also NameError, KeyError... from its eval
         raise ValueError(f"{origin}: xacro cannot expand it: {' '.join(str(exc).split()) or type(exc).__name__}"
                          ) from None
     finally:
-        if ament_find is not None:
-            substitution_args._eval_find = ament_find
+        for name, function in saved.items():
+            setattr(substitution_args, name, function)
+        eval_dict.update(saved_eval)
     return doc.toxml().encode()
 
 
@@ -153,7 +172,7 @@ def _resolver(path: Path, packages: PackageDirs, origin: str, map_origin: str) -
 
 
 def read_urdf(path: Path, xacro_args: dict[str, str] | None = None, packages: PackageDirs | None = None,
-              map_origin: str = "the map file") -> UrdfTree:
+              map_origin: str = "the map file", xacro_env: dict[str, str] | None = None) -> UrdfTree:
     """Parse a URDF or xacro file and pose its links at the zero joint configuration.
 
     Args:
@@ -161,6 +180,7 @@ def read_urdf(path: Path, xacro_args: dict[str, str] | None = None, packages: Pa
         xacro_args: xacro's ``$(arg NAME)`` values.
         packages: The folder of each ``package://NAME`` that its meshes name.
         map_origin: Where ``packages`` came from, for an error about them.
+        xacro_env: The environment variables xacro's ``$(env)`` and ``$(optenv)`` see (no others).
 
     Raises:
         ValueError: An unreadable file, a xacro error, malformed XML, a bad value yourdfpy refuses, or a
@@ -170,7 +190,7 @@ def read_urdf(path: Path, xacro_args: dict[str, str] | None = None, packages: Pa
 
     origin = f"URDF {str(path)!r}"
     packages = dict(packages or {})
-    text = _text(Path(path), xacro_args or {}, packages, origin, map_origin)
+    text = _text(Path(path), xacro_args or {}, packages, origin, map_origin, xacro_env)
     try:
         root_element = ET.fromstring(text)  # yourdfpy recovers from broken XML; a file must be well formed
     except ET.ParseError as exc:
