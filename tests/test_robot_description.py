@@ -201,7 +201,9 @@ def test_every_preset_compiles_rests_at_its_height_and_has_its_documented_dimens
     belt = geoms["track_left_belt"]
     assert local(belt)[2] - model.geom_size[belt][2] == pytest.approx(-desc.tracks.pulley_radius_m, abs=1e-6)
     c = model.body("chassis").id
-    assert model.body_subtreemass[c] == pytest.approx(desc.total_mass_kg + BACKREST_KG, abs=1e-6)
+    # robot_mjcf writes 6 significant digits: an imported mass (the Markhor's chassis, 129.3953 kg) loses up to
+    # half a unit of the 6th digit there, a relative 5e-6
+    assert model.body_subtreemass[c] == pytest.approx(desc.total_mass_kg + BACKREST_KG, rel=5e-6, abs=1e-6)
     assert model.body_mass[model.body("passenger").id] == pytest.approx(desc.passenger.mass_kg, abs=1e-9)
 
 

@@ -22,8 +22,10 @@ from flipper_rl.sim.robot_passenger import PASSENGER_KG, check_passenger_kg
 from flipper_rl.sim.robot_text import differences, to_toml
 
 PRESET_FINGERPRINTS = {"b-free": "a4f66275642b", "b-free-cushion": "a4f66275642b",
-                       "tracked-chair": "b2996f81658f", "tracked-chair-cushion": "b2996f81658f"}
-"""Each preset's fingerprint as recorded before issue 30's changes (they must not move)."""
+                       "tracked-chair": "b2996f81658f", "tracked-chair-cushion": "b2996f81658f",
+                       "markhor": "149f95e9b531"}
+"""Each preset's fingerprint: the first four as recorded before issue 30's changes, the Markhor's as
+imported on 2026-12-24 (docs/robots.md); none must move."""
 runner = CliRunner()
 
 
