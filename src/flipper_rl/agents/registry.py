@@ -17,6 +17,7 @@ ALGORITHMS: dict[str, tuple[str, str, str]] = {
     "td3": ("flipper_rl.agents.algorithms.td3", "TD3Config", "TD3"),
     "sac": ("flipper_rl.agents.algorithms.sac", "SACConfig", "SAC"),
     "sac-lag": ("flipper_rl.agents.algorithms.sac_lag", "SACLagConfig", "SACLag"),
+    "td3-lag": ("flipper_rl.agents.algorithms.td3_lag", "TD3LagConfig", "TD3Lag"),
     "dqn": ("flipper_rl.agents.algorithms.dqn", "DQNConfig", "DQN"),
     "naf": ("flipper_rl.agents.algorithms.naf", "NAFConfig", "NAF"),
     "rsac": ("flipper_rl.agents.algorithms.rsac", "RSACConfig", "RSAC"),

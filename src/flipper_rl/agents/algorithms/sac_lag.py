@@ -1,103 +1,24 @@
-"""SAC with a Lagrange multiplier on the env's safety cost: a constraint, not a fixed weight.
-
-The constrained MDP (Altman 1999): maximise the return subject to E[sum_t c_t] <= ``cost_limit`` per
-episode, where c_t is the env's ``info["cost"]`` (:mod:`flipper_rl.sim.costs`: tipping over, a chassis
-tilted past 45 deg, a seat past 15 deg from level). Its Lagrangian max_pi min_{lambda >= 0}
-E[sum r] - lambda (E[sum c] - limit) is solved as Reward Constrained Policy Optimization does it (Tessler,
-Mankowitz and Mannor 2019): the policy learns on the penalised reward r - lambda c with ordinary
-:class:`~flipper_rl.agents.algorithms.sac.SAC`, and lambda, on a slower timescale, follows the constraint's
-violation after every episode: lambda <- clip(lambda + ``lambda_lr`` (C_episode - ``cost_limit``), 0,
-``lambda_max``). While episodes cost more than the limit the penalty grows; once they keep within it,
-it shrinks back, so the constraint is met without a weight tuned by hand. (OmniSafe's and Safety Gym's
-Lagrangian baselines keep a separate cost critic; penalising the stored reward instead keeps the replay
-and the update SAC's own. The price: a stored transition carries the lambda of the step it was taken at.)
-
-The multiplier, the episodes' running costs and the last episodes' totals are part of the agent's
-state, so a resumed run continues bit for bit. ``train/lambda`` and ``train/episode_cost`` are logged.
-"""
+"""SAC with a Lagrange multiplier on the env's safety cost (:mod:`flipper_rl.agents.lagrange`): the policy
+learns with ordinary :class:`~flipper_rl.agents.algorithms.sac.SAC` on the reward penalised by lambda times
+the step's cost, and lambda follows each episode's cost against ``cost_limit`` (the ``carry-teacher``
+preset)."""
 
 from __future__ import annotations
 
-import dataclasses
-from collections import deque
-from dataclasses import dataclass, field
-from typing import Any
-
-import numpy as np
+from dataclasses import dataclass
 
 from flipper_rl.agents.algorithms.sac import SAC, SACConfig
-from flipper_rl.agents.protocol import Transition
-from flipper_rl.validation import bounds
+from flipper_rl.agents.lagrange import COST_KEY, LagrangeConfig, LagrangianPenalty
 
-COST_KEY = "cost"
-"""The info entry summed into an episode's cost."""
+__all__ = ["COST_KEY", "SACLag", "SACLagConfig"]
 
 
 @dataclass
-class SACLagConfig(SACConfig):
+class SACLagConfig(LagrangeConfig, SACConfig):
     """SAC's settings and the constraint's."""
 
-    cost_limit: float = field(default=1.0, metadata=bounds(ge=0, le=1e6))
-    """The most an episode may cost on average (a sum of per-step costs, each 0-3)."""
-    lambda_lr: float = field(default=0.05, metadata=bounds(gt=0, le=1e3))
-    """Step of lambda per unit of an episode's cost over the limit."""
-    lambda_init: float = field(default=0.0, metadata=bounds(ge=0, le=1e6))
-    """lambda at the start."""
-    lambda_max: float = field(default=100.0, metadata=bounds(gt=0, le=1e6))
-    """The largest lambda: a bound on the penalty (a tip-over already costs the paper's 1000)."""
 
-
-class _Multiplier:
-    """lambda and the cost of each env's episode in progress (checkpointed as the agent's state)."""
-
-    def __init__(self, value: float, window: int = 20) -> None:
-        self.value = float(value)
-        self.running: dict[int, float] = {}
-        self.recent: deque[float] = deque(maxlen=window)
-
-    def state_dict(self) -> dict[str, Any]:
-        return {"value": self.value, "running": dict(self.running), "recent": list(self.recent)}
-
-    def load_state_dict(self, state: dict[str, Any]) -> None:
-        self.value = float(state["value"])
-        self.running = {int(k): float(v) for k, v in state["running"].items()}
-        self.recent.clear()
-        self.recent.extend(float(c) for c in state["recent"])
-
-
-class SACLag(SAC):
+class SACLag(LagrangianPenalty, SAC):
     """SAC on the reward penalised by lambda times the step's cost, lambda updated per episode."""
 
     SAVED = (*SAC.SAVED, "lagrange")
-
-    def build(self) -> None:
-        super().build()
-        self.lagrange = _Multiplier(self.cfg.lambda_init)
-
-    @property
-    def lagrange_multiplier(self) -> float:
-        """The current lambda."""
-        return self.lagrange.value
-
-    def observe(self, t: Transition) -> None:
-        cost = float(t.info.get(COST_KEY, 0.0))
-        if not np.isfinite(cost) or cost < 0:
-            raise ValueError(f"info[{COST_KEY!r}]={cost!r}; allowed: a finite cost >= 0 (the env's safety cost)")
-        m, c = self.lagrange, self.cfg
-        if t.first:
-            m.running.pop(t.env_index, None)
-        super().observe(dataclasses.replace(t, reward=float(t.reward) - m.value * cost))
-        total = m.running.get(t.env_index, 0.0) + cost
-        if t.done:
-            m.running.pop(t.env_index, None)
-            m.recent.append(total)
-            m.value = float(np.clip(m.value + c.lambda_lr * (total - c.cost_limit), 0.0, c.lambda_max))
-        else:
-            m.running[t.env_index] = total
-
-    def update(self) -> dict[str, float]:
-        metrics = super().update()
-        if metrics and self.lagrange.recent:
-            metrics = {**metrics, "lambda": self.lagrange.value,
-                       "episode_cost": float(np.mean(self.lagrange.recent))}
-        return metrics
