@@ -75,7 +75,8 @@ def test_presets():
     assert set(PRESETS) == {"paper", "fast", "climb", "scratch", "scratch-fast", "climb-multi", "climb-passenger",
                             "climb-comfort", "finetune", "finetune-qf", "finetune-comfort", "finetune-comfort-speed",
                             "recurrent", "teacher-student", "teacher-student-multi",
-                            "teacher-student-multi-kinds", "carry-teacher", "carry-teacher-all", "carry-student"}
+                            "teacher-student-multi-kinds", "carry-teacher", "carry-teacher-all", "carry-student",
+                            "carry-finetune"}
     assert make_config() == fast  # no preset and no algo: fast
     assert make_config(algo="ddpg").agent.actor_lr == 1e-4
 

@@ -168,6 +168,21 @@ PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
         expert="docs/guard/carry-teacher-s0/best-500k.pt", total_steps=None, eval_every=None, checkpoint_every=None,
         checkpoint_every_s=300, eval_episodes=5, eval_seed=10_000_000, torch_threads=1, iterations=10,
         episodes_per_iteration=24, standard_fraction=0.0, capacity=400_000)),
+    # The camera student fine-tuned by RL under its teacher's constraint: TD3+BC with a Lagrange multiplier on the
+    # safety cost (`td3-lag`), the asymmetric critic on the privileged state, every lever, the comfort reward,
+    # the training half of `full`; lambda starts where the teacher's sat (its cap, 10). From the 2 px student
+    # (seed 1, committed in docs/guard/students/carry-student-aug_s1/; run from the repository root); docs/carry.md.
+    "carry-finetune": ("td3-lag", dict(
+        env_id="flipper_rl/PassengerChair-v0",
+        env_kwargs={"terrain": "carry-train", "randomization": "full:train", "privileged": True,
+                    "physics_dt_s": 0.0025},
+        eval_env_kwargs=_CARRY_TEACHER["eval_env_kwargs"],
+        init_policy="docs/guard/students/carry-student-aug_s1/student.pt", reward="comfort", bc_alpha=0.2,
+        actor_lr=1e-5, actor_delay_updates=5000, asymmetric_critic=True, critic_depth=False, vector_dim=32,
+        hidden=(256, 256), exploration_std=0.05, random_warmup=False, batch_size=128, buffer_size=200_000,
+        learning_starts=2000, n_step=3, updates_per_step=0.5, cost_limit=1.0, lambda_lr=0.01, lambda_init=10.0,
+        lambda_max=10.0, total_steps=100_000, eval_every=20_000, eval_episodes=10, eval_seed=10_000_000,
+        checkpoint_every=None, checkpoint_every_s=300, log_every=1000, num_envs=1, torch_threads=1)),
     "scratch": ("sac", _SCRATCH),
     # `scratch` with 3-step returns, one env and a 20k-step budget (docs/results.md).
     "scratch-fast": ("sac", dict(_SCRATCH, n_step=3, num_envs=1, total_steps=20_000)),
