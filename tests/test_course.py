@@ -22,8 +22,10 @@ from flipper_rl.envs.observation import flip_direction
 from flipper_rl.sim.privileged import PRIVILEGED_FIELDS
 from flipper_rl.sim.robot import CHASSIS_HEIGHT_M, TRACK_HALF_LENGTH_M
 from flipper_rl.sim.scene import build_model
+from flipper_rl.sim.terrain.angled import AngledStairSpec
 from flipper_rl.sim.terrain.base import Feature, TerrainSpec
 from flipper_rl.sim.terrain.catalogue import (
+    ALL_KINDS,
     CURB_FRICTION,
     KINDS,
     MIXTURES,
@@ -37,6 +39,7 @@ from flipper_rl.sim.terrain.catalogue import (
     with_overrides,
 )
 from flipper_rl.sim.terrain.course import CourseSpec
+from flipper_rl.sim.terrain.one_side import OneSideCourse
 from flipper_rl.sim.terrain.sections import Flat, Flight, Ramp, curb
 from flipper_rl.sim.terrain.stairs import StairSpec
 
@@ -199,7 +202,7 @@ def test_every_random_terrain_is_valid_and_seeded(seed, name):
     entry = TERRAINS[name]
     a, b = entry.sample(np.random.default_rng(seed)), entry.sample(np.random.default_rng(seed))
     assert a == b
-    assert a.kind in KINDS and a.goal_x > 0 and a.friction > 0
+    assert a.kind in ALL_KINDS and a.goal_x > 0 and a.friction > 0
     assert a.kind in (MIXTURES[entry.kind][1] if entry.kind in MIXTURES else (entry.kind,))
     xml = a.mjcf()
     assert xml.count('name="goal"') == 1
@@ -224,8 +227,10 @@ def test_both_terrain_types_and_every_kind_of_the_catalogue_are_terrain_specs():
             assert spec.floor_height(spec.goal_x) == pytest.approx(spec.goal_height_m)
             assert isinstance(spec.mjcf(), str) and isinstance(spec.friction, float)
             drawn.setdefault(spec.kind, set()).add(type(spec))
-    assert set(drawn) == set(KINDS)
-    assert drawn.pop("stairs-up") == {StairSpec} and all(types == {CourseSpec} for types in drawn.values())
+    assert set(drawn) == set(ALL_KINDS) and set(KINDS) < set(ALL_KINDS)
+    assert drawn.pop("stairs-up") == {StairSpec} and drawn.pop("stairs-yaw") == {AngledStairSpec}
+    assert drawn.pop("side-step") == {OneSideCourse}
+    assert all(types == {CourseSpec} for types in drawn.values())
 
 
 # --- episodes -----------------------------------------------------------------------------------

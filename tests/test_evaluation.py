@@ -156,7 +156,8 @@ def test_summarize_by_hand():
                              "mean_episode_steps", "min_stability_margin_deg", "min_sustained_margin_deg",
                              "max_tilt_deg",
                              "mean_comfort_av_mps2", "mean_comfort_vdv_z_mps175", "max_comfort_crest_factor",
-                             "mean_peak_jerk_mps3", "max_seat_pitch_deg", "max_seat_pitch_rate_deg_s"]
+                             "mean_peak_jerk_mps3", "max_seat_pitch_deg", "max_seat_pitch_rate_deg_s",
+                             "roll_over_rate", "pitch_over_rate"]  # added last: the earlier keys stay put
     for r, margin, av, pitch in zip(results, (12.0, -3.0, None, 7.5), (0.5, None, 1.5, 1.0),
                                     (3.0, 9.0, None, 4.0), strict=True):
         r.min_stability_margin_deg, r.comfort_av_mps2, r.peak_seat_pitch_deg = margin, av, pitch
@@ -168,7 +169,8 @@ def test_summarize_by_hand():
         "min_stability_margin_deg": -3.0, "min_sustained_margin_deg": None,  # the smallest, skipping Nones
         "max_tilt_deg": None,
         "mean_comfort_av_mps2": 1.0, "mean_comfort_vdv_z_mps175": None, "max_comfort_crest_factor": None,
-        "mean_peak_jerk_mps3": None, "max_seat_pitch_deg": 9.0, "max_seat_pitch_rate_deg_s": None})
+        "mean_peak_jerk_mps3": None, "max_seat_pitch_deg": 9.0, "max_seat_pitch_rate_deg_s": None,
+        "roll_over_rate": None, "pitch_over_rate": None})  # no terrain: not the stairs env
 
 
 def test_summarize_leaves_what_the_env_does_not_report_as_none():
@@ -179,7 +181,8 @@ def test_summarize_leaves_what_the_env_does_not_report_as_none():
                        "mean_episode_steps": 20.0, "min_stability_margin_deg": None,
                        "min_sustained_margin_deg": None, "max_tilt_deg": None, "mean_comfort_av_mps2": None,
                        "mean_comfort_vdv_z_mps175": None, "max_comfort_crest_factor": None,
-                       "mean_peak_jerk_mps3": None, "max_seat_pitch_deg": None, "max_seat_pitch_rate_deg_s": None}
+                       "mean_peak_jerk_mps3": None, "max_seat_pitch_deg": None, "max_seat_pitch_rate_deg_s": None,
+                       "roll_over_rate": None, "pitch_over_rate": None}
     assert all(type(v) in (int, float, type(None)) for v in summary.values())  # plain JSON types
     with pytest.raises(ValueError, match="at least one episode"):
         summarize([])

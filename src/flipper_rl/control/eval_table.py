@@ -17,6 +17,8 @@ def format_table(summary: dict, title: str, physics_dt_s: float | None = None) -
         ("episodes", summary["episodes"], "{}"),
         ("success rate", summary.get("success_rate"), "{:.2f}"),
         ("flip rate", summary.get("flip_rate"), "{:.2f}"),
+        ("  roll-over rate (roll took it over)", summary.get("roll_over_rate"), "{:.2f}"),
+        ("  pitch-over rate (pitch took it over)", summary.get("pitch_over_rate"), "{:.2f}"),
         ("physics failure rate (diverged, not flips)", summary.get("physics_failure_rate") or None, "{:.2f}"),
         ("mean return", summary["mean_return"], "{:.1f}"),
         ("mean climbed fraction", summary.get("mean_climbed_fraction"), "{:.2f}"),

@@ -55,6 +55,8 @@ class EpisodeResult:
         friction: Friction of the terrain (stairs env only).
         terrain_kind: ``stairs-up``, ``stairs-down``, ``curb``, ``ramp`` or ``mixed`` (stairs env only).
         flip_direction: ``back``, ``nose`` or ``side`` when it flipped (stairs env only).
+        flip_axis: ``roll`` or ``pitch`` when it flipped: the angle that took the chassis past the
+            flip limit (:func:`~flipper_rl.envs.observation.flip_axis`; stairs env only).
         min_stability_margin_deg: Smallest tip-over margin over the episode's steps (force-angle
             measure, :mod:`flipper_rl.sim.stability`; stairs env only).
         min_sustained_margin_deg: Smallest margin held for a second (``SUSTAIN_STEPS`` steps) over the
@@ -96,6 +98,7 @@ class EpisodeResult:
     peak_seat_pitch_rate_deg_s: float | None = None
     max_tilt_deg: float | None = None
     physics_failure: bool | None = None
+    flip_axis: str | None = None
 
 
 def _wrapped_in(env: gym.Env, cls: type) -> bool:
@@ -170,6 +173,7 @@ def run_episode(env: gym.Env, controller, seed: int, options: dict | None = None
     if terrain is not None:
         result.friction, result.terrain_kind = terrain.friction, terrain.kind
         result.flip_direction = info.get("flip_direction")
+        result.flip_axis = info.get("flip_axis")
         if hasattr(terrain, "rise_m"):  # a flight up (StairSpec)
             result.rise_m, result.tread_m, result.num_steps = terrain.rise_m, terrain.tread_m, terrain.num_steps
     return result
@@ -190,10 +194,19 @@ def _max(values: list) -> float | None:
     return float(np.max(values)) if values else None
 
 
+def _flip_over(result: EpisodeResult, axis: str) -> float | None:
+    """1.0 if the episode flipped over ``axis`` (``roll`` / ``pitch``), 0.0 if not, None off the stairs env."""
+    if result.flipped is None or result.terrain_kind is None:
+        return None
+    return float(bool(result.flipped) and result.flip_axis == axis)
+
+
 def summarize(results: list[EpisodeResult]) -> dict:
     """Aggregate metrics over episodes (the JSON that ``flipper-rl eval --json`` prints).
 
-    Rates and means the env gives no data for are None.
+    Rates and means the env gives no data for are None. ``roll_over_rate`` and ``pitch_over_rate`` split
+    ``flip_rate`` by the angle that took the chassis over (:attr:`EpisodeResult.flip_axis`); they come
+    last, so that every earlier key stays where it was.
     """
     if not results:
         raise ValueError("summarize needs at least one episode result")
@@ -217,6 +230,8 @@ def summarize(results: list[EpisodeResult]) -> dict:
         "mean_peak_jerk_mps3": _mean([r.peak_jerk_mps3 for r in results]),
         "max_seat_pitch_deg": _max([r.peak_seat_pitch_deg for r in results]),
         "max_seat_pitch_rate_deg_s": _max([r.peak_seat_pitch_rate_deg_s for r in results]),
+        "roll_over_rate": _mean([_flip_over(r, "roll") for r in results]),
+        "pitch_over_rate": _mean([_flip_over(r, "pitch") for r in results]),
     }
 
 

@@ -153,7 +153,10 @@ class FlipperStairsEnv(gym.Env):
         # stream (and every episode) is what it was before randomisation existed.
         self.perturbation = self.chair.start(self.data, rng, self._chunks, self.physics_dt_s, self.n_substeps,
                                              self.belt_speed_mps)
-        self.robot.place(*start, z_m=spec.start_height_m, chassis_height_m=self.robot_description.chassis_height_m)
+        # The terrain's start pose (0 but on a flight met at an angle), jittered as any start is.
+        x_m, y_m, yaw_rad = start[0], start[1] + spec.start_y_m, start[2] + spec.start_yaw_rad
+        self.robot.place(x_m, y_m, yaw_rad, z_m=spec.start_height_m,
+                         chassis_height_m=self.robot_description.chassis_height_m)
         self.robot.set_belt_speed(0.0)
         # Let the suspension-free robot settle onto the floor before the belts start.
         self.chair.level_seat()

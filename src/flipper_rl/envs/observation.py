@@ -88,6 +88,20 @@ def flip_direction(rotation: np.ndarray) -> str:
     return "back" if up[0] < 0 else "nose"
 
 
+def flip_axis(rotation: np.ndarray) -> str:
+    """Which angle took the chassis over: ``"roll"`` or ``"pitch"``, whatever its heading.
+
+    Pitch is the elevation of the chassis' forward axis (column 0 of ``rotation``), roll that of its
+    lateral axis (column 1); the tilt the flip test reads is the angle of the up axis from the vertical,
+    and since the three axes' vertical components make a unit vector, sin(tilt) >= each elevation's
+    sine: the tilt passes the flip limit no later than either angle does. An episode ends the first step
+    it passes, so no earlier step had roll or pitch past the limit; at that step the angle that passed it
+    (or, where the tilt passed it by both together, the larger) names the flip. Unlike
+    :func:`flip_direction` (world axes: a heading at 45 deg blurs it) it follows the robot's own axes.
+    """
+    return "roll" if abs(rotation[2, 1]) > abs(rotation[2, 0]) else "pitch"
+
+
 def step_info(robot: RobotHandles, terrain: StairSpec | CourseSpec, start_z_m: float, sq_gyro: np.ndarray,
               terms: dict[str, float], progress_m: float, time_s: float, tilt_rad: float | None = None
               ) -> dict[str, Any]:
@@ -117,6 +131,7 @@ def step_info(robot: RobotHandles, terrain: StairSpec | CourseSpec, start_z_m: f
         sq_gyro=float(sq_gyro.sum()), time_s=time_s,
         flipped=terms["flip"] != 0.0, goal_reached=terms["goal"] != 0.0,
         flip_direction=flip_direction(robot.rotation) if terms["flip"] != 0.0 else None,
+        flip_axis=flip_axis(robot.rotation) if terms["flip"] != 0.0 else None,
         stairs=terrain, terrain=terrain, terrain_kind=terrain.kind,
     )
     return info

@@ -1,10 +1,14 @@
 """What every terrain shares: the limits on its geometry, its obstacles, its splits and its interface.
 
 A terrain is any object that satisfies :class:`TerrainSpec`: today a flight of stairs
-(:class:`~flipper_rl.sim.terrain.stairs.StairSpec`) or a course of sections
-(:class:`~flipper_rl.sim.terrain.course.CourseSpec`). The env, the scene, the privileged state and
+(:class:`~flipper_rl.sim.terrain.stairs.StairSpec`, also approached at an angle:
+:class:`~flipper_rl.sim.terrain.angled.AngledStairSpec`) or a course of sections
+(:class:`~flipper_rl.sim.terrain.course.CourseSpec`, also raised under one track only:
+:class:`~flipper_rl.sim.terrain.one_side.OneSideCourse`). The env, the scene, the privileged state and
 the scripted controller read a terrain only through that interface. Course coordinates: the robot
-starts at x = 0 facing +x, the terrain is centred on y = 0 and its lowest surface is the floor z = 0.
+starts at x = 0 facing +x (offset by the terrain's ``start_y_m`` and turned by its ``start_yaw_rad``,
+both 0 but on an angled flight), the terrain is centred on y = 0 and its lowest surface is the floor z = 0.
+Every x of the interface is a course x, whatever the robot's heading.
 """
 
 from __future__ import annotations
@@ -40,6 +44,12 @@ def checker_cell(value: float, lo_hi: tuple[float, float]) -> int:
     """Which quarter (0-3) of the range ``lo_hi`` holds ``value``: one axis of a split's checkerboard."""
     lo, hi = lo_hi
     return min(int((value - lo) / (hi - lo) * 4), 3)
+
+
+def in_split(split: str, *cells: int) -> bool:
+    """Whether a draw whose parameters fall in ``cells`` (:func:`checker_cell` of each) belongs to ``split``:
+    every draw for ``"all"``, one colour of the checkerboard for ``"train"``, the other for ``"heldout"``."""
+    return split == "all" or (sum(cells) % 2) == (1 if split == "train" else 0)
 
 
 @dataclass(frozen=True)
@@ -86,6 +96,15 @@ class TerrainSpec(Protocol):
     @property
     def start_height_m(self) -> float:
         """Height of the surface the robot starts on (m)."""
+
+    @property
+    def start_y_m(self) -> float:
+        """Sideways offset of the robot's start from y = 0 (m); 0 on every terrain but an angled flight."""
+
+    @property
+    def start_yaw_rad(self) -> float:
+        """Heading of the robot's start from +x (rad, counter-clockwise); 0 on every terrain but an angled
+        flight, where it is the angle at which the robot meets the risers."""
 
     @property
     def goal_x(self) -> float:

@@ -2,8 +2,9 @@
 
 Kinds: ``stairs-up`` (:mod:`flipper_rl.sim.terrain.stairs`, the paper's task), ``stairs-down``, ``curb``,
 ``ramp`` and ``mixed`` courses (:mod:`flipper_rl.sim.terrain.course`), and ``multi`` (each episode one of the
-other kinds' random terrains, for training one controller on all of them). ``flipper-rl terrains``
-lists them.
+other kinds' random terrains, for training one controller on all of them); ground that differs left and
+right: ``stairs-yaw`` (a flight met at an angle, :mod:`flipper_rl.sim.terrain.angled`) and ``side-step`` (a
+step under one track, :mod:`flipper_rl.sim.terrain.one_side`). ``flipper-rl terrains`` lists them.
 
 Splits: each random kind draws its parameters from a checkerboard of cells over its ranges (as
 :class:`~flipper_rl.sim.terrain.stairs.StairDistribution` does for the ascent); ``train`` keeps one colour
@@ -16,12 +17,15 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 
-from flipper_rl.sim.terrain.base import LIMITS, checker_cell
+from flipper_rl.sim.terrain.angled import ANGLED_TERRAINS
+from flipper_rl.sim.terrain.base import LIMITS, checker_cell, in_split
 from flipper_rl.sim.terrain.course import CourseSpec
+from flipper_rl.sim.terrain.entries import TerrainEntry, random_entries
+from flipper_rl.sim.terrain.one_side import ONE_SIDE_TERRAINS
 from flipper_rl.sim.terrain.sections import CURB_LIMITS_M, Flat, Flight, Ramp, curb
 from flipper_rl.sim.terrain.stairs import PRESETS, StairDistribution, StairSpec
 
@@ -42,11 +46,6 @@ MIXED_LANDING_M = (1.0, 2.0)
 """Flat between the obstacles of a random mixed course."""
 
 
-def _in_split(split: str, *cells: int) -> bool:
-    """Whether a draw whose parameters fall in ``cells`` belongs to ``split`` (checkerboard colour)."""
-    return split == "all" or (sum(cells) % 2) == (1 if split == "train" else 0)
-
-
 def _stair_flight(rng: np.random.Generator, split: str, steps: tuple[int, int] | None = None) -> StairSpec:
     dist = StairDistribution(split=split) if steps is None else StairDistribution(split=split, num_steps=steps)
     return dist.sample(rng)
@@ -62,7 +61,7 @@ def _curb_draw(rng: np.random.Generator, split: str) -> tuple[float, bool, float
         height = float(rng.uniform(*CURB_LIMITS_M))
         friction = float(rng.uniform(*CURB_FRICTION))
         down = bool(rng.random() < 0.5)
-        if _in_split(split, checker_cell(height, CURB_LIMITS_M), checker_cell(friction, CURB_FRICTION)):
+        if in_split(split, checker_cell(height, CURB_LIMITS_M), checker_cell(friction, CURB_FRICTION)):
             return height, down, friction
 
 
@@ -71,7 +70,7 @@ def _ramp_draw(rng: np.random.Generator, split: str) -> tuple[Ramp, float]:
         slope = float(rng.uniform(*RAMP_SLOPE_DEG))
         ratio = float(rng.uniform(*RAMP_FRICTION_RATIO))
         ramp = Ramp(slope, float(rng.uniform(*RAMP_LENGTH_M)), down=bool(rng.random() < 0.5))
-        if _in_split(split, checker_cell(slope, RAMP_SLOPE_DEG), checker_cell(ratio, RAMP_FRICTION_RATIO)):
+        if in_split(split, checker_cell(slope, RAMP_SLOPE_DEG), checker_cell(ratio, RAMP_FRICTION_RATIO)):
             friction = float(np.clip(ratio * math.tan(math.radians(slope)), *LIMITS["friction"]))
             return ramp, friction
 
@@ -129,6 +128,12 @@ _RANDOM_KINDS: dict[str, Callable[[np.random.Generator, str], StairSpec | Course
 """Each terrain kind and its random draw ``draw(rng, split)``: the one list of the kinds."""
 KINDS = tuple(_RANDOM_KINDS)
 """Terrain kinds (``multi`` mixes them per episode)."""
+ASYMMETRIC_KINDS = ("stairs-yaw", "side-step")
+"""Kinds whose ground differs left and right (:mod:`~flipper_rl.sim.terrain.angled`,
+:mod:`~flipper_rl.sim.terrain.one_side`); ``multi`` and ``mixed`` leave them out, so that what they draw
+(and every figure on them) is what it was before these kinds existed."""
+ALL_KINDS = KINDS + ASYMMETRIC_KINDS
+"""Every terrain kind a named terrain may have."""
 _OBSTACLE_KINDS = tuple(kind for kind in KINDS if kind != "mixed")
 """The kinds a random mixed course strings together (every kind but itself)."""
 
@@ -170,49 +175,9 @@ MIXED_PRESET = CourseSpec(
     friction=0.65, kind="mixed")
 
 
-@dataclass(frozen=True)
-class TerrainEntry:
-    """One named terrain.
-
-    Attributes:
-        kind: One of ``KINDS`` or a mixture of :data:`MIXTURES`.
-        description: One line for ``flipper-rl terrains``.
-        spec: The fixed terrain of a preset (None for a random one).
-        draw: ``draw(rng, split)`` for a random one (None for a preset).
-        split: ``"all"`` / ``"train"`` / ``"heldout"`` for a random one, None for a preset.
-    """
-
-    kind: str
-    description: str
-    spec: StairSpec | CourseSpec | None = None
-    draw: Callable | None = None
-    split: str | None = None
-
-    @property
-    def random(self) -> bool:
-        return self.draw is not None
-
-    def sample(self, rng: np.random.Generator, distribution: StairDistribution | None = None):
-        """The terrain of one episode (every draw from ``rng``)."""
-        if self.spec is not None:
-            return self.spec
-        if distribution is not None:  # a user's stairs distribution (stairs-up kinds only)
-            return distribution.sample(rng)
-        return self.draw(rng, self.split)
-
-    def to_json(self) -> dict:
-        return {"kind": self.kind, "random": self.random, "split": self.split, "description": self.description}
-
-
 def _randoms(prefix: str, kind: str, what: str) -> dict[str, TerrainEntry]:
     """The random terrains of ``kind`` (one of ``KINDS`` or a mixture), one per split."""
-    draw = MIXTURES[kind][0] if kind in MIXTURES else _RANDOM_KINDS[kind]
-    return {
-        f"{prefix}random": TerrainEntry(kind, f"random {what} (every split)", draw=draw, split="all"),
-        f"{prefix}train": TerrainEntry(kind, f"random {what}, training half of the split", draw=draw, split="train"),
-        f"{prefix}heldout": TerrainEntry(kind, f"random {what}, held-out half (never trained on)", draw=draw,
-                                         split="heldout"),
-    }
+    return random_entries(prefix, kind, what, MIXTURES[kind][0] if kind in MIXTURES else _RANDOM_KINDS[kind])
 
 
 TERRAINS: dict[str, TerrainEntry] = {
@@ -238,6 +203,7 @@ TERRAINS: dict[str, TerrainEntry] = {
     **_randoms("multi-", "multi", "terrain of a random kind per episode"),
     **_randoms("flights-", "flights", "flights up or down (even odds, the ascent's ranges)"),
     **_randoms("carry-", "carry", "flights up, flights down or mixed courses (a third each)"),
+    **ANGLED_TERRAINS, **ONE_SIDE_TERRAINS,
 }
 """Every terrain name the env's ``terrain`` argument and ``--terrain`` accept."""
 

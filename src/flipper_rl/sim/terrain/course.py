@@ -60,6 +60,10 @@ class CourseSpec:
     friction: float = 0.65
     kind: str = "course"
 
+    # A course is met head on (the TerrainSpec's start pose).
+    start_y_m = 0.0
+    start_yaw_rad = 0.0
+
     def __post_init__(self) -> None:
         sections = self.sections
         if not isinstance(sections, (tuple, list)) or not 2 <= len(sections) <= MAX_SECTIONS:
@@ -174,9 +178,16 @@ class CourseSpec:
         ``NOSING_RADIUS_M``, geom group 2, which the depth rays skip): against a sharp box edge
         the belt's surface velocity turns partly into a push along the contact normal.
         """
+        return self._mjcf(-self.width_m / 2, self.width_m / 2)
+
+    def _mjcf(self, y_lo_m: float, y_hi_m: float) -> str:
+        """:meth:`mjcf` with the raised pieces spanning ``y_lo_m``..``y_hi_m`` only (the floor plane and
+        the goal site span everything): a course under one track is the same profile over half the width."""
         pieces, _ = self._shape
         fr = f"{self.friction:.4f} 0.005 0.0001"
-        hw = self.width_m / 2
+        hw = (y_hi_m - y_lo_m) / 2
+        yc_m = (y_lo_m + y_hi_m) / 2
+        yc = f"{yc_m:.5f}" if yc_m else "0"  # "0" on a full-width course: its MJCF text as it always was
         r = NOSING_RADIUS_M
         lines = [f'<geom name="floor" type="plane" size="0 0 0.05" material="floor" friction="{fr}" '
                  'class="terrain"/>']
@@ -198,16 +209,16 @@ class CourseSpec:
                 hi_edge = roundable and (after is None or after.z0 < h - 1e-9)
                 x0 = p.x0 + (r if lo_edge else 0.0)
                 x1 = p.x1 - (r if hi_edge else 0.0)
-                lines.append(f'<geom name="level_{i}" type="box" pos="{(x0 + x1) / 2:.5f} 0 {h / 2:.5f}" '
+                lines.append(f'<geom name="level_{i}" type="box" pos="{(x0 + x1) / 2:.5f} {yc} {h / 2:.5f}" '
                              f'size="{(x1 - x0) / 2:.5f} {hw:.5f} {h / 2:.5f}" {common}/>')
                 for edge, xe, xc in ((lo_edge, p.x0, p.x0 + r), (hi_edge, p.x1, p.x1 - r)):
                     if not edge:
                         continue
                     xm = (xe + xc) / 2
-                    lines.append(f'<geom name="edge_{i}_{xe:.3f}" type="box" pos="{xm:.5f} 0 {(h - r) / 2:.5f}" '
+                    lines.append(f'<geom name="edge_{i}_{xe:.3f}" type="box" pos="{xm:.5f} {yc} {(h - r) / 2:.5f}" '
                                  f'size="{r / 2:.5f} {hw:.5f} {(h - r) / 2:.5f}" group="2" {common}/>')
                     lines.append(f'<geom name="nosing_{i}_{xe:.3f}" type="cylinder" size="{r}" '
-                                 f'fromto="{xc:.5f} {-hw:.5f} {h - r:.5f} {xc:.5f} {hw:.5f} {h - r:.5f}" '
+                                 f'fromto="{xc:.5f} {y_lo_m:.5f} {h - r:.5f} {xc:.5f} {y_hi_m:.5f} {h - r:.5f}" '
                                  f'group="2" {common}/>')
             else:
                 # A slab whose top face runs from (x0, z0) to (x1, z1).
@@ -219,10 +230,10 @@ class CourseSpec:
                 t = max(p.z0, p.z1) / nz + RAMP_THICKNESS_M
                 cx = (p.x0 + p.x1) / 2 - nx * t / 2
                 cz = (p.z0 + p.z1) / 2 - nz * t / 2
-                lines.append(f'<geom name="ramp_{i}" type="box" pos="{cx:.5f} 0 {cz:.5f}" '
+                lines.append(f'<geom name="ramp_{i}" type="box" pos="{cx:.5f} {yc} {cz:.5f}" '
                              f'axisangle="0 1 0 {-math.degrees(angle):.5f}" '
                              f'size="{length / 2 + 0.002:.5f} {hw:.5f} {t / 2:.5f}" {common}/>')
         gx, gz = self.goal_x, self.goal_height_m
         lines.append(f'<site name="goal" pos="{gx:.5f} 0 {gz + 0.005:.5f}" type="box" '
-                     f'size="0.02 {hw:.5f} 0.005" rgba="0.1 0.9 0.2 0.8"/>')
+                     f'size="0.02 {self.width_m / 2:.5f} 0.005" rgba="0.1 0.9 0.2 0.8"/>')
         return "\n    ".join(lines)

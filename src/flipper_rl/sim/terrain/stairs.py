@@ -102,6 +102,8 @@ class StairSpec:
     # --- the rest of flipper_rl.sim.terrain.base.TerrainSpec -----------------------------------
     kind = "stairs-up"
     start_height_m = 0.0
+    start_y_m = 0.0
+    start_yaw_rad = 0.0
 
     @property
     def goal_height_m(self) -> float:
