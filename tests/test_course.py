@@ -41,6 +41,7 @@ from flipper_rl.sim.terrain.catalogue import (
 from flipper_rl.sim.terrain.course import CourseSpec
 from flipper_rl.sim.terrain.one_side import OneSideCourse
 from flipper_rl.sim.terrain.sections import Flat, Flight, Ramp, curb
+from flipper_rl.sim.terrain.side_slope import SideSlopeSpec
 from flipper_rl.sim.terrain.stairs import StairSpec
 
 PRESET_NAMES = [name for name, e in TERRAINS.items() if not e.random]
@@ -224,12 +225,14 @@ def test_both_terrain_types_and_every_kind_of_the_catalogue_are_terrain_specs():
             assert isinstance(spec, TerrainSpec), entry
             assert spec.features() and all(isinstance(f, Feature) for f in spec.features())
             assert spec.floor_height(0.0) == pytest.approx(spec.start_height_m)
-            assert spec.floor_height(spec.goal_x) == pytest.approx(spec.goal_height_m)
+            # the goal's height is the lowest surface under the goal line (on a profile: the same all across)
+            across = np.linspace(-spec.width_m / 2, spec.width_m / 2, 9)
+            assert min(spec.floor_height(spec.goal_x, y) for y in across) == pytest.approx(spec.goal_height_m)
             assert isinstance(spec.mjcf(), str) and isinstance(spec.friction, float)
             drawn.setdefault(spec.kind, set()).add(type(spec))
     assert set(drawn) == set(ALL_KINDS) and set(KINDS) < set(ALL_KINDS)
     assert drawn.pop("stairs-up") == {StairSpec} and drawn.pop("stairs-yaw") == {AngledStairSpec}
-    assert drawn.pop("side-step") == {OneSideCourse}
+    assert drawn.pop("side-step") == {OneSideCourse} and drawn.pop("side-slope") == {SideSlopeSpec}
     assert all(types == {CourseSpec} for types in drawn.values())
 
 

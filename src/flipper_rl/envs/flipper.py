@@ -153,10 +153,13 @@ class FlipperStairsEnv(gym.Env):
         # stream (and every episode) is what it was before randomisation existed.
         self.perturbation = self.chair.start(self.data, rng, self._chunks, self.physics_dt_s, self.n_substeps,
                                              self.belt_speed_mps)
-        # The terrain's start pose (0 but on a flight met at an angle), jittered as any start is.
+        # The terrain's start pose (0 but on a flight met at an angle and a side slope), jittered as any
+        # start is; on a side slope the sideways jitter moves the start up or down the slope.
         x_m, y_m, yaw_rad = start[0], start[1] + spec.start_y_m, start[2] + spec.start_yaw_rad
-        self.robot.place(x_m, y_m, yaw_rad, z_m=spec.start_height_m,
-                         chassis_height_m=self.robot_description.chassis_height_m)
+        roll_rad = spec.start_roll_rad
+        z_m = spec.start_height_m if roll_rad == 0.0 else spec.start_height_m + start[1] * np.tan(roll_rad)
+        self.robot.place(x_m, y_m, yaw_rad, z_m=z_m, chassis_height_m=self.robot_description.chassis_height_m,
+                         roll_rad=roll_rad)
         self.robot.set_belt_speed(0.0)
         # Let the suspension-free robot settle onto the floor before the belts start.
         self.chair.level_seat()

@@ -38,6 +38,7 @@ from flipper_rl.sim.robot_description import RobotDescription, load_robot
 from flipper_rl.sim.terrain.base import LIMITS
 from flipper_rl.sim.terrain.catalogue import TERRAINS
 from flipper_rl.sim.terrain.course import CourseSpec
+from flipper_rl.sim.terrain.side_slope import SideSlopeSpec
 from flipper_rl.sim.terrain.stairs import StairDistribution, StairSpec
 from flipper_rl.validation import check_instance, check_number, check_typed, show
 
@@ -45,7 +46,7 @@ RANDOM_TERRAINS = {name: e.split for name, e in TERRAINS.items() if e.random and
 """Terrain names that draw a flight up per episode, and the distribution split each draws from."""
 TERRAIN_NAMES = tuple(TERRAINS)
 """Every accepted ``terrain`` name (:data:`flipper_rl.sim.terrain.catalogue.TERRAINS`)."""
-TERRAIN_TYPES = (StairSpec, CourseSpec)
+TERRAIN_TYPES = (StairSpec, CourseSpec, SideSlopeSpec)
 """Terrain objects ``terrain`` and ``reset(options={"terrain": ...})`` accept."""
 RESET_OPTIONS = ("terrain", "stairs")
 """Keys ``reset(options=...)`` accepts."""
@@ -77,8 +78,8 @@ def check_terrain(terrain: Any, distribution: Any) -> StairDistribution:
             is not a StairDistribution, or given for a terrain other than the random flights up.
     """
     if not (isinstance(terrain, TERRAIN_TYPES) or (isinstance(terrain, str) and terrain in TERRAIN_NAMES)):
-        raise ValueError(f"terrain={show(terrain)}; allowed: {', '.join(TERRAIN_NAMES)}, a StairSpec or a "
-                         "CourseSpec")
+        raise ValueError(f"terrain={show(terrain)}; allowed: {', '.join(TERRAIN_NAMES)}, a StairSpec, a "
+                         "CourseSpec or a SideSlopeSpec")
     check_instance("distribution", distribution, StairDistribution, optional=True)
     if distribution is not None and terrain not in RANDOM_TERRAINS:
         raise ValueError(f"distribution applies to the random flights up ({', '.join(RANDOM_TERRAINS)}), "
@@ -171,5 +172,5 @@ def episode_terrain(options: Any, terrain: str | StairSpec | CourseSpec, distrib
         else:
             spec = TERRAINS[terrain].sample(rng)
     if not isinstance(spec, TERRAIN_TYPES):
-        raise ValueError(f"options[{key!r}]={show(spec)} must be a StairSpec or a CourseSpec")
+        raise ValueError(f"options[{key!r}]={show(spec)} must be a StairSpec or a CourseSpec (or a SideSlopeSpec)")
     return spec

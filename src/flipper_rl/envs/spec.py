@@ -39,6 +39,7 @@ from flipper_rl.sim.robot_description import RobotDescription, from_dict
 from flipper_rl.sim.sensors import DepthCameraSpec, ImuSpec, RobotCameraSpec
 from flipper_rl.sim.terrain.angled import AngledStairSpec
 from flipper_rl.sim.terrain.course import CourseSpec
+from flipper_rl.sim.terrain.side_slope import SideSlopeSpec
 from flipper_rl.sim.terrain.stairs import StairDistribution, StairSpec
 from flipper_rl.validation import check_instance, show
 
@@ -57,8 +58,8 @@ KEYWORDS: dict[str, tuple[str, str]] = {
 """Every flat env keyword -> (part, field): the one table from ``gym.make(ID, **keywords)`` to the parts."""
 
 _JSON_TYPES: dict[str, Any] = {
-    "StairSpec": StairSpec, "AngledStairSpec": AngledStairSpec, "StairDistribution": StairDistribution,
-    "ImuSpec": ImuSpec,
+    "StairSpec": StairSpec, "AngledStairSpec": AngledStairSpec, "SideSlopeSpec": SideSlopeSpec,
+    "StairDistribution": StairDistribution, "ImuSpec": ImuSpec,
     "DepthCameraSpec": DepthCameraSpec, "RobotCameraSpec": RobotCameraSpec,
     "DomainRandomization": DomainRandomization, "RobotDescription": from_dict,
 }

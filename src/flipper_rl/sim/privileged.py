@@ -16,12 +16,19 @@ so a deployed policy needs none of it. The vector, float32, in this order:
 | 16-19 | the obstacle: rise (negative going down), tread, number of steps, friction | m, m, -, - |
 | 20 | forward distance from the chassis centre to the end of the obstacle | m |
 | 21 | forward distance from the chassis centre to the goal line | m |
-| 22 | height of the chassis origin above the floor beneath it | m |
+| 22 | height of the chassis origin above the floor beneath it (one-track step: the two sides' mean) | m |
 
 The current obstacle is the first :class:`~flipper_rl.sim.terrain.base.Feature` of the terrain whose end
 the rear of the tracks has not passed (the last one once all are passed). On a flight of stairs
 up (:class:`StairSpec`) it is the flight: its start is the foot of the first riser, its end the
 top edge, a tread's depth past the last riser; a ramp has 0 steps and its length as tread.
+
+On ground that differs left and right the entries keep their meaning in course coordinates: on a flight
+met at an angle (:mod:`~flipper_rl.sim.terrain.angled`) x and the distances run across the risers and the
+yaw is the heading off square; on a step under one track (:mod:`~flipper_rl.sim.terrain.one_side`) the
+obstacle is a curb up, then down (rise +-h); on a side slope (:mod:`~flipper_rl.sim.terrain.side_slope`)
+the obstacle is the slope's run (rise 0, 0 steps, its length as tread). The roll (index 3) is what tells
+these terrains apart.
 
 Every entry is clipped to +-:data:`PRIVILEGED_BOUND` (the observation space's bounds).
 """
@@ -66,6 +73,7 @@ def privileged_state(robot: RobotHandles, terrain) -> np.ndarray:
         rot.T @ lin_world, ang_body,
         robot.flipper_angles_rad, qvel[robot.flipper_qvel],
         [feature.rise_m, feature.tread_m, feature.num_steps, terrain.friction],
-        [feature.x_end - pos[0], terrain.goal_x - pos[0], pos[2] - terrain.floor_height(float(pos[0]))],
+        [feature.x_end - pos[0], terrain.goal_x - pos[0],
+         pos[2] - terrain.floor_height(float(pos[0]), float(pos[1]))],
     ])
     return np.clip(values, -PRIVILEGED_BOUND, PRIVILEGED_BOUND).astype(np.float32)

@@ -170,14 +170,27 @@ class RobotHandles:
         return self.data.sensordata[self.accel_adr].copy()
 
     def place(self, x_m: float, y_m: float, yaw_rad: float, flipper_rad=(0.0, 0.0), z_m: float = 0.0,
-              chassis_height_m: float = CHASSIS_HEIGHT_M) -> None:
+              chassis_height_m: float = CHASSIS_HEIGHT_M, roll_rad: float = 0.0) -> None:
         """Put the robot at rest on flat ground of height ``z_m`` at (x, y) facing ``yaw_rad``
-        (``chassis_height_m``: its axle height at rest, :attr:`RobotDescription.chassis_height_m`)."""
+        (``chassis_height_m``: its axle height at rest, :attr:`RobotDescription.chassis_height_m`).
+
+        ``roll_rad``: the ground is a plane through (x, y, z_m) rolled by it about x (a side slope): the robot
+        is turned by ``yaw_rad`` within that plane and set ``chassis_height_m`` off it along its normal.
+        """
         d = self.data
-        d.qpos[self.root_qpos : self.root_qpos + 3] = (x_m, y_m, z_m + chassis_height_m)
-        d.qpos[self.root_qpos + 3 : self.root_qpos + 7] = (
-            np.cos(yaw_rad / 2), 0.0, 0.0, np.sin(yaw_rad / 2),
-        )
+        if roll_rad == 0.0:  # level ground: the pose as it always was, to the bit
+            d.qpos[self.root_qpos : self.root_qpos + 3] = (x_m, y_m, z_m + chassis_height_m)
+            d.qpos[self.root_qpos + 3 : self.root_qpos + 7] = (
+                np.cos(yaw_rad / 2), 0.0, 0.0, np.sin(yaw_rad / 2),
+            )
+        else:
+            normal = np.array([0.0, -np.sin(roll_rad), np.cos(roll_rad)])
+            d.qpos[self.root_qpos : self.root_qpos + 3] = np.array([x_m, y_m, z_m]) + chassis_height_m * normal
+            quat = np.zeros(4)
+            # the yaw about the vertical first, then the roll about world x: heading within the slope's plane
+            mujoco.mju_mulQuat(quat, np.array([np.cos(roll_rad / 2), np.sin(roll_rad / 2), 0.0, 0.0]),
+                               np.array([np.cos(yaw_rad / 2), 0.0, 0.0, np.sin(yaw_rad / 2)]))
+            d.qpos[self.root_qpos + 3 : self.root_qpos + 7] = quat
         d.qvel[:] = 0.0
         d.qpos[self.flipper_qpos] = flipper_rad
         self.set_flipper_targets(np.asarray(flipper_rad))

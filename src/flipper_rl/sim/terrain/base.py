@@ -2,13 +2,15 @@
 
 A terrain is any object that satisfies :class:`TerrainSpec`: today a flight of stairs
 (:class:`~flipper_rl.sim.terrain.stairs.StairSpec`, also approached at an angle:
-:class:`~flipper_rl.sim.terrain.angled.AngledStairSpec`) or a course of sections
+:class:`~flipper_rl.sim.terrain.angled.AngledStairSpec`), a course of sections
 (:class:`~flipper_rl.sim.terrain.course.CourseSpec`, also raised under one track only:
-:class:`~flipper_rl.sim.terrain.one_side.OneSideCourse`). The env, the scene, the privileged state and
+:class:`~flipper_rl.sim.terrain.one_side.OneSideCourse`) or a side slope
+(:class:`~flipper_rl.sim.terrain.side_slope.SideSlopeSpec`). The env, the scene, the privileged state and
 the scripted controller read a terrain only through that interface. Course coordinates: the robot
-starts at x = 0 facing +x (offset by the terrain's ``start_y_m`` and turned by its ``start_yaw_rad``,
-both 0 but on an angled flight), the terrain is centred on y = 0 and its lowest surface is the floor z = 0.
-Every x of the interface is a course x, whatever the robot's heading.
+starts at x = 0 facing +x (offset by the terrain's ``start_y_m``, turned by its ``start_yaw_rad`` and
+rolled by its ``start_roll_rad``: all 0 but on an angled flight and a side slope), the terrain is centred
+on y = 0 and its lowest surface is the floor z = 0. Every x of the interface is a course x, whatever the
+robot's heading.
 """
 
 from __future__ import annotations
@@ -107,6 +109,11 @@ class TerrainSpec(Protocol):
         flight, where it is the angle at which the robot meets the risers."""
 
     @property
+    def start_roll_rad(self) -> float:
+        """Roll of the robot's start (rad, positive: left side up), that of the ground it starts on; 0 on
+        every terrain but a side slope."""
+
+    @property
     def goal_x(self) -> float:
         """Course x of the goal line (m): reached when the chassis centre crosses it."""
 
@@ -114,8 +121,10 @@ class TerrainSpec(Protocol):
     def goal_height_m(self) -> float:
         """Height of the surface under the goal line (m): the chassis centre must be above it."""
 
-    def floor_height(self, x_m: float) -> float:
-        """Height of the terrain surface under course position ``x_m`` (m)."""
+    def floor_height(self, x_m: float, y_m: float = 0.0) -> float:
+        """Height of the terrain surface under course position (``x_m``, ``y_m``) (m); ``y_m`` matters on a
+        side slope only (a profile terrain is the same across its width; a one-side course gives the
+        two sides' mean)."""
 
     def features(self) -> tuple[Feature, ...]:
         """The obstacles in driving order (at least one)."""

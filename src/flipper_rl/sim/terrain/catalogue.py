@@ -3,8 +3,9 @@
 Kinds: ``stairs-up`` (:mod:`flipper_rl.sim.terrain.stairs`, the paper's task), ``stairs-down``, ``curb``,
 ``ramp`` and ``mixed`` courses (:mod:`flipper_rl.sim.terrain.course`), and ``multi`` (each episode one of the
 other kinds' random terrains, for training one controller on all of them); ground that differs left and
-right: ``stairs-yaw`` (a flight met at an angle, :mod:`flipper_rl.sim.terrain.angled`) and ``side-step`` (a
-step under one track, :mod:`flipper_rl.sim.terrain.one_side`). ``flipper-rl terrains`` lists them.
+right: ``stairs-yaw`` (a flight met at an angle, :mod:`flipper_rl.sim.terrain.angled`), ``side-step`` (a
+step under one track, :mod:`flipper_rl.sim.terrain.one_side`) and ``side-slope``
+(:mod:`flipper_rl.sim.terrain.side_slope`). ``flipper-rl terrains`` lists them.
 
 Splits: each random kind draws its parameters from a checkerboard of cells over its ranges (as
 :class:`~flipper_rl.sim.terrain.stairs.StairDistribution` does for the ascent); ``train`` keeps one colour
@@ -27,6 +28,7 @@ from flipper_rl.sim.terrain.course import CourseSpec
 from flipper_rl.sim.terrain.entries import TerrainEntry, random_entries
 from flipper_rl.sim.terrain.one_side import ONE_SIDE_TERRAINS
 from flipper_rl.sim.terrain.sections import CURB_LIMITS_M, Flat, Flight, Ramp, curb
+from flipper_rl.sim.terrain.side_slope import SIDE_SLOPE_TERRAINS
 from flipper_rl.sim.terrain.stairs import PRESETS, StairDistribution, StairSpec
 
 CURB_FRICTION = (0.55, 0.95)
@@ -128,9 +130,10 @@ _RANDOM_KINDS: dict[str, Callable[[np.random.Generator, str], StairSpec | Course
 """Each terrain kind and its random draw ``draw(rng, split)``: the one list of the kinds."""
 KINDS = tuple(_RANDOM_KINDS)
 """Terrain kinds (``multi`` mixes them per episode)."""
-ASYMMETRIC_KINDS = ("stairs-yaw", "side-step")
+ASYMMETRIC_KINDS = ("stairs-yaw", "side-step", "side-slope")
 """Kinds whose ground differs left and right (:mod:`~flipper_rl.sim.terrain.angled`,
-:mod:`~flipper_rl.sim.terrain.one_side`); ``multi`` and ``mixed`` leave them out, so that what they draw
+:mod:`~flipper_rl.sim.terrain.one_side`, :mod:`~flipper_rl.sim.terrain.side_slope`); ``multi`` and
+``mixed`` leave them out, so that what they draw
 (and every figure on them) is what it was before these kinds existed."""
 ALL_KINDS = KINDS + ASYMMETRIC_KINDS
 """Every terrain kind a named terrain may have."""
@@ -203,7 +206,7 @@ TERRAINS: dict[str, TerrainEntry] = {
     **_randoms("multi-", "multi", "terrain of a random kind per episode"),
     **_randoms("flights-", "flights", "flights up or down (even odds, the ascent's ranges)"),
     **_randoms("carry-", "carry", "flights up, flights down or mixed courses (a third each)"),
-    **ANGLED_TERRAINS, **ONE_SIDE_TERRAINS,
+    **ANGLED_TERRAINS, **ONE_SIDE_TERRAINS, **SIDE_SLOPE_TERRAINS,
 }
 """Every terrain name the env's ``terrain`` argument and ``--terrain`` accept."""
 

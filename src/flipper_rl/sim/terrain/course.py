@@ -63,6 +63,7 @@ class CourseSpec:
     # A course is met head on (the TerrainSpec's start pose).
     start_y_m = 0.0
     start_yaw_rad = 0.0
+    start_roll_rad = 0.0
 
     def __post_init__(self) -> None:
         sections = self.sections
@@ -132,8 +133,9 @@ class CourseSpec:
                 return p.z0 if p.z0 == p.z1 else p.z0 + (p.z1 - p.z0) * (x_m - p.x0) / (p.x1 - p.x0)
         return pieces[-1].z1
 
-    def floor_height(self, x_m: float) -> float:
-        """Height of the surface under course position ``x_m`` (the start platform extends behind)."""
+    def floor_height(self, x_m: float, y_m: float = 0.0) -> float:
+        """Height of the surface under course position ``x_m`` (the start platform extends behind; the
+        same at every ``y_m``)."""
         return self._height(self._shape[0], x_m)
 
     def features(self) -> tuple[Feature, ...]:

@@ -64,8 +64,9 @@ class OneSideCourse(CourseSpec):
             raise ValueError(f"sections start {start_m:.3f} m above the floor on a one-side course; allowed: "
                              "sections that start at the floor (a first obstacle going up)")
 
-    def floor_height(self, x_m: float) -> float:
-        """Mean height of the two sides under course position ``x_m`` (m): the profile's over 2."""
+    def floor_height(self, x_m: float, y_m: float = 0.0) -> float:
+        """Mean height of the two sides under course position ``x_m`` (m): the profile's over 2, at every
+        ``y_m`` (what the chassis between the two tracks rides over)."""
         return super().floor_height(x_m) / 2
 
     @property

@@ -89,8 +89,8 @@ class StairSpec:
     def goal_x(self) -> float:
         return self.top_edge_x + self.goal_distance_m
 
-    def floor_height(self, x_m: float) -> float:
-        """Height of the terrain surface under course position ``x_m``."""
+    def floor_height(self, x_m: float, y_m: float = 0.0) -> float:
+        """Height of the terrain surface under course position ``x_m`` (the same at every ``y_m``)."""
         if x_m < self.first_riser_x:
             return 0.0
         step = min(int((x_m - self.first_riser_x) // self.tread_m) + 1, self.num_steps)
@@ -104,6 +104,7 @@ class StairSpec:
     start_height_m = 0.0
     start_y_m = 0.0
     start_yaw_rad = 0.0
+    start_roll_rad = 0.0
 
     @property
     def goal_height_m(self) -> float:
