@@ -2,11 +2,11 @@
 
 :class:`OneSideCourse` is a :class:`~flipper_rl.sim.terrain.course.CourseSpec` whose raised pieces (its
 columns, curbs, ramps) span one half of its width, from the centre line y = 0 to the left (+y) or the
-right (-y) side; the other half is the floor plane. The centre line is 0.21 m or more from each track's
-inner edge on every robot preset (half the gauge less half a track), and the chassis clears the raised
-half's inner edge while it rolls (checked for the 0.20 m step of the random kind on ``b-free`` and
-``markhor``). Its random kind, ``side-step``, is a strip under one track: a curb up, a flat top and a curb
-down, the goal on the floor beyond.
+right (-y) side; the other half is the floor plane. The centre line is 0.17 m (``markhor``) to 0.21 m
+(``b-free``) from each track's inner edge (half the gauge less half a track), and the chassis, 0.08-0.14 m
+above the ground on the preset robots, clears the raised half's inner edge while it rolls on every step
+the random kind draws (up to 0.20 m). Its random kind, ``side-step``, is a strip under one track: a curb
+up, a flat top and a curb down, the goal on the floor beyond.
 
 Its terrain interface, where a full-width course's would be ambiguous: :meth:`OneSideCourse.floor_height`
 is the mean of the two sides (the height of the middle of a plane laid on both tracks' ground), so the
