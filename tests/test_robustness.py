@@ -276,3 +276,14 @@ def test_a_cell_may_set_what_the_controller_needs_alike_but_not_otherwise(tmp_pa
     with pytest.raises(ValueError, match=message):
         run_matrix([clash], [path], episodes=1, seed=0, out_dir=tmp_path / "out2", workers=1, progress=False)
     assert not (tmp_path / "out2").exists()
+
+
+@pytest.mark.parametrize("cell", MATRICES["asymmetric"], ids=lambda c: c.name)
+def test_the_asymmetric_matrix_runs_its_robot_on_its_terrain(cell):
+    import gymnasium as gym
+
+    env = gym.make(cell.env_id, terrain=cell.terrain, **cell.env_kwargs)
+    env.reset(seed=0)
+    assert env.unwrapped.robot_description.name == cell.env_kwargs["robot"]
+    assert cell.terrain.endswith("-heldout") and cell.terrain.split("-heldout")[0] in cell.name
+    env.close()

@@ -101,6 +101,12 @@ def comfort_cells(extra: dict | None = None, suffix: str = "") -> tuple[Cell, ..
                  for terrain in ("heldout", "stairs-down-heldout") for kg, com in COMFORT_PASSENGERS)
 
 
+ASYMMETRIC_TERRAINS = ("stairs-yaw-heldout", "side-step-heldout", "side-slope-heldout")
+"""The held-out halves of the ground that differs left and right (docs/terrains.md)."""
+ASYMMETRIC_ROBOTS = ("b-free", "markhor")
+"""The paper's robot and the imported Markhor (docs/robots.md)."""
+
+
 CARRY_KWARGS: dict[str, Any] = {"actions": ["flippers", "seat", "speed"], "physics_dt_s": COMFORT_PHYSICS_DT_S}
 """The passenger chair's cells beside their passenger: every lever, at the step where the seat's figures
 converge, as ``flipper_rl/PassengerChair-v0`` has them."""
@@ -121,6 +127,9 @@ MATRICES: dict[str, tuple[Cell, ...]] = {
         ("passenger-chair-speed", {"actions": ["flippers", "speed"]}, "_speed"),
         ("sensors-chair", {"randomization": "sensors:heldout"}, "_sensors"),
         ("full-chair", {"randomization": "full:heldout"}, "_full"))},
+    # ground that differs left and right, on the paper's robot and the imported Markhor: roll matters here
+    "asymmetric": tuple(Cell(f"{terrain}_{robot}", terrain, {"robot": robot}, f"{terrain}, {robot}")
+                        for terrain in ASYMMETRIC_TERRAINS for robot in ASYMMETRIC_ROBOTS),
     # the chair that carries a person (flipper_rl/PassengerChair-v0's robot and levers), nominal and under
     # the held-out half of the `full` randomisation, each cell's passenger kept (docs/guard.md)
     **{name: passenger_cells("tracked-chair-cushion", extra, suffix) for name, extra, suffix in (
