@@ -463,12 +463,13 @@ def test_any_valid_description_compiles_to_a_model_with_its_masses(desc):
     for array in (model.dof_damping, model.actuator_gainprm, model.actuator_biasprm, model.geom_size,
                   model.body_inertia, model.body_mass, data.qacc, data.xpos):
         assert np.all(np.isfinite(array))
-    body = {n: model.body(n).id for n in ("chassis", "passenger", "front_flippers", "rear_flippers")}
+    body = {n: model.body(n).id for n in ("chassis", "passenger", *(s.body for s in desc.flipper_servos))}
     # Written with 6 significant digits: masses agree to about 1e-6 relative.
     assert model.body_subtreemass[body["chassis"]] == pytest.approx(desc.total_mass_kg + BACKREST_KG, rel=1e-5)
     assert model.body_mass[body["passenger"]] == pytest.approx(desc.passenger.mass_kg, rel=1e-5)
-    for pair in ("front_flippers", "rear_flippers"):
-        assert model.body_mass[body[pair]] == pytest.approx(desc.flippers.pair_mass_kg, rel=1e-5)
+    for servo in desc.flipper_servos:  # a pair's body, or one flipper's (half a pair)
+        share = len(servo.sides) / 2
+        assert model.body_mass[body[servo.body]] == pytest.approx(desc.flippers.pair_mass_kg * share, rel=1e-5)
     assert (desc.seat.mechanism == "pitch") == ("seat_pitch" in {model.actuator(i).name for i in range(model.nu)})
     if desc.seat.mechanism == "pitch":
         frame = model.body("seat_frame").id
@@ -514,8 +515,8 @@ DIMENSIONS = [(s, f.name) for s, cls in SECTIONS.items() for f in dataclasses.fi
 @pytest.mark.parametrize("robot", ["b-free", "tracked-chair"])
 def test_fingerprint_changes_with_every_dimension(robot):
     base = load_robot(robot)
-    # all but the passenger's mass and range, the seat's mechanism and its cushion
-    assert len(DIMENSIONS) == sum(len(dataclasses.fields(c)) for c in SECTIONS.values()) - 5
+    # all but the passenger's mass and range, the seat's mechanism and its cushion, the flippers' topology
+    assert len(DIMENSIONS) == sum(len(dataclasses.fields(c)) for c in SECTIONS.values()) - 6
     assert _replace(base, "seat", cushion_hz=4.5).fingerprint() == base.fingerprint()
     seen = {base.fingerprint()}
     for section, key in DIMENSIONS:
@@ -524,6 +525,7 @@ def test_fingerprint_changes_with_every_dimension(robot):
         seen.add(fp)
     other = "fixed" if base.seat.mechanism == "pitch" else "pitch"
     assert _replace(base, "seat", mechanism=other).fingerprint() not in seen
+    assert _replace(base, "flippers", topology="four").fingerprint() not in seen
     assert base.with_passenger(base.passenger.mass_kg, com_dz_m=0.05).fingerprint() != base.fingerprint()
     assert load_robot("b-free").fingerprint() != load_robot("tracked-chair").fingerprint()
     assert len(base.fingerprint()) == 12 and base.fingerprint() == load_robot(robot).fingerprint()

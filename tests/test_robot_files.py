@@ -23,9 +23,11 @@ from flipper_rl.sim.robot_text import differences, to_toml
 
 PRESET_FINGERPRINTS = {"b-free": "a4f66275642b", "b-free-cushion": "a4f66275642b",
                        "tracked-chair": "b2996f81658f", "tracked-chair-cushion": "b2996f81658f",
-                       "markhor": "149f95e9b531"}
+                       "markhor": "149f95e9b531", "b-free-four": "a49b24642f47",
+                       "markhor-four": "207daea2d35e"}
 """Each preset's fingerprint: the first four as recorded before issue 30's changes, the Markhor's as
-imported on 2026-12-24 (docs/robots.md); none must move."""
+imported on 2026-12-24 (docs/robots.md), b-free-four's and markhor-four's as added with flipper
+topologies; none must move."""
 runner = CliRunner()
 
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from flipper_rl.sim.flipper_topology import TOPOLOGIES, FlipperServo
 from flipper_rl.sim.robot import FLIPPER_LIMIT_RAD, TRACK_HALF_LENGTH_M
 
 NEXT_LEAD_M = 0.6
@@ -19,21 +20,32 @@ NEXT_LEAD_M = 0.6
 flippers reach 0.35 m ahead, and need the rest to reach their angle (57 deg/s at 0.2 m/s)."""
 
 
-def _action(front_rad: float, rear_rad: float) -> np.ndarray:
-    return np.clip(np.array([front_rad, rear_rad]) / FLIPPER_LIMIT_RAD, -1.0, 1.0).astype(np.float32)
+def _servos(env) -> tuple[FlipperServo, ...]:
+    """The flipper servos of ``env``'s robot (two pairs where it names no robot)."""
+    robot = getattr(env, "robot_description", None)
+    return TOPOLOGIES["pairs"] if robot is None else robot.flipper_servos
+
+
+def _action(front_rad: float, rear_rad: float, servos: tuple[FlipperServo, ...] = TOPOLOGIES["pairs"],
+            roll_rad: float = 0.0) -> np.ndarray:
+    """The env-scale flipper action: each servo's end's angle, a single flipper's raised by its side's
+    sign times ``roll_rad`` (a pair, both sides, is not: its sign is 0, and x + 0.0 is x to the bit)."""
+    ends = {"front": front_rad, "rear": rear_rad}
+    rad = np.array([ends[s.end] + s.side_sign * roll_rad for s in servos])
+    return np.clip(rad / FLIPPER_LIMIT_RAD, -1.0, 1.0).astype(np.float32)
 
 
 class ConstantController:
-    """Holds both flipper pairs at fixed angles."""
+    """Holds the front and the rear flippers at fixed angles."""
 
     def __init__(self, front_deg: float, rear_deg: float):
-        self.action = _action(math.radians(front_deg), math.radians(rear_deg))
+        self.angles_rad = (math.radians(front_deg), math.radians(rear_deg))
 
     def reset(self, seed: int | None = None) -> None:
         pass
 
     def act(self, obs, env) -> np.ndarray:
-        return self.action.copy()
+        return _action(*self.angles_rad, _servos(env))
 
 
 class RandomController:
@@ -46,7 +58,7 @@ class RandomController:
         self.rng = np.random.default_rng(seed)
 
     def act(self, obs, env) -> np.ndarray:
-        return self.rng.uniform(-1.0, 1.0, size=2).astype(np.float32)
+        return self.rng.uniform(-1.0, 1.0, size=len(_servos(env))).astype(np.float32)
 
 
 @dataclass
@@ -91,6 +103,15 @@ class ScriptedController:
         crest_deg: Front flipper angle below the horizon at the top edge of an ascent.
         edge_front_deg: Front flipper angle below the horizon at the first edge of a descent.
         bottom_front_deg: Front flipper angle (relative to the chassis) at the foot of a descent.
+        roll_press: On a robot with a servo per flipper, while the chassis pitches less than
+            ``roll_press_pitch_deg``, each flipper's angle is its end's less this times the chassis roll
+            on the high side (pressed down: it lifts that side onto a step under one track) and plus as
+            much on the low side (raised, out of the way); at 0 the pairs' rule on both sides. Pairs
+            ignore it. On b-free-four, 50 held-out episodes at seed 600000: side steps 0.84 success at 0
+            (a one-track step hardly pitches the chassis, so the mount phase stalls), 0.96 at 1, 1.00 at
+            2 (b-free's pairs: 0.94); angled flights 1.00 at 0, and at 2 without the pitch gate 0.32
+            with 14 flips (pressing the high side down on a flight rolls it further).
+        roll_press_pitch_deg: The pitch below which the roll rule acts (a step, not a flight).
     """
 
     approach_deg: float = 30.0
@@ -99,6 +120,9 @@ class ScriptedController:
     crest_deg: float = 50.0
     edge_front_deg: float = 65.0
     bottom_front_deg: float = -20.0
+
+    roll_press: float = 2.0
+    roll_press_pitch_deg: float = 10.0
 
     slow_zone_m: float = 0.4
     slow_tilt_deg: float = 20.0
@@ -114,11 +138,11 @@ class ScriptedController:
         or while the chassis tilts more than ``slow_tilt_deg`` and is turning, as real chairs do."""
         flippers = self._flippers(env)
         layout = getattr(env, "layout", None)
-        if layout is None or layout.size == 2:
+        if layout is None or layout.size == len(flippers):
             return flippers
         state = env.true_state()
         out = np.zeros(layout.size, dtype=np.float32)
-        out[:2] = flippers
+        out[:len(flippers)] = flippers
         if layout.seat_index is not None:
             limit = math.radians(env.robot_description.seat.pitch_limit_deg)
             out[layout.seat_index] = float(np.clip(state["pitch_rad"] / limit, -1.0, 1.0))
@@ -147,11 +171,22 @@ class ScriptedController:
         if done_with_it and i + 1 < len(features) and x_front > features[i + 1].x_start - NEXT_LEAD_M:
             i += 1  # the front is done with this obstacle and close to the next one: prepare for it
         feature = features[i]
-        if feature.up:
-            return self._up(feature, pitch, x_front, x_rear)
-        return self._down(feature, pitch, x_front, x_rear)
+        front, rear = (self._up if feature.up else self._down)(feature, pitch, x_front, x_rear)
+        # single flippers (a four-flipper robot) also act on roll: the high side's pressed down, the low
+        # side's raised (positive roll = left side up), which lifts the side on a one-track step onto it;
+        # pairs cannot, and do not
+        press = self.roll_press if abs(pitch) < math.radians(self.roll_press_pitch_deg) else 0.0
+        return _action(front, rear, _servos(env), -press * self._roll(env))
 
-    def _up(self, f, pitch: float, x_front: float, x_rear: float) -> np.ndarray:
+    @staticmethod
+    def _roll(env) -> float:
+        robot = getattr(env, "robot", None)
+        if robot is None:
+            return 0.0
+        rot = robot.rotation
+        return float(np.arctan2(rot[2, 1], rot[2, 2]))
+
+    def _up(self, f, pitch: float, x_front: float, x_rear: float) -> tuple[float, float]:
         slope = f.slope_rad
         if x_rear < f.x_start + 0.05 and pitch > 0.1:
             rear = -max(pitch - slope + math.radians(self.mount_margin_deg), 0.0)
@@ -165,9 +200,9 @@ class ScriptedController:
             front = slope - pitch
         else:
             front = 0.0
-        return _action(front, rear)
+        return front, rear
 
-    def _down(self, f, pitch: float, x_front: float, x_rear: float) -> np.ndarray:
+    def _down(self, f, pitch: float, x_front: float, x_rear: float) -> tuple[float, float]:
         if x_front < f.x_start - 0.1:
             front = 0.0  # pointed down on the landing, the flippers would prop the nose up
         elif x_front < f.x_end + 0.05:
@@ -177,7 +212,7 @@ class ScriptedController:
                 front = -f.slope_rad - pitch
         else:
             front = math.radians(self.bottom_front_deg)
-        return _action(front, 0.0)
+        return front, 0.0
 
 
 REFERENCE_CONTROLLERS = ("scripted", "flat", "paper-posture", "random")

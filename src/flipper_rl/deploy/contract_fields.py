@@ -22,6 +22,12 @@ PERIOD_S = {"ge": 0.001, "le": 10.0}
 Q_NAMES = ("front_flipper_target", "rear_flipper_target")
 
 
+def flipper_count(names: tuple[str, ...]) -> int:
+    """How many flipper servos a contract's command components (``names``) start with: those named
+    ``*_flipper_target`` (two pairs: 2; four flippers: 4)."""
+    return next((i for i, n in enumerate(names) if not n.endswith("_flipper_target")), len(names))
+
+
 class ContractError(ValueError):
     """A model directory that is missing a file or whose contract the runtime cannot use (one line)."""
 
@@ -216,8 +222,9 @@ def check_fields(f: Fields, raw: dict[str, Any]) -> tuple[str, float, tuple[str,
     names = _discrete(f, raw) if kind == "q" else _continuous(f, raw)
     _state(f, raw, kind)
     for i, entry in enumerate(inputs):
-        if entry["role"] == "proprio" and entry["shape"] != [-1, 2 + len(names)]:
-            f.fail(f"inputs[{i}].shape", f"is {entry['shape']}; allowed: [-1, {2 + len(names)}] (2 flipper angles "
+        n = flipper_count(names)
+        if entry["role"] == "proprio" and entry["shape"] != [-1, n + len(names)]:
+            f.fail(f"inputs[{i}].shape", f"is {entry['shape']}; allowed: [-1, {n + len(names)}] ({n} flipper angles "
                                          f"and the previous action's {len(names)})")
     f.get(raw, "env_kwargs", "env_kwargs")
     robot = f.get(raw, "robot", "robot")

@@ -16,34 +16,40 @@ from typing import Any
 
 import numpy as np
 
+from flipper_rl.deploy.contract_fields import flipper_count
+
 MAX_PENDING = 64
 """Inputs kept between two steps; beyond this the oldest-stamped are dropped (they could only lose to
 the newer ones), so a caller that stops stepping cannot grow the runtime's memory."""
 
 
 def flipper_limits(contract) -> tuple[np.ndarray, np.ndarray]:
-    """The lowest and highest front and rear flipper command (rad) of an exported model's contract.
+    """The lowest and highest command (rad) of each flipper servo of an exported model's contract.
 
     A continuous policy's command is ``action * scale + offset`` with the action within its bounds; a
     discrete policy's targets are clipped to ``+-limit_rad``.
     """
     raw = contract.raw
+    n = flipper_count(contract.command_names)
     if contract.kind == "q":
         limit = float(raw["discrete"]["limit_rad"])
-        return np.full(2, -limit), np.full(2, limit)
-    action, command = raw["outputs"][0], raw["outputs"][1]["components"][:2]
-    low, high = np.asarray(action["low"][:2], float), np.asarray(action["high"][:2], float)
+        return np.full(n, -limit), np.full(n, limit)
+    action, command = raw["outputs"][0], raw["outputs"][1]["components"][:n]
+    low, high = np.asarray(action["low"][:n], float), np.asarray(action["high"][:n], float)
     scale, offset = np.array([c["scale"] for c in command], float), np.array([c["offset"] for c in command], float)
     ends = np.stack([low * scale + offset, high * scale + offset])
     return ends.min(axis=0), ends.max(axis=0)
 
 
 def check_within_limits(name: str, flippers, limits: tuple[np.ndarray, np.ndarray]) -> None:
-    """Refuse front and rear flipper angles outside ``limits`` (clause F9); None passes.
+    """Refuse flipper angles (one per servo) outside ``limits`` (clause F9); None passes.
 
     Raises:
-        ValueError: One line naming the field, the value and the allowed range.
+        ValueError: One line naming the field, the value and the allowed range, or the wrong count.
     """
+    if flippers is not None and len(flippers) != len(limits[0]):
+        raise ValueError(f"{name}={tuple(flippers)!r} has {len(flippers)} angles; allowed: {len(limits[0])}, one per "
+                         "flipper servo of the model")
     for i, v in enumerate(flippers or ()):
         if not limits[0][i] <= v <= limits[1][i]:
             raise ValueError(f"{name}[{i}]={v!r} is outside the model's flipper limits; "
@@ -60,7 +66,9 @@ def sighted(frame: np.ndarray, blind_fraction: float) -> bool:
 
 def encoder_problem(angles: np.ndarray, limits: tuple[np.ndarray, np.ndarray], margin_rad: float) -> str | None:
     """Why an encoder reading is rejected (clause F4): an angle not finite or outside the flipper limits by
-    more than ``margin_rad``; None if taken."""
+    more than ``margin_rad``, or not one angle per flipper servo; None if taken."""
+    if angles.shape != limits[0].shape:
+        return f"{angles.size} flipper angles; allowed: {limits[0].size}, one per flipper servo of the model"
     if np.all(np.isfinite(angles)) and np.all(angles >= limits[0] - margin_rad) and np.all(
             angles <= limits[1] + margin_rad):
         return None

@@ -22,7 +22,7 @@ class Message:
     Attributes:
         stamp_ns: Time since the episode's start (ns). kind: ``"depth"``, ``"imu"``, ``"joints"`` or ``"command"``.
         data: ``depth``: camera ("front"/"back"), image, encoding ("16UC1" mm or "32FC1" m); ``imu``: gyro, accel;
-            ``joints``: position (front, rear rad); ``command``: names, command, status.
+            ``joints``: position (rad, one per flipper servo: front, rear pair); ``command``: names, command, status.
     """
 
     stamp_ns: int
@@ -38,4 +38,4 @@ def feed(runtime: Runtime, message: Message) -> None:
     elif message.kind == "imu":
         runtime.imu(t, d["gyro"], d["accel"])
     elif message.kind == "joints":
-        runtime.joints(t, float(d["position"][0]), float(d["position"][1]))
+        runtime.joints(t, *(float(a) for a in d["position"]))

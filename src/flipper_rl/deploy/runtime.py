@@ -6,7 +6,7 @@ once per control period (``contract.control_period_s``, 0.25 s)::
     rt = Runtime("exported/pretrained", front_camera=CameraModel(424, 240, 87, 58, depth_scale_m=0.001))
     rt.depth("front", image_uint16_mm, stamp_s); rt.depth("back", ...)
     rt.imu(stamp_s, gyro_rad_s, accel_mps2)          # every IMU sample
-    rt.joints(stamp_s, front_rad, rear_rad)          # flipper encoders
+    rt.joints(stamp_s, front_rad, rear_rad)          # flipper encoders, one angle per servo
     cmd = rt.step(now_s)                              # cmd.command: radians (and m/s), cmd.status
 
 It keeps the frame stacks (4 frames, one per control step, the first one repeated at an episode's
@@ -42,7 +42,7 @@ class RuntimeConfig:
     Attributes:
         depth_timeout_s, imu_timeout_s, joints_timeout_s: The oldest a sensor's newest valid input may be.
         safe_after_s: How long faults last before the step is safe. safe_flippers_rad: The safe posture's
-            front and rear flipper angles (None: where the encoders last said), within +-pi/2 and the
+            flipper angles, one per servo (None: where the encoders last said), within +-pi/2 and the
             model's flipper limits. latch_safe: Safe until ``reset()``.
         future_tolerance_s: How far after a step's time an input's stamp may lie (clock skew).
         blind_fraction: A frame with fewer valid pixels (of the policy's grid) is blind.
@@ -55,8 +55,8 @@ class RuntimeConfig:
     imu_timeout_s: float = field(default=0.3, metadata=bounds(gt=0, le=60))
     joints_timeout_s: float = field(default=0.3, metadata=bounds(gt=0, le=60))
     safe_after_s: float = field(default=1.0, metadata=bounds(ge=0, le=600))
-    safe_flippers_rad: tuple[float, float] | None = field(
-        default=None, metadata=bounds(ge=-JOINT_RANGE_RAD, le=JOINT_RANGE_RAD, min_len=2, max_len=2))
+    safe_flippers_rad: tuple[float, ...] | None = field(
+        default=None, metadata=bounds(ge=-JOINT_RANGE_RAD, le=JOINT_RANGE_RAD, min_len=2, max_len=4))
     future_tolerance_s: float = field(default=0.05, metadata=bounds(ge=0, le=1))
     blind_fraction: float = field(default=0.05, metadata=bounds(ge=0, le=1))
     blind_timeout_s: float = field(default=10.0, metadata=bounds(ge=0, le=600))
@@ -136,6 +136,7 @@ class Runtime:
         self._n_act = len(self._scale)
         self._state_shapes = [(s["input"], s["output"], s["shape"][1]) for s in raw.get("state", [])]
         self.limits = inputs.flipper_limits(self.contract)
+        self.n_flippers = len(self.limits[0])  # the flipper servos the command starts with (2 pairs, 4 flippers)
         inputs.check_within_limits("safe_flippers_rad", self.config.safe_flippers_rad, self.limits)
         self.imu_gate = inputs.ImuGate(ImuAverager(self.config.imu_mode))
         self.imu_averager = self.imu_gate.averager
@@ -181,10 +182,10 @@ class Runtime:
         """One IMU sample (body frame, contract axes); False if rejected (NaN, inf, out of order)."""
         return self.imu_gate.add(float(stamp_s), gyro_rad_s, accel_mps2)
 
-    def joints(self, stamp_s: float, front_rad: float, rear_rad: float) -> bool:
-        """The flipper encoders (rad, positive = tip raised); False if rejected (a stamp or angle that is not
-        finite, an angle outside the flipper limits by more than ``encoder_margin_rad``)."""
-        angles = np.array([front_rad, rear_rad], np.float64)
+    def joints(self, stamp_s: float, *angles_rad: float) -> bool:
+        """The flipper encoders, an angle per servo in the command's order (rad, + = tip raised); False if rejected
+        (not finite, outside the flipper limits by more than ``encoder_margin_rad``, not one per servo)."""
+        angles = np.array(angles_rad, np.float64)
         why = inputs.encoder_problem(angles, self.limits, self.config.encoder_margin_rad)
         return self._encoders.reject(why) if why else self._encoders.offer(float(stamp_s), angles)
 
@@ -285,7 +286,7 @@ class Runtime:
     def _clamp(self, command: np.ndarray) -> np.ndarray:
         """``command`` with its flipper components inside the contract's flipper limits (clause F9)."""
         command = command.astype(np.float32)
-        command[:2] = np.clip(command[:2], self.limits[0], self.limits[1])
+        command[:self.n_flippers] = np.clip(command[:self.n_flippers], self.limits[0], self.limits[1])
         return command
 
     def _posture(self) -> np.ndarray:
@@ -293,7 +294,7 @@ class Runtime:
         said, within the flipper limits; the rest as last commanded (zero before any command)."""
         command = self._last.command.copy() if self._last is not None else np.zeros(self._n_act, np.float32)
         if self.config.safe_flippers_rad is not None:
-            command[:2] = self.config.safe_flippers_rad
+            command[:self.n_flippers] = self.config.safe_flippers_rad
         elif self._encoders.valid is not None:
-            command[:2] = self._encoders.valid[1]
+            command[:self.n_flippers] = self._encoders.valid[1]
         return self._clamp(command)

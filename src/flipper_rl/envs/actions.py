@@ -1,7 +1,9 @@
-"""The env's action layout: the paper's two flipper targets, and the levers real chairs add when asked.
+"""The env's action layout: the flipper targets, and the levers real chairs add when asked.
 
-``actions=("flippers",)`` (the default, the paper's) gives ``Box(-1, 1, (2,))``: front and rear flipper
-targets / the servo limit. Extras, appended in this order when named:
+``actions=("flippers",)`` (the default) gives ``Box(-1, 1, (n,))``: one target / the servo limit per
+flipper servo of the robot's topology (:mod:`flipper_rl.sim.flipper_topology`): front and rear pair on
+the paper's two-pair robots, front-left, front-right, rear-left, rear-right on four-flipper ones
+(:attr:`ActionLayout.names`). Extras, appended in this order when named:
 
 - ``"seat"``: the seat's pitch target / its limit (positive = front of the seat down, the sense that
   levels it while climbing); robots whose seat pitches only. Without it such a robot's seat levels
@@ -18,6 +20,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from flipper_rl.sim.flipper_topology import PAIR_NAMES
 from flipper_rl.validation import show
 
 ACTION_GROUPS = ("flippers", "seat", "speed")
@@ -28,21 +31,39 @@ MIN_SPEED_FRACTION = 0.25
 
 @dataclass(frozen=True)
 class ActionLayout:
-    """Which components an action has, and where each lives in the vector."""
+    """Which components an action has, and where each lives in the vector.
+
+    Attributes:
+        groups: The levers, :data:`ACTION_GROUPS` in order.
+        flippers: The flipper servos' names, the first components (the robot's
+            :attr:`~flipper_rl.sim.robot_schema.RobotDescription.flipper_servos`).
+    """
 
     groups: tuple[str, ...]
+    flippers: tuple[str, ...] = PAIR_NAMES
+
+    @property
+    def n_flippers(self) -> int:
+        """How many flipper components come first."""
+        return len(self.flippers)
 
     @property
     def size(self) -> int:
-        return 2 + ("seat" in self.groups) + ("speed" in self.groups)
+        return self.n_flippers + ("seat" in self.groups) + ("speed" in self.groups)
 
     @property
     def seat_index(self) -> int | None:
-        return 2 if "seat" in self.groups else None
+        return self.n_flippers if "seat" in self.groups else None
 
     @property
     def speed_index(self) -> int | None:
-        return (2 + ("seat" in self.groups)) if "speed" in self.groups else None
+        return (self.n_flippers + ("seat" in self.groups)) if "speed" in self.groups else None
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Every component's name: ``<servo>_target`` for the flippers, then ``seat_pitch_target``, ``belt_speed``."""
+        extras = {"seat": "seat_pitch_target", "speed": "belt_speed"}
+        return (*(f"{n}_target" for n in self.flippers), *(extras[g] for g in self.groups[1:]))
 
     def space(self) -> spaces.Box:
         return spaces.Box(-1.0, 1.0, (self.size,), np.float32)
@@ -55,9 +76,10 @@ class ActionLayout:
         return MIN_SPEED_FRACTION + (1.0 - MIN_SPEED_FRACTION) * (float(act[i]) + 1.0) / 2.0
 
 
-def check_actions(actions: Any, seat_pitches: bool) -> ActionLayout:
+def check_actions(actions: Any, seat_pitches: bool, flippers: tuple[str, ...] = PAIR_NAMES) -> ActionLayout:
     """The action layout for ``actions`` (a tuple of :data:`ACTION_GROUPS` names starting with
-    ``"flippers"``), on a robot whose seat pitches (``seat_pitches``) or not.
+    ``"flippers"``), on a robot whose seat pitches (``seat_pitches``) or not, with the flipper servos
+    ``flippers`` (their names).
 
     Raises:
         ValueError: Not a tuple or list of known names, ``"flippers"`` missing or not first, a
@@ -75,10 +97,10 @@ def check_actions(actions: Any, seat_pitches: bool) -> ActionLayout:
         raise ValueError("actions includes 'seat' but this robot's seat is fixed (seat.mechanism = 'fixed'); "
                          "use a robot with mechanism = 'pitch' (e.g. robot='tracked-chair')")
     ordered = tuple(g for g in ACTION_GROUPS if g in groups)
-    return ActionLayout(ordered)
+    return ActionLayout(ordered, tuple(flippers))
 
 
-def check_action(action: Any, size: int = 2) -> np.ndarray:
+def check_action(action: Any, size: int = 2, n_flippers: int = 2) -> np.ndarray:
     """A step's ``action`` as float64, clipped to [-1, 1].
 
     Raises:
@@ -86,7 +108,8 @@ def check_action(action: Any, size: int = 2) -> np.ndarray:
     """
     act = np.asarray(action, dtype=np.float64)
     if act.shape != (size,):
-        what = "(front, rear)" if size == 2 else "(front, rear, then the extra actions)"
+        flippers = "(front, rear)" if n_flippers == 2 else f"({n_flippers} flipper targets)"
+        what = flippers if size == n_flippers else f"{flippers[:-1]}, then the extra actions)"
         raise ValueError(f"action has shape {act.shape}; expected ({size},) = {what} in [-1, 1]")
     if not np.all(np.isfinite(act)):
         raise ValueError(f"action {show(action)} contains NaN or infinity; expected finite values in [-1, 1]")

@@ -112,7 +112,7 @@ class Chair:
     # --- acting --------------------------------------------------------------------------------
     def apply(self, act: np.ndarray) -> None:
         """Send an action to the servos (and the belts and the seat, when the layout has them)."""
-        self.robot.set_flipper_targets(act[:2] * self.flipper_limit_rad)
+        self.robot.set_flipper_targets(act[:self.layout.n_flippers] * self.flipper_limit_rad)
         if self.layout.seat_index is not None:
             self.robot.set_seat_target(float(act[self.layout.seat_index]) * self.seat_limit_rad)
         if self.layout.speed_index is not None:

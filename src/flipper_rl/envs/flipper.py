@@ -52,7 +52,7 @@ class FlipperStairsEnv(gym.Env):
 
     ## Action space
     ``Box(-1, 1, (2,), float32)``: target angle of the front pair and of the rear
-    pair, scaled to -90..+90 deg (positive = flipper tip raised). Values outside
+    pair, scaled to -90..+90 deg (positive = flipper tip raised); four on a four-flipper robot. Values outside
     [-1, 1] are clipped; NaN, infinity or a wrong shape raise ValueError. The
     servos move at most about 57 deg/s, so a target is reached over several steps.
     ``actions`` can append a seat and a belt-speed component (:mod:`flipper_rl.envs.actions`).
@@ -130,7 +130,7 @@ class FlipperStairsEnv(gym.Env):
         self._renderer = SceneRenderer(spec.render.render_width, spec.render.render_height)
 
         self.observation_space = observation_space(self.camera_spec, self.imu.spec.bounds, self.proprioception,
-                                                   self.privileged)
+                                                   self.privileged, self.layout.flippers)
         self.action_space = self.layout.space()
 
         self.stairs: StairSpec | None = None
@@ -181,7 +181,7 @@ class FlipperStairsEnv(gym.Env):
     def step(self, action):
         if self.model is None:
             raise RuntimeError("call reset() before step()")
-        act = check_action(action, self.layout.size)
+        act = check_action(action, self.layout.size, self.layout.n_flippers)
 
         sq_gyro = np.zeros(3)
         for steps, apply, sample in self.chair.pieces:
@@ -264,7 +264,8 @@ class FlipperStairsEnv(gym.Env):
         info = step_info(self.robot, self.stairs, self._z0, sq_gyro, terms, delta, self._steps * self.control_dt_s,
                          tilt)
         info.update(self.chair.info(self.data))
-        proprio = proprio_vector(self.robot, self._prev_action[:2]) if self.proprioception else None
+        n = self.layout.n_flippers
+        proprio = proprio_vector(self.robot, self._prev_action[:n]) if self.proprioception else None
         privileged = privileged_state(self.robot, self.stairs) if self.privileged else None
         return self._stacks.observation(proprio, privileged), info
 

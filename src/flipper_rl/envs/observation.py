@@ -12,7 +12,8 @@ import numpy as np
 from gymnasium import spaces
 
 from flipper_rl.depth_codec import DEPTH_MAX_M
-from flipper_rl.sim.privileged import PRIVILEGED_BOUND, PRIVILEGED_FIELDS
+from flipper_rl.sim.flipper_topology import PAIR_NAMES
+from flipper_rl.sim.privileged import PRIVILEGED_BOUND, privileged_fields
 from flipper_rl.sim.robot import FLIPPER_LIMIT_RAD, RobotHandles
 from flipper_rl.sim.sensors import DepthCameraSpec
 from flipper_rl.sim.terrain.course import CourseSpec
@@ -23,8 +24,9 @@ FRAMES = 4
 
 
 def observation_space(camera: DepthCameraSpec, imu_bound: np.ndarray, proprioception: bool,
-                      privileged: bool) -> spaces.Dict:
-    """The env's Dict observation space (the table in :class:`~flipper_rl.envs.flipper.FlipperStairsEnv`)."""
+                      privileged: bool, flippers: tuple[str, ...] = PAIR_NAMES) -> spaces.Dict:
+    """The env's Dict observation space (the table in :class:`~flipper_rl.envs.flipper.FlipperStairsEnv`)
+    for a robot with the flipper servos ``flippers`` (their names; two pairs by default)."""
     depth_box = spaces.Box(0.0, DEPTH_MAX_M, (FRAMES, camera.height_px, camera.width_px), np.float32)
     obs = {
         "front_depth": depth_box,
@@ -32,9 +34,10 @@ def observation_space(camera: DepthCameraSpec, imu_bound: np.ndarray, propriocep
         "imu": spaces.Box(-imu_bound, imu_bound, (6,), np.float32),
     }
     if proprioception:
-        obs["proprio"] = spaces.Box(-1.0, 1.0, (4,), np.float32)
+        obs["proprio"] = spaces.Box(-1.0, 1.0, (2 * len(flippers),), np.float32)
     if privileged:
-        obs["privileged"] = spaces.Box(-PRIVILEGED_BOUND, PRIVILEGED_BOUND, (len(PRIVILEGED_FIELDS),), np.float32)
+        size = len(privileged_fields(flippers))
+        obs["privileged"] = spaces.Box(-PRIVILEGED_BOUND, PRIVILEGED_BOUND, (size,), np.float32)
     return spaces.Dict(obs)
 
 
@@ -75,7 +78,8 @@ class SensorStacks:
 
 
 def proprio_vector(robot: RobotHandles, prev_action: np.ndarray) -> np.ndarray:
-    """The ``proprio`` entry: flipper angles / 90 deg, then the previous action, clipped to [-1, 1]."""
+    """The ``proprio`` entry: flipper angles / 90 deg, then the previous action's flipper targets, clipped to
+    [-1, 1] (one of each per flipper servo)."""
     angles = robot.flipper_angles_rad / FLIPPER_LIMIT_RAD
     return np.clip(np.concatenate([angles, prev_action]), -1.0, 1.0).astype(np.float32)
 

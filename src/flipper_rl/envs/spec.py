@@ -98,7 +98,9 @@ class FlipperEnvSpec:
                 f"physics_dt_s={physics_dt_s!r} with reward='comfort'; allowed: at most {1.0 / MIN_FS_HZ:g} s "
                 f"(the comfort reward samples the seat at {MIN_FS_HZ:g} Hz or faster for the ISO 2631-1 weightings)")
         check_randomization(self.randomization.randomization, self.timing.control_dt_s)
-        layout = check_actions(self.actions.actions, self.chair.description.seat.mechanism == "pitch")
+        robot = self.chair.description
+        layout = check_actions(self.actions.actions, robot.seat.mechanism == "pitch",
+                               tuple(servo.name for servo in robot.flipper_servos))
         object.__setattr__(self, "layout", layout)
 
     # --- flat keywords --------------------------------------------------------------------------

@@ -35,12 +35,12 @@ def command_map(policy) -> list[dict[str, Any]]:
     ``command = action * scale + offset`` from the env-scale action (what the env applies)."""
     kwargs = policy.env_kwargs
     robot = load_robot(kwargs.get("robot"))
-    layout = check_actions(tuple(kwargs.get("actions", ("flippers",))), robot.seat.mechanism == "pitch")
     flipper_rad = float(np.radians(robot.servos.limit_deg))
-    comps = [{"name": "front_flipper_target", "units": "rad", "scale": flipper_rad, "offset": 0.0,
-              "meaning": "target angle of the front flipper pair, positive = tip raised"},
-             {"name": "rear_flipper_target", "units": "rad", "scale": flipper_rad, "offset": 0.0,
-              "meaning": "target angle of the rear flipper pair, positive = tip raised"}]
+    # one component per flipper servo of the robot's topology (two pairs, or four flippers), named as the layout does
+    comps = [{"name": f"{s.name}_target", "units": "rad", "scale": flipper_rad, "offset": 0.0,
+              "meaning": f"target angle of {s.label}, positive = tip raised"} for s in robot.flipper_servos]
+    layout = check_actions(tuple(kwargs.get("actions", ("flippers",))), robot.seat.mechanism == "pitch",
+                           tuple(s.name for s in robot.flipper_servos))
     if layout.seat_index is not None:
         comps.append({"name": "seat_pitch_target", "units": "rad", "offset": 0.0,
                       "scale": float(np.radians(robot.seat.pitch_limit_deg)),
@@ -106,11 +106,11 @@ def build_contract(policy, outputs: dict[str, Any], card: dict[str, Any] | None 
                                             "taken at the control instant in simulation)"},
                          saturation={"gyro_rad_s": imu.gyro_range_rad_s, "accel_mps2": imu.accel_range_mps2})
         elif key.name == "proprio":
+            n = len(robot.flipper_servos)
             entry.update(role="proprio", range=[-1.0, 1.0], components=[
-                {"name": "front_flipper_angle", "rule": "measured angle (rad) / (pi / 2)"},
-                {"name": "rear_flipper_angle", "rule": "measured angle (rad) / (pi / 2)"},
+                *({"name": f"{s.name}_angle", "rule": "measured angle (rad) / (pi / 2)"} for s in robot.flipper_servos),
                 *({"name": f"previous_action_{i}", "rule": "the previous step's env-scale action, 0 at the start"}
-                  for i in range(key.shape[0] - 2))],
+                  for i in range(key.shape[0] - n))],
                 clip=[-1.0, 1.0], angle_scale_rad=float(FLIPPER_LIMIT_RAD))
         else:
             entry.update(role="vector", note="an observation entry of the training env")

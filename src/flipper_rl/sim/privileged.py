@@ -18,6 +18,10 @@ so a deployed policy needs none of it. The vector, float32, in this order:
 | 21 | forward distance from the chassis centre to the goal line | m |
 | 22 | height of the chassis origin above the floor beneath it (one-track step: the two sides' mean) | m |
 
+On a four-flipper robot (:mod:`~flipper_rl.sim.flipper_topology`) entries 12-19 are the four flippers'
+angles (front-left, front-right, rear-left, rear-right), then their rates, and every later entry moves
+up by 4 (27 in all; :func:`privileged_fields` names them): the vector has what the robot has.
+
 The current obstacle is the first :class:`~flipper_rl.sim.terrain.base.Feature` of the terrain whose end
 the rear of the tracks has not passed (the last one once all are passed). On a flight of stairs
 up (:class:`StairSpec`) it is the flight: its start is the foot of the first riser, its end the
@@ -37,16 +41,23 @@ from __future__ import annotations
 
 import numpy as np
 
+from flipper_rl.sim.flipper_topology import PAIR_NAMES
 from flipper_rl.sim.robot import TRACK_HALF_LENGTH_M, RobotHandles
 from flipper_rl.sim.terrain.base import Feature
 
-PRIVILEGED_FIELDS = (
-    "x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad", "vx_mps", "vy_mps", "vz_mps",
-    "wx_radps", "wy_radps", "wz_radps", "front_flipper_rad", "rear_flipper_rad",
-    "front_flipper_radps", "rear_flipper_radps", "rise_m", "tread_m", "num_steps", "friction",
-    "to_top_edge_m", "to_goal_m", "height_above_floor_m",
-)
-"""Names of the entries of the privileged vector, in order."""
+_POSE = ("x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad", "vx_mps", "vy_mps", "vz_mps",
+         "wx_radps", "wy_radps", "wz_radps")
+_TERRAIN = ("rise_m", "tread_m", "num_steps", "friction", "to_top_edge_m", "to_goal_m", "height_above_floor_m")
+
+
+def privileged_fields(flippers: tuple[str, ...] = PAIR_NAMES) -> tuple[str, ...]:
+    """Names of the entries of the privileged vector, in order, for a robot with the flipper servos
+    ``flippers`` (their names): each one's angle, then each one's rate."""
+    return (*_POSE, *(f"{n}_rad" for n in flippers), *(f"{n}_radps" for n in flippers), *_TERRAIN)
+
+
+PRIVILEGED_FIELDS = privileged_fields()
+"""Names of the entries of the privileged vector of a two-pair robot, in order."""
 PRIVILEGED_BOUND = 100.0
 """Every entry is clipped to +-this (all are far inside it in a sane episode)."""
 

@@ -78,15 +78,12 @@ class RobotHandles:
         self.chassis_id = m.body("chassis").id
         self.root_qpos = m.joint("root").qposadr[0]
         self.root_qvel = m.joint("root").dofadr[0]
-        self.flipper_qpos = np.array(
-            [m.joint("front_flipper").qposadr[0], m.joint("rear_flipper").qposadr[0]]
-        )
-        self.flipper_qvel = np.array(
-            [m.joint("front_flipper").dofadr[0], m.joint("rear_flipper").dofadr[0]]
-        )
-        self.actuator_ids = np.array(
-            [m.actuator("front_flipper").id, m.actuator("rear_flipper").id]
-        )
+        # The flipper servos are the actuators named *_flipper, in the order robot_mjcf writes them: the
+        # description's topology (flipper_rl.sim.flipper_topology), two pairs or four flippers.
+        self.flipper_names = tuple(n for n in (m.actuator(i).name for i in range(m.nu)) if n.endswith("_flipper"))
+        self.flipper_qpos = np.array([m.joint(n).qposadr[0] for n in self.flipper_names])
+        self.flipper_qvel = np.array([m.joint(n).dofadr[0] for n in self.flipper_names])
+        self.actuator_ids = np.array([m.actuator(n).id for n in self.flipper_names])
         self.gyro_adr = slice(m.sensor("imu_gyro").adr[0], m.sensor("imu_gyro").adr[0] + 3)
         self.accel_adr = slice(m.sensor("imu_accel").adr[0], m.sensor("imu_accel").adr[0] + 3)
         self.passenger_id = m.body("passenger").id
@@ -124,7 +121,7 @@ class RobotHandles:
         return self._belt_speed
 
     def set_flipper_targets(self, angles_rad: np.ndarray) -> None:
-        """Servo set-points (front pair, rear pair) in radians."""
+        """Servo set-points in radians, one per flipper servo (:attr:`flipper_names`: front pair, rear pair)."""
         self.data.ctrl[self.actuator_ids] = angles_rad
 
     # --- state ---------------------------------------------------------------------------
@@ -156,7 +153,7 @@ class RobotHandles:
 
     @property
     def flipper_angles_rad(self) -> np.ndarray:
-        """Measured flipper angles (front pair, rear pair), radians."""
+        """Measured flipper angles, radians, one per flipper servo (:attr:`flipper_names`)."""
         return self.data.qpos[self.flipper_qpos].copy()
 
     @property
@@ -169,10 +166,11 @@ class RobotHandles:
         """Noise-free specific force at the IMU, body frame (m/s^2); +9.81 on z at rest."""
         return self.data.sensordata[self.accel_adr].copy()
 
-    def place(self, x_m: float, y_m: float, yaw_rad: float, flipper_rad=(0.0, 0.0), z_m: float = 0.0,
+    def place(self, x_m: float, y_m: float, yaw_rad: float, flipper_rad=0.0, z_m: float = 0.0,
               chassis_height_m: float = CHASSIS_HEIGHT_M, roll_rad: float = 0.0) -> None:
         """Put the robot at rest on flat ground of height ``z_m`` at (x, y) facing ``yaw_rad``
-        (``chassis_height_m``: its axle height at rest, :attr:`RobotDescription.chassis_height_m`).
+        (``chassis_height_m``: its axle height at rest, :attr:`RobotDescription.chassis_height_m`), its
+        flippers at ``flipper_rad`` (one angle for all, or one per servo).
 
         ``roll_rad``: the ground is a plane through (x, y, z_m) rolled by it about x (a side slope): the robot
         is turned by ``yaw_rad`` within that plane and set ``chassis_height_m`` off it along its normal.

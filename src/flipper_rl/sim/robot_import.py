@@ -8,8 +8,10 @@ names the parts and states the rest. The result goes through the description's o
 load-time settle (:func:`~flipper_rl.sim.robot_description.load_robot`); what the import assumed is
 returned as notes, which :func:`imported_toml` writes into the robot file as comments.
 
-The description couples the flippers into two pairs (front, rear), each moving as one: four URDF
-flipper joints become two pairs, with one torque limit per pair (the sum of the pair's efforts).
+By default the description couples the flippers into two pairs (front, rear), each moving as one: four
+URDF flipper joints become two pairs, with one torque limit per pair (the sum of the pair's efforts). A map
+with ``[flippers] topology = "four"`` keeps them apart: a servo per joint, its torque the weakest joint's
+effort (:mod:`flipper_rl.sim.flipper_topology`).
 """
 
 from __future__ import annotations

@@ -42,7 +42,7 @@ TABLES: dict[str, dict[str, str]] = {
     "tracks": {"links": "links", "pulley_radius_m": "number", "width_m": "number", "gauge_m": "number",
                "mass_kg": "number"},
     "flippers": {"front": "joints", "rear": "joints", "tip_radius_m": "number", "length_m": "number",
-                 "width_m": "number", "flat_angle_rad": "angle or pair"},
+                 "width_m": "number", "flat_angle_rad": "angle or pair", "topology": "any"},
     "servos": {"kp_nm_per_rad": "number", "armature": "number"},
     "cameras": {"front_link": "link", "rear_link": "link", "imu_link": "link", "fovy_deg": "number",
                 "tilt_deg": "number", "x_m": "number", "z_m": "number", "imu_z_m": "number"},

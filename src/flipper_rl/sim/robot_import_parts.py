@@ -135,7 +135,17 @@ def flippers_table(imp: ImportFrame, groups: dict[str, list[str]]) -> dict:
             "tip_radius_m": tip,
             "width_m": measured(imp, "flippers", "width_m", float(np.mean(width)) if full else None,
                                 "from the flipper links' bounding boxes", what),
-            "pair_mass_kg": (pair_kg["front"] + pair_kg["rear"]) / 2}
+            "pair_mass_kg": (pair_kg["front"] + pair_kg["rear"]) / 2, **_topology(imp)}
+
+
+def _topology(imp: ImportFrame) -> dict:
+    """``topology`` where the map states one (a servo per joint: ``"four"``); a map without it has two pairs,
+    and the description leaves the default out."""
+    topology = imp.map.get("flippers", "topology")
+    if topology is None:
+        return {}
+    imp.notes.append(f"flippers.topology: {topology!r} from the map file (\"four\": each URDF joint its own servo)")
+    return {"topology": topology}
 
 
 def servos_table(imp: ImportFrame) -> dict:
@@ -146,7 +156,7 @@ def servos_table(imp: ImportFrame) -> dict:
         ValueError: A joint not about the sideways axis, without effort and velocity, or whose range does
             not contain its pair's flat angle; naming the URDF and the joint.
     """
-    limits, pair_torques, speeds = [], [], []
+    limits, pair_torques, speeds, efforts = [], [], [], []
     for end, joints in imp.joints.items():
         want = np.array([0.0, -1.0, 0.0]) if end == "front" else np.array([0.0, 1.0, 0.0])
         torque = 0.0
@@ -164,6 +174,7 @@ def servos_table(imp: ImportFrame) -> dict:
                 imp.notes.append(f"servos.damping_nms_per_rad: joint {j.name!r}'s <dynamics damping="
                                  f"{g(float(j.dynamics.damping))}> is not used (the speed limit gives the damping)")
             torque += float(lim.effort)
+            efforts.append(float(lim.effort))
             speeds.append(float(lim.velocity))
             if j.type == "continuous" or lim.lower is None or lim.upper is None:
                 limits.append(math.radians(MAX_LIMIT_DEG))
@@ -191,11 +202,16 @@ def servos_table(imp: ImportFrame) -> dict:
                          f"is +-{MAX_LIMIT_DEG:g}")
         limit_deg = MAX_LIMIT_DEG
     torque_nm, speed = min(pair_torques), min(speeds)
-    if pair_torques[0] != pair_torques[1]:
+    if imp.map.get("flippers", "topology", "pairs") == "four":  # a servo per joint: its own effort
+        torque_nm = min(efforts)
+        imp.notes.append(f"servos.torque_nm: {g(torque_nm)} N m per flipper, the weakest joint's effort (a servo "
+                         "per joint)" + ("" if len(set(efforts)) == 1 else f" of {', '.join(map(g, efforts))}"))
+    elif pair_torques[0] != pair_torques[1]:
         imp.notes.append(f"servos.torque_nm: the weaker pair's (front {g(pair_torques[0])}, rear "
                          f"{g(pair_torques[1])} N m)")
-    imp.notes.append(f"servos.torque_nm: {g(torque_nm)} N m per pair, the sum of a pair's joint efforts "
-                     "(the description moves a pair as one)")
+    if imp.map.get("flippers", "topology", "pairs") != "four":
+        imp.notes.append(f"servos.torque_nm: {g(torque_nm)} N m per pair, the sum of a pair's joint efforts "
+                         "(the description moves a pair as one)")
     imp.notes.append(f"servos.damping_nms_per_rad: torque_nm / {g(speed)} rad/s (the joints' <limit velocity>), "
                      "so the no-load speed is the URDF's")
     return {"kp_nm_per_rad": imp.map.get("servos", "kp_nm_per_rad"), "torque_nm": torque_nm,

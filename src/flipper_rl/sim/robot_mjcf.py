@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 
+from flipper_rl.sim.flipper_topology import SIDES, FlipperServo
 from flipper_rl.sim.robot_schema import RobotDescription
 
 BELT_SPEED_NOMINAL = 0.2
@@ -36,10 +37,13 @@ def _box_inertia(mass_kg: float, half: tuple[float, float, float]) -> tuple[floa
     return (mass_kg * (b * b + c * c) / 12, mass_kg * (a * a + c * c) / 12, mass_kg * (a * a + b * b) / 12)
 
 
-def _flipper_pair(d: RobotDescription, front: bool) -> str:
-    """One flipper pair body: pivot and tip pulleys and the two belt plates on each side."""
+def _flipper_body(d: RobotDescription, servo: FlipperServo) -> str:
+    """The body of one flipper servo's hinge (a pair, or one flipper): pivot and tip pulleys and the two
+    belt plates of each flipper it carries. Every flipper's geoms (names, sizes, masses) are the same
+    whichever topology carries it."""
     t, f, v = d.tracks, d.flippers, BELT_SPEED_NOMINAL
     r1, r2, length = t.pulley_radius_m, f.tip_radius_m, f.length_m
+    front = servo.end == "front"
     sx = 1.0 if front else -1.0
     phi = math.asin((r1 - r2) / length)  # outer tangent's angle to the pivot-tip line
     half_plate = math.sqrt(length**2 - (r1 - r2) ** 2) / 2
@@ -47,14 +51,15 @@ def _flipper_pair(d: RobotDescription, front: bool) -> str:
     xm = (r1 * math.sin(phi) + length + r2 * math.sin(phi)) / 2 - 0.005 * math.sin(phi)
     zm = (r1 * math.cos(phi) + r2 * math.cos(phi)) / 2 - 0.005 * math.cos(phi)
     y0, y1 = d.flipper_y_m - f.width_m / 2, d.flipper_y_m + f.width_m / 2
-    name = "front" if front else "rear"
+    name = servo.end
     axis = "0 -1 0" if front else "0 1 0"
     pulley_mass, tip_mass, plate_mass = 0.2 * f.pair_mass_kg, 0.1 * f.pair_mass_kg, 0.1 * f.pair_mass_kg
     deg = math.degrees(phi) * sx
     plate = _vec(half_plate, f.width_m / 2, 0.005)
     lim = d.servos.limit_deg
     geoms = []
-    for side, sy in (("left", 1.0), ("right", -1.0)):
+    for side in servo.sides:
+        sy = SIDES[side]
         ya, yb = (y0, y1) if sy > 0 else (-y1, -y0)
         yc = sy * d.flipper_y_m
         geoms += [
@@ -71,8 +76,8 @@ def _flipper_pair(d: RobotDescription, front: bool) -> str:
             f'surfacevel="{_f(-v)} 0 0 0 0 0"/>',
         ]
     inner = "\n        ".join(geoms)
-    return (f'<body name="{name}_flippers" pos="{_f(sx * t.axle_spacing_m / 2)} 0 0">\n'
-            f'        <joint name="{name}_flipper" type="hinge" axis="{axis}" range="{_f(-lim)} {_f(lim)}" '
+    return (f'<body name="{servo.body}" pos="{_f(sx * t.axle_spacing_m / 2)} 0 0">\n'
+            f'        <joint name="{servo.name}" type="hinge" axis="{axis}" range="{_f(-lim)} {_f(lim)}" '
             f'damping="{_f(d.servos.damping_nms_per_rad)}" armature="{_f(d.servos.armature)}"/>\n'
             f'        {inner}\n      </body>')
 
@@ -162,6 +167,11 @@ def robot_mjcf(d: RobotDescription) -> str:
     tilt = math.radians(cam.tilt_deg)
     s, co = math.sin(tilt), math.cos(tilt)
     lim = math.radians(sv.limit_deg)
+    # one hinge, servo and angle sensor per flipper servo of the topology, in action order
+    flippers = "\n      ".join(_flipper_body(d, servo) for servo in d.flipper_servos)
+    servos = "\n    ".join(f'<position name="{j.name}" class="flipper_servo" joint="{j.name}"/>'
+                           for j in d.flipper_servos)
+    angles = "\n    ".join(f'<jointpos name="{j.name}_pos" joint="{j.name}"/>' for j in d.flipper_servos)
     return f"""<mujoco model="{d.name.replace("&", "&amp;").replace('"', "&quot;")}">
   <!-- Compiled by flipper_rl.sim.robot_mjcf from the robot description {d.name!r}; edit the description. -->
   <default>
@@ -203,14 +213,12 @@ def robot_mjcf(d: RobotDescription) -> str:
       <geom name="back_kinect" class="visual" type="box" size="0.03 0.09 0.02"
             pos="{_vec(-cam.x_m, 0, cam.z_m)}" euler="0 {_f(-cam.tilt_deg)} 0" rgba="0.1 0.1 0.1 1"/>
       {_tracks(d)}
-      {_flipper_pair(d, front=True)}
-      {_flipper_pair(d, front=False)}
+      {flippers}
     </body>
   </worldbody>
 
   <actuator>
-    <position name="front_flipper" class="flipper_servo" joint="front_flipper"/>
-    <position name="rear_flipper" class="flipper_servo" joint="rear_flipper"/>
+    {servos}
     {seat_actuator}
   </actuator>
 
@@ -218,8 +226,7 @@ def robot_mjcf(d: RobotDescription) -> str:
     <gyro name="imu_gyro" site="imu"/>
     <accelerometer name="imu_accel" site="imu"/>
     <framequat name="chassis_quat" objtype="body" objname="chassis"/>
-    <jointpos name="front_flipper_pos" joint="front_flipper"/>
-    <jointpos name="rear_flipper_pos" joint="rear_flipper"/>
+    {angles}
     <accelerometer name="seat_accel" site="seat_sensor"/>
     <gyro name="seat_gyro" site="seat_sensor"/>
     <framequat name="seat_quat" objtype="site" objname="seat_sensor"/>

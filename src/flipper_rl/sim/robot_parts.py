@@ -4,7 +4,8 @@ frame (x forward, z up, origin on the track axle line).
 
 Every field is required, but for the few that belong to an optional feature (a battery, a pitching
 seat, a seat cushion): those have their schema default here, written where the field is, and a file
-may leave them out while the feature is off (:data:`FEATURES`).
+may leave them out while the feature is off (:data:`FEATURES`). ``[flippers] topology`` is such a switch
+(off: ``"pairs"``, what every robot file meant before topologies existed).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from flipper_rl.validation import bounds, validate_fields
 
 FEATURES: dict[str, tuple[tuple[str, Any, tuple[str, ...]], ...]] = {
     "chassis": (("battery_kg", 0.0, ("battery_x_m", "battery_z_m")),),
+    "flippers": (("topology", "pairs", ()),),  # four independent flippers need no other key
     "seat": (("mechanism", "fixed", ("pitch_limit_deg", "servo_torque_nm", "servo_speed_rad_s")),
              ("cushion_hz", 0.0, ("cushion_damping_ratio",))),
 }
@@ -66,19 +68,22 @@ class Tracks:
 
 @_checked
 class Flippers:
-    """The flipper pairs on the track axles (a pair moves together).
+    """The four flippers on the track axles, left and right of the front and the rear one.
 
     Attributes:
         length_m: Pivot-to-tip length.
         tip_radius_m: Radius of the tip pulley (the pivot pulley is the track's).
         width_m: Width of each flipper.
         pair_mass_kg: Mass of one pair (left and right).
+        topology: ``"pairs"`` (a pair moves together, one servo each: the paper's) or ``"four"`` (a servo
+            per flipper); :mod:`flipper_rl.sim.flipper_topology`. Optional: a file without it has pairs.
     """
 
     length_m: float = number(0.1, 0.8)
     tip_radius_m: float = number(0.02, 0.2)
     width_m: float = number(0.03, 0.2)
     pair_mass_kg: float = number(0.01, 100)
+    topology: Literal["pairs", "four"] = "pairs"
 
 
 @_checked
@@ -157,10 +162,11 @@ class Passenger:
 
 @_checked
 class Servos:
-    """The flipper servos (one per pair): position control with a torque limit and a speed limit.
+    """The flipper servos (one per pair, or one per flipper: ``flippers.topology``): position control with
+    a torque limit and a speed limit, the same figures for every servo.
 
     Attributes:
-        kp_nm_per_rad: Position gain. torque_nm: Torque limit per pair.
+        kp_nm_per_rad: Position gain. torque_nm: Torque limit per servo.
         damping_nms_per_rad: Joint damping (a geared drive's back-EMF): no-load speed = torque / damping.
         armature: Reflected rotor inertia (kg m^2). limit_deg: Joint range +-.
     """

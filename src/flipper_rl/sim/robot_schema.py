@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from flipper_rl.sim.flipper_topology import FlipperServo, flipper_servos
 from flipper_rl.sim.robot_parts import FEATURES, Cameras, Chassis, Flippers, Passenger, Seat, Servos, Tracks
 from flipper_rl.validation import show
 
@@ -108,14 +109,23 @@ class RobotDescription:
         return round(2 * self.flipper_y_m + self.flippers.width_m, 9)
 
     @property
+    def flipper_servos(self) -> tuple[FlipperServo, ...]:
+        """The flipper servos its topology gives, in action order (:mod:`flipper_rl.sim.flipper_topology`)."""
+        return flipper_servos(self.flippers.topology)
+
+    @property
     def total_mass_kg(self) -> float:
         c = self.chassis
         return (c.mass_kg + c.battery_kg + self.seat.mass_kg + self.passenger.mass_kg
                 + 2 * self.tracks.mass_kg + 2 * self.flippers.pair_mass_kg)
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain data (what run configs and model cards record)."""
-        return dataclasses.asdict(self)
+        """Plain data (what run configs and model cards record). The default topology (``"pairs"``) is
+        left out, so that every robot's record and fingerprint is what it was before topologies existed."""
+        data = dataclasses.asdict(self)
+        if data["flippers"]["topology"] == "pairs":
+            del data["flippers"]["topology"]
+        return data
 
     def machine(self) -> dict[str, Any]:
         """:meth:`to_dict` less what is not the machine: the texts, the passenger's mass and range and the

@@ -94,7 +94,7 @@ def _run(d: RobotDescription, timestep_s: float) -> str:
                                            {"robot.xml": robot_mjcf(d).encode()})
     model.geom_surfacevel[:] = 0.0  # belts still
     data = mujoco.MjData(model)
-    flippers = [model.actuator(n).id for n in ("front_flipper", "rear_flipper")]
+    flippers = [model.actuator(servo.name).id for servo in d.flipper_servos]
     steps = int(round(SETTLE_S / timestep_s))
     # a quarter each: flat, both pairs up, both down, flat again (the servos must move, not only hold)
     targets = [0.0, math.radians(SWING_DEG), -math.radians(SWING_DEG), 0.0]

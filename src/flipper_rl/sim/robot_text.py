@@ -3,6 +3,7 @@ differ in (what a fingerprint mismatch names)."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from typing import Any
 
@@ -18,8 +19,9 @@ def _toml_value(value: Any) -> str:
 
 
 def to_toml(desc: RobotDescription) -> str:
-    """Every value of ``desc`` as a robot file (schema defaults written out), which loads back equal."""
-    data = desc.to_dict()
+    """Every value of ``desc`` as a robot file (schema defaults written out, the topology too), which loads
+    back equal."""
+    data = dataclasses.asdict(desc)
     lines = [f"name = {_toml_value(data['name'])}", f"source = {_toml_value(data['source'])}"]
     for key in SECTIONS:
         lines += ["", f"[{key}]", *(f"{k} = {_toml_value(v)}" for k, v in data[key].items())]
@@ -30,5 +32,6 @@ def differences(a: RobotDescription, b: RobotDescription) -> list[str]:
     """The fields of the machine (:meth:`RobotDescription.machine`, what the fingerprint covers) in which
     ``a`` and ``b`` differ, each as ``'table.key=A vs B'``; [] exactly when their fingerprints agree."""
     da, db = a.machine(), b.machine()
-    return [f"{key}.{k}={va!r} vs {db[key][k]!r}" for key in SECTIONS for k, va in da[key].items()
-            if va != db[key][k]]
+    # a key only one of them states (the topology, left out at its default) counts as differing
+    return [f"{key}.{k}={da[key].get(k)!r} vs {db[key].get(k)!r}" for key in SECTIONS
+            for k in dict.fromkeys([*da[key], *db[key]]) if da[key].get(k) != db[key].get(k)]
