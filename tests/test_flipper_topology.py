@@ -161,7 +161,6 @@ def test_on_two_pairs_the_roll_rule_changes_nothing():
 
 def test_a_four_flipper_policy_exports_and_the_runtime_drives_it(tmp_path):
     import torch
-    from conftest import SMALL_NET
 
     from flipper_rl.agents.net_config import NetConfig
     from flipper_rl.agents.networks import build_actor
@@ -175,7 +174,7 @@ def test_a_four_flipper_policy_exports_and_the_runtime_drives_it(tmp_path):
     env = gym.make(flipper_rl.ENV_ID, **kwargs)
     spec = ObsSpec.from_space(env.observation_space)
     torch.manual_seed(0)
-    cfg = NetConfig(**SMALL_NET)
+    cfg = NetConfig(conv_filters=(4, 8), vector_dim=16, hidden=(32, 32))  # conftest's SMALL_NET: small enough
     policy = Policy(build_actor(spec, 4, cfg).eval(), spec, -np.ones(4), np.ones(4), cfg, "td3", flipper_rl.ENV_ID,
                     kwargs)
     save_checkpoint(tmp_path / "policy.pt", {"kind": "policy", "policy": policy.to_payload()})

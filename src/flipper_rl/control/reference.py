@@ -108,9 +108,9 @@ class ScriptedController:
             on the high side (pressed down: it lifts that side onto a step under one track) and plus as
             much on the low side (raised, out of the way); at 0 the pairs' rule on both sides. Pairs
             ignore it. On b-free-four, 50 held-out episodes at seed 600000: side steps 0.84 success at 0
-            (a one-track step hardly pitches the chassis, so the mount phase stalls), 0.96 at 1, 1.00 at
-            2 (b-free's pairs: 0.94); angled flights 1.00 at 0, and at 2 without the pitch gate 0.32
-            with 14 flips (pressing the high side down on a flight rolls it further).
+            (a one-track step hardly pitches the chassis, so the mount phase stalls), 1.00 at 2 (b-free's
+            pairs: 0.94; without the pitch gate 0.96 at 1, 1.00 at 2); angled flights 1.00 at 0 and at 2,
+            but 0.32 with 14 flips without the gate (pressing the high side down on a flight rolls it on).
         roll_press_pitch_deg: The pitch below which the roll rule acts (a step, not a flight).
     """
 

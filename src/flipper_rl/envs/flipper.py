@@ -52,7 +52,8 @@ class FlipperStairsEnv(gym.Env):
 
     ## Action space
     ``Box(-1, 1, (2,), float32)``: target angle of the front pair and of the rear
-    pair, scaled to -90..+90 deg (positive = flipper tip raised); four on a four-flipper robot. Values outside
+    pair, scaled to -90..+90 deg (positive = flipper tip raised); on a four-flipper robot four targets,
+    ``proprio`` (8,) and ``privileged`` (27,) (:mod:`flipper_rl.sim.flipper_topology`). Values outside
     [-1, 1] are clipped; NaN, infinity or a wrong shape raise ValueError. The
     servos move at most about 57 deg/s, so a target is reached over several steps.
     ``actions`` can append a seat and a belt-speed component (:mod:`flipper_rl.envs.actions`).
@@ -66,7 +67,7 @@ class FlipperStairsEnv(gym.Env):
     | ``back_depth`` | (4, 34, 34) float32 | as above, rear camera |
     | ``imu`` | (6,) float32 | gyro x, y, z (rad/s), specific force x, y, z (m/s^2), body frame; |
     |  |  | mean of the last 4 control instants |
-    | ``proprio`` (if ``proprioception``) | (4,) float32 | flipper angles / 90 deg, previous action |
+    | ``proprio`` (if ``proprioception``) | (4,) float32 | flipper angles / 90 deg, previous flipper targets |
     | ``privileged`` (if ``privileged``) | (23,) float32 | simulator state for training critics only: |
     |  |  | pose, velocities, flipper angles and rates, the flight, distances (:mod:`flipper_rl.sim.privileged`) |
 
