@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from test_course import surface_by_ray  # the ray cast down to the terrain, shared
 from typer.testing import CliRunner
 
 import flipper_rl
@@ -126,14 +127,6 @@ def test_one_side_refusals_name_the_field(make, field):
         make()
 
 
-def _ray_down(model: mujoco.MjModel, x_m: float, y_m: float) -> float:
-    """Height of the first terrain geom (group 0) under (x, y)."""
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
-    dist = mujoco.mj_ray(model, data, np.array([x_m, y_m, 10.0]), np.array([0.0, 0.0, -1.0]),
-                         np.array([1, 0, 0, 0, 0, 0], np.uint8), 1, -1, np.zeros(1, np.int32))
-    return 10.0 - dist
-
 
 @pytest.mark.parametrize("side, sign", [("left", 1.0), ("right", -1.0)])
 def test_a_side_step_is_raised_under_one_track_only(side, sign):
@@ -143,11 +136,11 @@ def test_a_side_step_is_raised_under_one_track_only(side, sign):
     assert up.up and not down.up and up.rise_m == pytest.approx(0.15) and down.rise_m == pytest.approx(-0.15)
     x_top = (up.x_start + down.x_start) / 2
     for y in (0.2, 0.27, 0.6):  # the raised side's track (0.27 m off centre on b-free) and beyond
-        assert _ray_down(model, x_top, sign * y) == pytest.approx(0.15, abs=1e-4)
-        assert _ray_down(model, x_top, -sign * y) == pytest.approx(0.0, abs=1e-4)
+        assert surface_by_ray(model, x_top, sign * y) == pytest.approx(0.15, abs=1e-4)
+        assert surface_by_ray(model, x_top, -sign * y) == pytest.approx(0.0, abs=1e-4)
     assert spec.floor_height(x_top) == pytest.approx(0.075)  # the mean of the two sides
     assert spec.floor_height(spec.goal_x) == spec.goal_height_m == 0.0
-    assert _ray_down(model, spec.goal_x, sign * 0.3) == pytest.approx(0.0, abs=1e-6)  # down again at the goal
+    assert surface_by_ray(model, spec.goal_x, sign * 0.3) == pytest.approx(0.0, abs=1e-6)  # down again at the goal
 
 
 def test_an_angled_flight_is_its_flight_met_at_an_angle():
@@ -161,7 +154,7 @@ def test_an_angled_flight_is_its_flight_met_at_an_angle():
     model = build_model(spec)
     for y in (-1.5, 0.0, 1.5):
         x = spec.first_riser_x + 2.5 * spec.tread_m
-        assert _ray_down(model, x, y) == pytest.approx(spec.floor_height(x), abs=1e-4)
+        assert surface_by_ray(model, x, y) == pytest.approx(spec.floor_height(x), abs=1e-4)
 
 
 def test_the_env_starts_on_the_terrains_pose_and_the_privileged_state_reads_it():

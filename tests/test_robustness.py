@@ -8,6 +8,7 @@ import json
 import shutil
 from pathlib import Path
 
+import gymnasium as gym
 import pytest
 import typer
 from typer.testing import CliRunner
@@ -280,8 +281,6 @@ def test_a_cell_may_set_what_the_controller_needs_alike_but_not_otherwise(tmp_pa
 
 @pytest.mark.parametrize("cell", MATRICES["asymmetric"], ids=lambda c: c.name)
 def test_the_asymmetric_matrix_runs_its_robot_on_its_terrain(cell):
-    import gymnasium as gym
-
     env = gym.make(cell.env_id, terrain=cell.terrain, **cell.env_kwargs)
     env.reset(seed=0)
     assert env.unwrapped.robot_description.name == cell.env_kwargs["robot"]

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import math
 
-import mujoco
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from test_course import surface_by_ray  # the ray cast down to the terrain, shared
 
 from flipper_rl.envs.flipper import FlipperStairsEnv
 from flipper_rl.sim.privileged import PRIVILEGED_FIELDS
@@ -28,13 +28,6 @@ def _cell(s: SideSlopeSpec) -> tuple[int, ...]:
     return tuple(out)
 
 
-def _ray_down(model: mujoco.MjModel, x_m: float, y_m: float) -> float:
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
-    dist = mujoco.mj_ray(model, data, np.array([x_m, y_m, 10.0]), np.array([0.0, 0.0, -1.0]),
-                         np.array([1, 0, 0, 0, 0, 0], np.uint8), 1, -1, np.zeros(1, np.int32))
-    return 10.0 - dist
-
 
 @pytest.mark.parametrize("side", ["left", "right"])
 def test_the_slab_is_the_plane_floor_height_describes(side):
@@ -42,7 +35,7 @@ def test_the_slab_is_the_plane_floor_height_describes(side):
     model = build_model(spec)
     for x in (-1.0, 0.0, 1.5, spec.goal_x, spec.end_x - 0.1):
         for y in (-1.4, -0.5, 0.0, 0.7, 1.4):
-            assert _ray_down(model, x, y) == pytest.approx(spec.floor_height(x, y), abs=1e-4), (x, y)
+            assert surface_by_ray(model, x, y) == pytest.approx(spec.floor_height(x, y), abs=1e-4), (x, y)
     high, low = (1.5, -1.5) if side == "left" else (-1.5, 1.5)
     assert spec.floor_height(1.0, low) == pytest.approx(0.0, abs=1e-12)  # the low edge meets the floor
     assert spec.floor_height(1.0, high) == pytest.approx(3.0 * math.tan(math.radians(20.0)))
