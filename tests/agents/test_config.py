@@ -182,3 +182,13 @@ def test_configs_are_plain_dataclasses_per_part():
     cfg = make_config("fast")
     assert [f.name for f in dataclasses.fields(cfg)] == ["algo", "env", "loop", "agent", "preset"]
     assert not set(cfg.to_json()["loop"]) & set(cfg.to_json()["agent"])  # names unique across parts
+
+
+def test_a_config_does_not_alias_the_preset_table():
+    first = make_config("carry-student")
+    first.env.env_kwargs["terrain"] = "changed"
+    first.env.eval_env_kwargs["passenger_kg"] = 1.0
+    for preset in ("carry-student", "carry-finetune", "carry-teacher"):
+        again = make_config(preset)
+        assert again.env.env_kwargs["terrain"] == "carry-train"
+        assert again.env.eval_env_kwargs["passenger_kg"] == 120.0

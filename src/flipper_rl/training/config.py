@@ -12,6 +12,7 @@ across the parts, or its dotted path such as ``agent.network.hidden``:
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import typing
 from dataclasses import dataclass, field
@@ -222,6 +223,7 @@ def make_config(preset: str | None = None, algo: str | None = None, overrides: d
         if preset not in PRESETS:
             raise ValueError(f"preset={preset!r} is not known; allowed: {', '.join(PRESETS)}")
         preset_algo, values = PRESETS[preset]
+        values = copy.deepcopy(values)  # a run's config never aliases the preset table's dicts (shared by presets)
         if algo is not None and algo != preset_algo:
             raise ValueError(f"preset={preset!r} is for algo={preset_algo!r}, not algo={algo!r}")
         algo = preset_algo
