@@ -63,6 +63,11 @@ _CARRY_TEACHER: dict[str, Any] = dict(
     log_every=1000, num_envs=1, torch_threads=1)
 """The ``carry-teacher`` preset's fields (``carry-teacher-all`` changes two)."""
 
+_CARRY_STUDENT_ENV: dict[str, Any] = {"terrain": "carry-train", "randomization": "full:train", "privileged": True,
+                                      "physics_dt_s": 0.0025}
+"""The camera students' training env (``carry-student``, ``carry-finetune``): the teacher's, under the training
+half of the whole `full` randomisation, not only the passenger's."""
+
 PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
     # The paper's DDPG learning setup; what it leaves open uses the DDPG paper's values
     # (docs/paper-reproduction.md; `ddpg-paper` in docs/benchmark.md).
@@ -160,11 +165,8 @@ PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
     # of the `full` randomisation (friction, servos, belt speed, action delay, sensor noise and the passenger),
     # acting on every lever (docs/guard.md).
     "carry-student": ("dagger", dict(
-        env_id="flipper_rl/PassengerChair-v0",
-        env_kwargs={"terrain": "carry-train", "randomization": "full:train", "privileged": True,
-                    "physics_dt_s": 0.0025},
-        eval_env_kwargs={"terrain": "carry-heldout", "randomization": None, "passenger_kg": 120.0,
-                         "passenger_com_above_seat_m": 0.36, "physics_dt_s": 0.00125},
+        env_id="flipper_rl/PassengerChair-v0", env_kwargs=_CARRY_STUDENT_ENV,
+        eval_env_kwargs=_CARRY_TEACHER["eval_env_kwargs"],
         expert="docs/guard/carry-teacher-s0/best-500k.pt", total_steps=None, eval_every=None, checkpoint_every=None,
         checkpoint_every_s=300, eval_episodes=5, eval_seed=10_000_000, torch_threads=1, iterations=10,
         episodes_per_iteration=24, standard_fraction=0.0, capacity=400_000)),
@@ -173,9 +175,7 @@ PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
     # the training half of `full`; lambda starts where the teacher's sat (its cap, 10). From the 2 px student
     # (seed 1, committed in docs/guard/students/carry-student-aug_s1/; run from the repository root); docs/carry.md.
     "carry-finetune": ("td3-lag", dict(
-        env_id="flipper_rl/PassengerChair-v0",
-        env_kwargs={"terrain": "carry-train", "randomization": "full:train", "privileged": True,
-                    "physics_dt_s": 0.0025},
+        env_id="flipper_rl/PassengerChair-v0", env_kwargs=_CARRY_STUDENT_ENV,
         eval_env_kwargs=_CARRY_TEACHER["eval_env_kwargs"],
         init_policy="docs/guard/students/carry-student-aug_s1/student.pt", reward="comfort", bc_alpha=0.2,
         actor_lr=1e-5, actor_delay_updates=5000, asymmetric_critic=True, critic_depth=False, vector_dim=32,
