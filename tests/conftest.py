@@ -41,6 +41,42 @@ def small_policy(kind: str):
     return RecurrentPolicy(actor, spec, low, high, cfg, "rsac", flipper_rl.ENV_ID, env_kwargs)
 
 
+def small_lever_policy():
+    """An untrained actor of ``flipper_rl/PassengerChair-v0`` (flippers, seat and belt speed: 4 components)
+    whose run stored only what it changed (the terrain), as a run of that id does: the robot, the levers and
+    the proprioception come from the id's registration."""
+    import gymnasium as gym
+    import torch
+
+    import flipper_rl  # noqa: F401  (registers the ids)
+    from flipper_rl.agents.net_config import NetConfig
+    from flipper_rl.agents.networks import build_actor
+    from flipper_rl.agents.obs import ObsSpec
+    from flipper_rl.agents.policies.actor import Policy
+
+    env_id = "flipper_rl/PassengerChair-v0"
+    env = gym.make(env_id)
+    spec, n = ObsSpec.from_space(env.observation_space), env.action_space.shape[0]
+    env.close()
+    torch.manual_seed(0)
+    cfg = NetConfig(net="2d", **SMALL_NET)
+    return Policy(build_actor(spec, n, cfg).eval(), spec, -np.ones(n), np.ones(n), cfg, "td3-lag", env_id,
+                  {"terrain": "carry-train"})
+
+
+@pytest.fixture(scope="session")
+def exported_levers(tmp_path_factory):
+    """:func:`small_lever_policy` saved and exported: (policy, model dir, contract)."""
+    from flipper_rl.agents.policies.actor import load_policy
+    from flipper_rl.export import export_policy_dir
+    from flipper_rl.storage import save_checkpoint
+
+    root = tmp_path_factory.mktemp("levers")
+    save_checkpoint(root / "policy.pt", {"kind": "policy", "policy": small_lever_policy().to_payload()})
+    contract = export_policy_dir(str(root / "policy.pt"), root / "model")
+    return load_policy(root / "policy.pt"), root / "model", contract
+
+
 @pytest.fixture(scope="session")
 def exported_small(tmp_path_factory):
     """Each kind's small policy saved as a checkpoint and exported: {kind: (policy, model dir, contract)}."""

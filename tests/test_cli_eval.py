@@ -80,3 +80,18 @@ def test_video_writes_a_gif(tmp_path):
 def test_video_rejects_unknown_format(tmp_path):
     result = runner.invoke(app, ["video", "--out", str(tmp_path / "climb.avi")])
     assert result.exit_code != 0 and ".mp4 or .gif" in result.output
+
+
+def test_a_policy_of_the_passenger_chair_runs_there_unless_env_names_another(exported_levers):
+    """Without --env, a policy trained on flipper_rl/PassengerChair-v0 (checkpoint or export) is evaluated
+    in that id: its robot, its levers and the 1.25 ms step of the ride figures; --env still wins."""
+    checkpoint = exported_levers[1].parent / "policy.pt"  # the fixture's checkpoint, beside its export
+    for policy in (str(checkpoint), str(exported_levers[1])):
+        result = runner.invoke(app, ["eval", "--policy", policy, "--terrain", "curb-up", "--episodes", "1", "--json"])
+        assert result.exit_code == 0, result.output
+        assert "on curb-up (flipper_rl/PassengerChair-v0)" in result.output
+        assert _last_json(result.output)["env"] == "flipper_rl/PassengerChair-v0"
+    result = runner.invoke(app, ["eval", "--policy", str(checkpoint), "--terrain", "curb-up", "--episodes", "1",
+                                 "--env", "flipper_rl/FlipperTerrain-v0", "--json"])
+    assert result.exit_code == 0, result.output
+    assert _last_json(result.output)["env"] == "flipper_rl/FlipperTerrain-v0"

@@ -294,3 +294,32 @@ def test_the_deployed_controller_drives_the_sim_from_a_real_cameras_images(expor
     imu = [m for m in seen if m.kind == "imu"]
     assert len(imu) == 1 + 5 * 100  # t = 0, then every physics step (400 Hz) of 5 control steps
     assert {m.data["image"].shape for m in seen if m.kind == "depth"} == {(48, 64)}
+
+
+def test_a_policy_of_the_passenger_chair_exports_its_robot_and_levers(exported_levers):
+    """A run of flipper_rl/PassengerChair-v0 stores neither robot nor levers: the contract takes them from the
+    id, and the proprioception is the env's (flipper angles and the previous flipper targets only)."""
+    _, _, contract = exported_levers
+    assert contract["robot"]["name"] == "tracked-chair-cushion"
+    names = [c["name"] for c in contract["outputs"][1]["components"]]
+    assert names == ["front_flipper_target", "rear_flipper_target", "seat_pitch_target", "belt_speed"]
+    proprio = next(i for i in contract["inputs"] if i["role"] == "proprio")
+    assert proprio["shape"] == [-1, 4] and contract["env_kwargs"]["actions"] == ["flippers", "seat", "speed"]
+
+
+def test_on_the_passenger_chairs_readings_the_runtime_acts_as_the_policy(exported_levers):
+    """Every lever: the runtime feeds back the previous flipper targets (not the seat's or the speed's) as
+    the env does, so its actions equal the torch policy's on the env's own readings."""
+    policy, model, _ = exported_levers
+    rt = Runtime(model, config=RuntimeConfig(imu_mode="latest"))
+    env = gym.make("flipper_rl/PassengerChair-v0", terrain="stairs-down-heldout")
+    obs, _ = env.reset(seed=3)
+    base = env.unwrapped
+    for k in range(10):
+        t = k * 0.25
+        _feed(rt, obs, base.latest_imu, base.robot.flipper_angles_rad, t)
+        command = rt.step(t)
+        assert command.status == "ok" and command.action.shape == (4,)
+        assert np.max(np.abs(command.action - policy(obs))) <= 1e-5
+        obs, *_ = env.step(command.action)
+    env.close()

@@ -9,7 +9,8 @@ from typing import Annotated
 
 import typer
 
-from flipper_rl.cli.common import fail
+from flipper_rl.cli.common import RobotOpt, fail
+from flipper_rl.cli.common import robot_kwargs as _robot_kwargs
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="Learned flipper control for a tracked wheelchair on stairs (MuJoCo + Gymnasium).")
@@ -35,8 +36,6 @@ def _terrain(terrain: str, rise_m, tread_m, num_steps, friction) -> tuple[str, d
     return env_id_for(terrain), {"terrain": spec}
 
 
-RobotOpt = Annotated[str | None, typer.Option(help="Robot preset or .toml file (flipper-rl robots; default "
-                                                   "b-free).")]
 PassengerOpt = Annotated[float | None, typer.Option(help="Passenger mass (kg), 0.1-200 (default: the robot's).")]
 PassengerComOpt = Annotated[float | None, typer.Option(help="Passenger's centre of mass above the seat (m).")]
 RandomizationOpt = Annotated[str | None, typer.Option(help="Domain randomisation preset[:split], e.g. "
@@ -45,21 +44,6 @@ MismatchOpt = Annotated[bool, typer.Option("--allow-robot-mismatch", help="Run a
                                                                           "robot than it was trained on.")]
 OutsideRangeOpt = Annotated[bool, typer.Option("--allow-passenger-outside-range", help="Run a --passenger-kg "
                                                                                    "outside the robot's range_kg.")]
-
-
-def _robot_kwargs(robot, passenger_kg, passenger_com_m, randomization) -> dict:
-    """Env kwargs of the robot options (checked here, so that a bad one is one clear line)."""
-    from flipper_rl.envs.options import check_robot
-
-    kwargs = {k: v for k, v in (("robot", robot), ("passenger_kg", passenger_kg),
-                                ("passenger_com_above_seat_m", passenger_com_m),
-                                ("randomization", randomization)) if v is not None}
-    if robot is not None:
-        try:
-            check_robot(robot)
-        except ValueError as exc:
-            fail(f"--robot: {exc}")
-    return kwargs
 
 
 def _controller_factory(policy: str, env_id: str | None = None, robot: str | None = None,
@@ -102,6 +86,18 @@ def _with_needs(needs: dict, env_kwargs: dict, allow_outside_range: bool = False
     except ValueError as exc:
         fail(str(exc))
     return merged
+
+
+def _home_env_id(factory, env_id: str) -> str:
+    """``env_id``, or the passenger chair's id for a policy trained there (its robot, levers and 1.25 ms step):
+    without --env, a controller runs where it learned when that is the chair that carries a person."""
+    from flipper_rl import PASSENGER_ENV_ID
+
+    controller = factory(0)
+    runtime = getattr(controller, "runtime", None)  # an exported model: its contract names the id
+    trained = runtime.contract.raw.get("env_id") if runtime is not None else getattr(
+        getattr(controller, "policy", None), "env_id", None)
+    return PASSENGER_ENV_ID if trained == PASSENGER_ENV_ID else env_id
 
 
 def _deployed_factory(model_dir: str, robot: str | None, allow_robot_mismatch: bool):
@@ -159,6 +155,9 @@ def eval_cmd(
     if robot_kwargs and env_id not in flipper_envs:
         fail(f"--robot/--passenger-kg/--passenger-com-m/--randomization apply to the flipper envs, not --env {env}")
     factory, needs = _controller_factory(policy, env_id, robot, allow_robot_mismatch)
+    if env is None:
+        env_id = _home_env_id(factory, env_id)
+        where = f"{terrain} ({env_id})"
     env_kwargs = _with_needs(needs, {**terrain_kwargs, **robot_kwargs}, allow_passenger_outside_range)
     try:
         summary, _ = evaluate(factory, episodes, seed, env_kwargs, progress=True, env_id=env_id)
@@ -174,45 +173,6 @@ def eval_cmd(
     typer.echo(format_table(summary, f"{policy} on {where}", physics_dt_s))
     if as_json:
         typer.echo(json.dumps(summary))
-
-
-@bench_app.command("env")
-def bench_env_cmd(
-    steps: Annotated[int, typer.Option(min=50, help="Control steps per timed block.")] = 600,
-    repeats: Annotated[int, typer.Option(min=1, help="Interleaved env/physics blocks.")] = 5,
-    physics_dt_s: Annotated[float | None, typer.Option(help="Physics timestep (default: the env's).")] = None,
-    envs: Annotated[int, typer.Option(min=1, max=64, help="With N > 1: N envs in subprocesses and in threads "
-                                                          "against one env (collection speed-up, all cores).")] = 1,
-    all_info: Annotated[bool, typer.Option("--all-info", help="With --envs: the workers send every info entry "
-                                                              "back, not only what training reads.")] = False,
-    as_json: Annotated[bool, typer.Option("--json", help="Print a JSON line last.")] = False,
-    robot: RobotOpt = None,
-) -> None:
-    """Env control steps/s on one core against physics alone; efficiency = env / physics."""
-    from flipper_rl.bench.env import bench_env, bench_vector_env
-    from flipper_rl.training.collect import VECTOR_ENVS
-
-    _robot_kwargs(robot, None, None, None)  # a bad --robot is one clear line
-
-    if envs == 1 and all_info:
-        fail("--all-info applies to --envs N with N > 1")
-    if envs > 1:
-        if physics_dt_s is not None:
-            fail("--physics-dt-s applies to the one-env benchmark, not to --envs")
-        kwargs = {"info_keys": None} if all_info else {}
-        result = bench_vector_env(num_envs=envs, steps=min(steps, 300), repeats=min(repeats, 3), robot=robot,
-                                  **kwargs)
-        typer.echo(f"one env {result['single_env_steps_per_s']:.0f} steps/s; {envs} envs: " + ", ".join(
-            f"{kind} {result[kind]['steps_per_s']:.0f} steps/s (speed-up {result[kind]['speedup']:.2f})"
-            for kind in VECTOR_ENVS) + f" on {result['cores']} cores")
-        if as_json:
-            typer.echo(json.dumps(result))
-        return
-    result = bench_env(steps=steps, repeats=repeats, physics_dt_s=physics_dt_s, robot=robot)
-    typer.echo(f"env {result['env_steps_per_s']:.0f} steps/s, physics only {result['physics_steps_per_s']:.0f} "
-               f"steps/s, efficiency {result['efficiency']:.2f} (dt {result['physics_dt_s']} s)")
-    if as_json:
-        typer.echo(json.dumps(result))
 
 
 @app.command()
@@ -241,6 +201,7 @@ def video(
     env_id, terrain_kwargs = _terrain(terrain, rise_m, tread_m, num_steps, friction)
     robot_kwargs = _robot_kwargs(robot, passenger_kg, passenger_com_m, randomization)
     factory, needs = _controller_factory(policy, env_id, robot, allow_robot_mismatch)
+    env_id = _home_env_id(factory, env_id)
     env_kwargs = _with_needs(needs, {**terrain_kwargs, **robot_kwargs}, allow_passenger_outside_range)
     controller = factory(seed)
     try:
@@ -271,6 +232,7 @@ def terrains(
 
 def _register_training() -> None:
     """Mount the learning commands (train, plot, bench update) from the training package."""
+    from flipper_rl.cli.bench import register as register_bench
     from flipper_rl.cli.deploy import register as register_deploy
     from flipper_rl.cli.export import register as register_export
     from flipper_rl.cli.robots import register as register_robots
@@ -278,6 +240,7 @@ def _register_training() -> None:
     from flipper_rl.cli.train import register
 
     register(app, bench_app)
+    register_bench(bench_app)
     register_robustness(app)
     register_robots(app)
     register_export(app, bench_app)

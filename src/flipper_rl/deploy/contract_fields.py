@@ -222,10 +222,10 @@ def check_fields(f: Fields, raw: dict[str, Any]) -> tuple[str, float, tuple[str,
     names = _discrete(f, raw) if kind == "q" else _continuous(f, raw)
     _state(f, raw, kind)
     for i, entry in enumerate(inputs):
-        n = flipper_count(names)
-        if entry["role"] == "proprio" and entry["shape"] != [-1, n + len(names)]:
-            f.fail(f"inputs[{i}].shape", f"is {entry['shape']}; allowed: [-1, {n + len(names)}] ({n} flipper angles "
-                                         f"and the previous action's {len(names)})")
+        n = flipper_count(names)  # the env's proprioception: the angles, then the previous action's flipper part
+        if entry["role"] == "proprio" and entry["shape"] != [-1, 2 * n]:
+            f.fail(f"inputs[{i}].shape", f"is {entry['shape']}; allowed: [-1, {2 * n}] ({n} flipper angles "
+                                         f"and the previous action's {n} flipper targets)")
     f.get(raw, "env_kwargs", "env_kwargs")
     robot = f.get(raw, "robot", "robot")
     f.get(robot, "name", "robot.name", str)

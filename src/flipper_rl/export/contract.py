@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from flipper_rl.agents.policies.load import training_env_kwargs
 from flipper_rl.deploy.contract import FORMAT
 from flipper_rl.envs.actions import MIN_SPEED_FRACTION, check_actions
 from flipper_rl.envs.discrete import MOVES
@@ -33,7 +34,7 @@ _IMU_COMPONENTS = [("gyro_x", "rad/s"), ("gyro_y", "rad/s"), ("gyro_z", "rad/s")
 def command_map(policy) -> list[dict[str, Any]]:
     """The command components of a continuous policy's action: name, units, and the affine map
     ``command = action * scale + offset`` from the env-scale action (what the env applies)."""
-    kwargs = policy.env_kwargs
+    kwargs = training_env_kwargs(policy)
     robot = load_robot(kwargs.get("robot"))
     flipper_rad = float(np.radians(robot.servos.limit_deg))
     # one component per flipper servo of the robot's topology (two pairs, or four flippers), named as the layout does
@@ -83,7 +84,7 @@ def build_contract(policy, outputs: dict[str, Any], card: dict[str, Any] | None 
         source: What was exported (a shipped name or a path).
     """
     kind = getattr(policy, "kind", "actor")
-    kwargs = policy.env_kwargs
+    kwargs = training_env_kwargs(policy)
     robot = load_robot(kwargs.get("robot"))
     camera = kwargs.get("camera")
     camera = DepthCameraSpec(**camera) if isinstance(camera, dict) else DepthCameraSpec()
@@ -106,11 +107,11 @@ def build_contract(policy, outputs: dict[str, Any], card: dict[str, Any] | None 
                                             "taken at the control instant in simulation)"},
                          saturation={"gyro_rad_s": imu.gyro_range_rad_s, "accel_mps2": imu.accel_range_mps2})
         elif key.name == "proprio":
-            n = len(robot.flipper_servos)
             entry.update(role="proprio", range=[-1.0, 1.0], components=[
                 *({"name": f"{s.name}_angle", "rule": "measured angle (rad) / (pi / 2)"} for s in robot.flipper_servos),
-                *({"name": f"previous_action_{i}", "rule": "the previous step's env-scale action, 0 at the start"}
-                  for i in range(key.shape[0] - n))],
+                *({"name": f"previous_{s.name}_action", "rule": "the previous step's env-scale action of this "
+                   "flipper servo (the seat and speed levers are not fed back), 0 at the start"}
+                  for s in robot.flipper_servos)],
                 clip=[-1.0, 1.0], angle_scale_rad=float(FLIPPER_LIMIT_RAD))
         else:
             entry.update(role="vector", note="an observation entry of the training env")

@@ -17,7 +17,7 @@ from flipper_rl.sim.robot_text import differences
 from flipper_rl.storage import find_checkpoint, load_checkpoint, save_checkpoint
 
 __all__ = ["PRETRAINED", "check_env_for", "controller_factory", "export_policy", "load_controller",
-           "pretrained_dir", "pretrained_path", "shipped_policies"]
+           "pretrained_dir", "pretrained_path", "shipped_policies", "training_env_kwargs", "trained_robot"]
 
 OBSERVATION_KWARGS = ("proprioception", "actions")
 """Env arguments that change the observation or the action, so an evaluation must match the training run."""
@@ -40,21 +40,26 @@ def _registered_kwargs(policy) -> dict:
     return dict(registered.kwargs) if registered is not None else {}
 
 
+def training_env_kwargs(policy) -> dict:
+    """The keywords the policy's training env was made with: its run's ``env_kwargs`` over those its env
+    id is registered with (a run of ``flipper_rl/PassengerChair-v0`` stores only what it changed, not the
+    robot, the levers or the proprioception the id brings), tuples as lists."""
+    merged = {**_registered_kwargs(policy), **policy.env_kwargs}
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in merged.items()}
+
+
 def observation_kwargs(policy) -> dict:
     """The env keywords of :data:`OBSERVATION_KWARGS` a learned policy was trained with: its run's, over
     those its env id is registered with (``flipper_rl/PassengerChair-v0`` has proprioception and every
     lever), so that it gets the same observation and action in any env."""
-    merged = {**_registered_kwargs(policy), **policy.env_kwargs}
-    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in merged.items() if k in OBSERVATION_KWARGS}
+    return {k: v for k, v in training_env_kwargs(policy).items() if k in OBSERVATION_KWARGS}
 
 
 def trained_robot(policy) -> str:
     """The robot a learned policy was trained on: its run's ``env_kwargs["robot"]``, else the robot its
     env id is registered with (``flipper_rl/PassengerChair-v0`` names one), else ``b-free`` (policies from
     before robot descriptions existed)."""
-    if "robot" in policy.env_kwargs:
-        return str(policy.env_kwargs["robot"])
-    return str(_registered_kwargs(policy).get("robot", DEFAULT_ROBOT))
+    return str(training_env_kwargs(policy).get("robot", DEFAULT_ROBOT))
 
 
 def check_robot_for(policy, spec: str, robot, allow_mismatch: bool = False) -> None:
