@@ -119,7 +119,7 @@ def test_the_path_check_is_the_flights_width():
     (lambda: OneSideCourse(side="middle"), "side"),
     (lambda: OneSideCourse((Flat(0.6), curb(0.1, down=True), Flat(1.5))), "sections start 0.100 m above"),
     (lambda: side_step(0.12, 0.5, "left"), "top_m"),
-    (lambda: side_step(0.3, 1.8, "left"), "height_m"),
+    (lambda: side_step(0.5, 1.8, "left"), "height_m"),
     (lambda: side_step(0.12, 1.8, "up"), "side"),
 ])
 def test_one_side_refusals_name_the_field(make, field):

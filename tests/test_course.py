@@ -135,7 +135,8 @@ def test_bad_courses_are_refused_by_name(bad, message):
 @pytest.mark.parametrize("make, message", [
     (lambda: Flat(0.0), "length_m"), (lambda: Flight(rise_m=0.5), "rise_m"),
     (lambda: Flight(num_steps=2.5), "num_steps"),
-    (lambda: Flight(rise_m=0.25, tread_m=0.15), "slope"), (lambda: curb(0.3), "height_m"),
+    (lambda: Flight(rise_m=0.25, tread_m=0.15), "slope"), (lambda: curb(0.5), "height_m"),
+    (lambda: Flight(num_steps=2, rise_m=0.3), "rise_m"),  # only a single step may pass a flight's 0.25 m
     (lambda: Ramp(slope_deg=45.0), "slope_deg"), (lambda: Ramp(length_m=float("nan")), "length_m"),
     (lambda: Flight(down="yes"), "down"),
 ])
@@ -312,8 +313,9 @@ def test_overrides_reach_the_preset_or_are_refused_by_name():
         with_overrides("ramp-up", tread_m=0.3)
     with pytest.raises(ValueError, match="random terrain 'mixed-random'"):
         with_overrides("mixed-random", friction=0.5)
+    assert with_overrides("curb-up", rise_m=0.3).height_m == pytest.approx(0.3)  # a single step may pass 0.25
     with pytest.raises(ValueError, match="height_m"):
-        with_overrides("curb-up", rise_m=0.3)
+        with_overrides("curb-up", rise_m=0.5)
     with pytest.raises(ValueError, match="not known"):
         with_overrides("everest")
 

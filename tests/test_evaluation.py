@@ -296,7 +296,7 @@ def test_the_table_says_what_its_tilt_and_margin_mean_and_shows_physics_failures
     summary = {**STAIRS_SUMMARY, "max_tilt_deg": 38.2, "min_stability_margin_deg": -97.5,
                "physics_failure_rate": 0.0}
     table = format_table(summary, "t")
-    assert "largest tilt (deg; the flights slope <= 39)" in table
+    assert "largest tilt (deg; climbable flights slope <= 39)" in table
     assert "min margin, instantaneous (deg; < 0 at pivots)" in table
     assert "physics failure" not in table  # none: no row
     assert "physics failure rate (diverged, not flips)" in format_table({**summary, "physics_failure_rate": 0.25}, "t")

@@ -53,19 +53,22 @@ def test_rise_and_goal_distance_upper_limits():
         StairSpec(goal_distance_m=4.51, landing_m=5.0)
 
 
-# rise / tread exactly on the slope limit: math.degrees(math.atan2(rise, tread)) == 40.0 for these floats
-RISE_AT_40_DEG, TREAD_AT_40_DEG = 0.20977490779432, 0.25  # the largest such rise
+# The largest rise on a 0.15 m tread within the 59 deg limit: no float rise gives exactly 59.0 there, so the
+# limit is tested as the step between this rise and the next float.
+RISE_AT_LIMIT, TREAD_AT_LIMIT = 0.24964192235257765, 0.15
 
 
-def test_slope_limit_is_inclusive():
-    assert math.degrees(math.atan2(RISE_AT_40_DEG, TREAD_AT_40_DEG)) == 40.0
-    assert StairSpec(rise_m=RISE_AT_40_DEG, tread_m=TREAD_AT_40_DEG).slope_deg == 40.0
-    with pytest.raises(ValueError, match=r"40.0 deg flight; allowed slope is at most 40.0 deg"):
-        StairSpec(rise_m=math.nextafter(RISE_AT_40_DEG, 1.0), tread_m=TREAD_AT_40_DEG)
-    StairDistribution(rise_m=(0.12, RISE_AT_40_DEG), tread_m=(TREAD_AT_40_DEG, 0.35))
-    with pytest.raises(ValueError, match=r"can draw a 40.0 deg flight; allowed: at most 40.0 deg \(rise_m\[1\] "
-                                         r"/ tread_m\[0\] <= 0.839\)"):
-        StairDistribution(rise_m=(0.12, math.nextafter(RISE_AT_40_DEG, 1.0)), tread_m=(TREAD_AT_40_DEG, 0.35))
+def test_slope_limit_lies_where_its_message_says():
+    assert math.degrees(math.atan2(RISE_AT_LIMIT, TREAD_AT_LIMIT)) <= 59.0
+    assert StairSpec(rise_m=RISE_AT_LIMIT, tread_m=TREAD_AT_LIMIT).slope_deg == pytest.approx(59.0)
+    with pytest.raises(ValueError, match=r"59.0 deg flight; allowed slope is at most 59.0 deg"):
+        StairSpec(rise_m=math.nextafter(RISE_AT_LIMIT, 1.0), tread_m=TREAD_AT_LIMIT)
+    grip = (1.08, 1.2)  # 1.3 x tan(59 deg) would be past the friction limit
+    StairDistribution(rise_m=(0.12, RISE_AT_LIMIT), tread_m=(TREAD_AT_LIMIT, 0.35), friction_ratio=grip)
+    with pytest.raises(ValueError, match=r"can draw a 59.0 deg flight; allowed: at most 59.0 deg \(rise_m\[1\] "
+                                         r"/ tread_m\[0\] <= 1.664\)"):
+        StairDistribution(rise_m=(0.12, math.nextafter(RISE_AT_LIMIT, 1.0)), tread_m=(TREAD_AT_LIMIT, 0.35),
+                          friction_ratio=grip)
 
 
 def test_goal_must_lie_on_the_landing_at_least_20_cm_from_its_end():
@@ -165,8 +168,9 @@ def test_downward_rays_see_the_floor_height_profile():
 
 
 def test_too_steep_flight_is_refused():
+    StairSpec(rise_m=0.25, tread_m=0.2)  # 51 deg: a flight too steep for the chair, still ground
     with pytest.raises(ValueError, match="deg"):
-        StairSpec(rise_m=0.25, tread_m=0.2)
+        StairSpec(rise_m=0.25, tread_m=0.15)
 
 
 def test_distribution_refusals_name_the_pair_and_the_rule():

@@ -24,7 +24,7 @@ def format_table(summary: dict, title: str, physics_dt_s: float | None = None) -
         ("mean climbed fraction", summary.get("mean_climbed_fraction"), "{:.2f}"),
         ("mean time to goal (s)", summary.get("mean_time_to_goal_s"), "{:.2f}"),
         ("mean squared gyro (rad/s)^2", summary.get("mean_sq_gyro"), "{:.4f}"),
-        ("largest tilt (deg; the flights slope <= 39)", summary.get("max_tilt_deg"), "{:.1f}"),
+        ("largest tilt (deg; climbable flights slope <= 39)", summary.get("max_tilt_deg"), "{:.1f}"),
         ("min margin, instantaneous (deg; < 0 at pivots)", summary.get("min_stability_margin_deg"), "{:.1f}"),
         ("min margin held 1 s (deg)", summary.get("min_sustained_margin_deg"), "{:.1f}"),
     ]

@@ -36,14 +36,15 @@ from flipper_rl.envs.actions import check_action  # noqa: F401  (re-exported: th
 from flipper_rl.sim.robot import ROBOT_WIDTH_M
 from flipper_rl.sim.robot_description import RobotDescription, load_robot
 from flipper_rl.sim.terrain.base import LIMITS
-from flipper_rl.sim.terrain.catalogue import TERRAINS
+from flipper_rl.sim.terrain.catalogue import ASCENT_TERRAINS, TERRAINS
 from flipper_rl.sim.terrain.course import CourseSpec
 from flipper_rl.sim.terrain.side_slope import SideSlopeSpec
 from flipper_rl.sim.terrain.stairs import StairDistribution, StairSpec
 from flipper_rl.validation import check_instance, check_number, check_typed, show
 
-RANDOM_TERRAINS = {name: e.split for name, e in TERRAINS.items() if e.random and e.kind == "stairs-up"}
-"""Terrain names that draw a flight up per episode, and the distribution split each draws from."""
+RANDOM_TERRAINS = ASCENT_TERRAINS
+"""Terrain names that draw a flight up of the ascent's distribution per episode, and the split each draws
+from (the flights beyond the chair, ``beyond-*``, draw through their catalogue entry)."""
 TERRAIN_NAMES = tuple(TERRAINS)
 """Every accepted ``terrain`` name (:data:`flipper_rl.sim.terrain.catalogue.TERRAINS`)."""
 TERRAIN_TYPES = (StairSpec, CourseSpec, SideSlopeSpec)

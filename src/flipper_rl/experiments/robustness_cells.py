@@ -74,12 +74,15 @@ PASSENGER_TERRAINS = ("heldout", "stairs-down-heldout", "mixed-heldout")
 """Held-out flights up, flights down and mixed courses."""
 
 
-def passenger_cells(robot: str, extra: dict | None = None, suffix: str = "") -> tuple[Cell, ...]:
-    """One cell per (held-out terrain, passenger) on ``robot``, with ``extra`` env keywords."""
+def passenger_cells(robot: str, extra: dict | None = None, suffix: str = "",
+                    terrains: Sequence[str] = PASSENGER_TERRAINS,
+                    passengers: Sequence[tuple[float, float]] = PASSENGERS) -> tuple[Cell, ...]:
+    """One cell per (terrain, passenger) on ``robot``, with ``extra`` env keywords: by default the held-out
+    flights up, flights down and mixed courses and every passenger of :data:`PASSENGERS`."""
     return tuple(Cell(f"{terrain}_{kg:g}kg{suffix}", terrain,
                       {"robot": robot, "passenger_kg": kg, "passenger_com_above_seat_m": com, **(extra or {})},
                       f"{terrain}, {kg:g} kg (CoM {com:g} m above the seat){suffix.replace('_', ' ')}")
-                 for terrain in PASSENGER_TERRAINS for kg, com in PASSENGERS)
+                 for terrain in terrains for kg, com in passengers)
 
 
 COMFORT_PASSENGERS = ((80.0, 0.25), (120.0, 0.36))
@@ -110,6 +113,9 @@ ASYMMETRIC_ROBOTS = ("b-free", "markhor")
 CARRY_KWARGS: dict[str, Any] = {"actions": ["flippers", "seat", "speed"], "physics_dt_s": COMFORT_PHYSICS_DT_S}
 """The passenger chair's cells beside their passenger: every lever, at the step where the seat's figures
 converge, as ``flipper_rl/PassengerChair-v0`` has them."""
+CARRY_BEYOND_TERRAINS = ("beyond-slippery-heldout", "beyond-steep-heldout", "beyond-high-step-heldout")
+"""The held-out halves of the ground beyond the chair on purpose (docs/carry-beyond.md): flights too
+slippery, flights too steep, steps too high."""
 
 
 MATRICES: dict[str, tuple[Cell, ...]] = {
@@ -135,6 +141,9 @@ MATRICES: dict[str, tuple[Cell, ...]] = {
     **{name: passenger_cells("tracked-chair-cushion", extra, suffix) for name, extra, suffix in (
         ("carry", CARRY_KWARGS, "_carry"),
         ("carry-full", {**CARRY_KWARGS, "randomization": "full:heldout"}, "_carry_full"))},
+    # the same chair on ground it cannot climb, on purpose: success is impossible, the figure is its tip-overs
+    "carry-beyond": passenger_cells("tracked-chair-cushion", CARRY_KWARGS, "_carry", CARRY_BEYOND_TERRAINS,
+                                    COMFORT_PASSENGERS),
 }
 """Named matrices (``--matrix NAME``)."""
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
 from statistics import NormalDist
@@ -72,11 +73,41 @@ def aggregate(rows: Sequence[dict]) -> dict:
     # a diverged simulation is counted apart: neither a success nor a tip-over (None: older chunks)
     failed = [bool(r["physics_failure"]) for r in rows if r.get("physics_failure") is not None]
     out["physics_failures"] = sum(failed) if failed else None
+    out.update(_stops(rows))
     return out
+
+
+def _stops(rows: Sequence[dict]) -> dict:
+    """The episodes that stopped: the time ran out short of the goal, with no tip-over and no diverged
+    simulation (on ground beyond the robot, the outcome to want), and where each kind of ending came.
+
+    A stop is ``success`` and ``flipped`` both false and ``physics_failure`` not true; None where the env
+    says neither. ``mean_stop_climbed_fraction`` / ``mean_flip_climbed_fraction``: the mean share of the
+    flight's height (of the way to the goal on a course) gained when the episode stopped / tipped over.
+    """
+    known = [r for r in rows if r.get("success") is not None and r.get("flipped") is not None]
+    stopped = [r for r in known if not r["success"] and not r["flipped"] and not r.get("physics_failure")]
+    flipped = [r for r in known if r["flipped"]]
+
+    def where(group: list[dict]) -> float | None:
+        values = [r["climbed_fraction"] for r in group if r.get("climbed_fraction") is not None]
+        return float(np.mean(values)) if values else None
+
+    directions = Counter(str(r.get("flip_direction")) for r in flipped)
+    return {"stops": len(stopped) if known else None,
+            "stop_ci95": list(wilson_interval(len(stopped), len(known))) if known else None,
+            "mean_stop_climbed_fraction": where(stopped), "mean_flip_climbed_fraction": where(flipped),
+            "flip_directions": dict(sorted(directions.items()))}
 
 
 def _flips(count: int | None) -> str:
     return "flips n/a" if count is None else f"{count} flip{'' if count == 1 else 's'}"
+
+
+def _flips_ci(r: dict) -> str:
+    """The flips and their Wilson 95 % interval in percent: on ground no controller can cross, the figure."""
+    ci = r.get("flip_ci95")
+    return _flips(r["flips"]) + ("" if ci is None else f" [{100 * ci[0]:.1f}-{100 * ci[1]:.1f} %]")
 
 
 def _entry(r: dict) -> str:
@@ -90,7 +121,9 @@ def _entry(r: dict) -> str:
     ride = "" if ride is None else f" · a_v {ride:.2f} m/s^2"
     failed = r.get("physics_failures")
     failed = f" · **{failed} physics failure{'' if failed == 1 else 's'}**" if failed else ""
-    return f"{r['success_rate']:.2f} [{lo:.2f}, {hi:.2f}] · {_flips(r['flips'])}{failed} · {margin} deg{ride}"
+    stops = r.get("stops")
+    stops = "" if stops is None else f" · {stops} stopped"
+    return f"{r['success_rate']:.2f} [{lo:.2f}, {hi:.2f}] · {_flips_ci(r)}{failed}{stops} · {margin} deg{ride}"
 
 
 def markdown(report: dict) -> str:
@@ -99,10 +132,11 @@ def markdown(report: dict) -> str:
     by = {(r["controller"], r["cell"]): r for r in report["results"]}
     lines = ["# Robustness matrix", "",
              f"{spec['episodes']} episodes per entry on seeds {spec['seed']}-{spec['seed'] + spec['episodes'] - 1} "
-             "(the same in every entry). Entry: success rate [Wilson 95 % interval] · flips (tip-overs) · "
+             "(the same in every entry). Entry: success rate [Wilson 95 % interval] · flips (tip-overs) "
+             "[Wilson 95 %] · stopped (the time ran out short of the goal, no tip-over) · "
              "lowest stability margin over the episodes / lowest margin held for 1 s (deg) · mean ISO 2631-1 "
              "a_v at the seat (m/s^2); a cell whose simulation diverged says how often (physics failures, "
-             "neither successes nor flips).", "",
+             "neither successes, flips nor stops).", "",
              "| cell | " + " | ".join(spec["controllers"]) + " |",
              "| --- |" + " --- |" * len(spec["controllers"])]
     for cell in spec["matrix"]:

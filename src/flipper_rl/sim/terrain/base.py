@@ -22,8 +22,11 @@ from flipper_rl.sim.robot import ROBOT_WIDTH_M
 
 NOSING_RADIUS_M = 0.01
 """Radius of the rounded step edges."""
-MAX_SLOPE_DEG = 40.0
-"""Steepest flight accepted (building codes stop near 42 deg; no tracked chair climbs more)."""
+MAX_SLOPE_DEG = 59.0
+"""Steepest flight accepted, about the steepest the rise and tread limits allow (0.25 m on 0.15 m is
+59.04 deg). Building codes stop near 42 deg and the climbable kinds draw at most 38.7 deg; the flights
+built too steep for the chair on purpose (:mod:`~flipper_rl.sim.terrain.beyond`) reach 58 deg. A single
+step's slope is its rise over its tread (a curb's: the 0.30 m of floor after it)."""
 
 # Allowed ranges, inclusive: (low, high). Checked by StairSpec.validate(), and for the fields they share by
 # the course sections and CourseSpec.

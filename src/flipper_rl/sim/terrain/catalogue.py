@@ -5,7 +5,8 @@ Kinds: ``stairs-up`` (:mod:`flipper_rl.sim.terrain.stairs`, the paper's task), `
 other kinds' random terrains, for training one controller on all of them); ground that differs left and
 right: ``stairs-yaw`` (a flight met at an angle, :mod:`flipper_rl.sim.terrain.angled`), ``side-step`` (a
 step under one track, :mod:`flipper_rl.sim.terrain.one_side`) and ``side-slope``
-(:mod:`flipper_rl.sim.terrain.side_slope`). ``flipper-rl terrains`` lists them.
+(:mod:`flipper_rl.sim.terrain.side_slope`); and ground beyond the chair on purpose, flights too slippery or
+too steep and steps too high (:mod:`flipper_rl.sim.terrain.beyond`). ``flipper-rl terrains`` lists them.
 
 Splits: each random kind draws its parameters from a checkerboard of cells over its ranges (as
 :class:`~flipper_rl.sim.terrain.stairs.StairDistribution` does for the ascent); ``train`` keeps one colour
@@ -24,13 +25,17 @@ import numpy as np
 
 from flipper_rl.sim.terrain.angled import ANGLED_TERRAINS
 from flipper_rl.sim.terrain.base import LIMITS, checker_cell, in_split
+from flipper_rl.sim.terrain.beyond import BEYOND_TERRAINS
 from flipper_rl.sim.terrain.course import CourseSpec
 from flipper_rl.sim.terrain.entries import TerrainEntry, random_entries
 from flipper_rl.sim.terrain.one_side import ONE_SIDE_TERRAINS
-from flipper_rl.sim.terrain.sections import CURB_LIMITS_M, Flat, Flight, Ramp, curb
+from flipper_rl.sim.terrain.sections import Flat, Flight, Ramp, curb
 from flipper_rl.sim.terrain.side_slope import SIDE_SLOPE_TERRAINS
 from flipper_rl.sim.terrain.stairs import PRESETS, StairDistribution, StairSpec
 
+CURB_HEIGHT_M = (0.05, 0.25)
+"""Height range of random curbs (m); on the passenger chair the scripted controller mounts 0.28 m, none
+from 0.30 m (docs/carry-beyond.md)."""
 CURB_FRICTION = (0.55, 0.95)
 """Friction range of random curbs: from where a 0.25 m curb needs the flippers to where a track climbs it."""
 RAMP_SLOPE_DEG = (5.0, 30.0)
@@ -60,10 +65,10 @@ def _descent(s: StairSpec) -> CourseSpec:
 
 def _curb_draw(rng: np.random.Generator, split: str) -> tuple[float, bool, float]:
     while True:
-        height = float(rng.uniform(*CURB_LIMITS_M))
+        height = float(rng.uniform(*CURB_HEIGHT_M))
         friction = float(rng.uniform(*CURB_FRICTION))
         down = bool(rng.random() < 0.5)
-        if in_split(split, checker_cell(height, CURB_LIMITS_M), checker_cell(friction, CURB_FRICTION)):
+        if in_split(split, checker_cell(height, CURB_HEIGHT_M), checker_cell(friction, CURB_FRICTION)):
             return height, down, friction
 
 
@@ -206,9 +211,12 @@ TERRAINS: dict[str, TerrainEntry] = {
     **_randoms("multi-", "multi", "terrain of a random kind per episode"),
     **_randoms("flights-", "flights", "flights up or down (even odds, the ascent's ranges)"),
     **_randoms("carry-", "carry", "flights up, flights down or mixed courses (a third each)"),
-    **ANGLED_TERRAINS, **ONE_SIDE_TERRAINS, **SIDE_SLOPE_TERRAINS,
+    **ANGLED_TERRAINS, **ONE_SIDE_TERRAINS, **SIDE_SLOPE_TERRAINS, **BEYOND_TERRAINS,
 }
 """Every terrain name the env's ``terrain`` argument and ``--terrain`` accept."""
+ASCENT_TERRAINS = {name: e.split for name, e in TERRAINS.items() if e.draw is _stair_flight}
+"""The random flights up of the ascent's distribution and the split of each: the names whose draw a user's
+``StairDistribution`` may replace (the flights beyond the chair draw their own ranges)."""
 
 
 def env_id_for(name: str) -> str:

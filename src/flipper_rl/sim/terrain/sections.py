@@ -12,8 +12,10 @@ from dataclasses import dataclass
 from flipper_rl.sim.terrain.base import LIMITS, MAX_SLOPE_DEG
 from flipper_rl.validation import check_bool, check_number
 
-CURB_LIMITS_M = (0.05, 0.25)
-"""Allowed curb heights (m)."""
+CURB_LIMITS_M = (0.05, 0.49)
+"""Allowed curb heights (m): a single step may rise above a flight's ``LIMITS["rise_m"]`` (the random
+curbs stop at 0.25 m), for the steps built too high for the chair on purpose
+(:mod:`~flipper_rl.sim.terrain.beyond`); 0.49 m on a curb's tread is 58.5 deg, within ``MAX_SLOPE_DEG``."""
 CURB_TREAD_M = 0.30
 """Floor after a curb that belongs to the curb's feature: where the scripted controller's
 crest phase ends (a curb is a one-step flight with this tread)."""
@@ -49,7 +51,7 @@ class Flight:
 
     Attributes:
         num_steps: Number of risers.
-        rise_m: Height of each step (m).
+        rise_m: Height of each step (m): within ``LIMITS["rise_m"]``, a single step up to ``CURB_LIMITS_M[1]``.
         tread_m: Depth of each step (m).
         down: Descend instead of climb.
     """
@@ -62,6 +64,8 @@ class Flight:
     def __post_init__(self) -> None:
         for name in ("num_steps", "rise_m", "tread_m"):
             lo, hi = LIMITS[name]
+            if name == "rise_m" and self.num_steps == 1:  # a single step: a curb, up to the curbs' limit
+                hi = CURB_LIMITS_M[1]
             object.__setattr__(self, name, check_number(name, getattr(self, name), ge=lo, le=hi,
                                                         integer=name == "num_steps"))
         object.__setattr__(self, "down", check_bool("down", self.down))
