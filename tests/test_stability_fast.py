@@ -133,7 +133,7 @@ def ref_measure(meter: StabilityMeter, data: mujoco.MjData) -> tuple[float, floa
     if data.ncon == 0:
         return nan, nan, 0
     contact = data.contact
-    robot = meter._robot_geom[contact.geom]
+    robot = np.array(meter._robot_geom)[contact.geom]
     candidates = np.flatnonzero(robot[:, 0] != robot[:, 1])
     buf, rows = np.zeros(6), []
     for i in candidates.tolist():

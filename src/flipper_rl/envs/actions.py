@@ -111,6 +111,6 @@ def check_action(action: Any, size: int = 2, n_flippers: int = 2) -> np.ndarray:
         flippers = "(front, rear)" if n_flippers == 2 else f"({n_flippers} flipper targets)"
         what = flippers if size == n_flippers else f"{flippers[:-1]}, then the extra actions)"
         raise ValueError(f"action has shape {act.shape}; expected ({size},) = {what} in [-1, 1]")
-    if not np.all(np.isfinite(act)):
+    if not np.isfinite(act).all():
         raise ValueError(f"action {show(action)} contains NaN or infinity; expected finite values in [-1, 1]")
-    return np.clip(act, -1.0, 1.0)
+    return np.minimum(np.maximum(act, -1.0), 1.0)  # np.clip's arithmetic, without its Python wrappers

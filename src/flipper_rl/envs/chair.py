@@ -33,6 +33,7 @@ from flipper_rl.envs.perturbed import EpisodeSensors
 from flipper_rl.sim.costs import SafetyCosts
 from flipper_rl.sim.randomization import NOMINAL, DomainRandomization, Perturbation
 from flipper_rl.sim.robot import RobotHandles
+from flipper_rl.sim.scalar import clip
 from flipper_rl.sim.sensors import DepthCameraSpec
 from flipper_rl.sim.stability import StabilityMeter
 
@@ -122,12 +123,13 @@ class Chair:
         """The chair's own seat loop: hold the seat at the chassis pitch, within the seat's limit."""
         if self._seat_auto:
             lim = self.seat_limit_rad
-            self.robot.set_seat_target(float(np.clip(self.robot.pitch_rad, -lim, lim)))
+            self.robot.set_seat_target(float(clip(self.robot.pitch_rad, -lim, lim)))
 
     # --- reporting -----------------------------------------------------------------------------
-    def info(self, data: mujoco.MjData) -> dict[str, Any]:
+    def info(self, data: mujoco.MjData, tilt_rad: float | None = None) -> dict[str, Any]:
         """The chair's entries of a step's info: tip-over margins (this step's and the episode's
-        running minimum), seat pitch, belt speed, the perturbation and the robot's name."""
+        running minimum), seat pitch, belt speed, the perturbation and the robot's name; ``tilt_rad`` is
+        the chassis' tilt the env already read of this state (None: read it)."""
         reading = self.stability.measure(data)
         if math.isfinite(reading.dynamic_rad):
             self._min_margin_rad = min(self._min_margin_rad, reading.dynamic_rad)
@@ -136,7 +138,7 @@ class Chair:
         self._recent.append(reading.dynamic_rad if math.isfinite(reading.dynamic_rad) else -math.inf)
         if len(self._recent) == SUSTAIN_STEPS:
             self._min_sustained_rad = min(self._min_sustained_rad, max(self._recent))
-        self._max_tilt_rad = max(self._max_tilt_rad, self.robot.tilt_rad)
+        self._max_tilt_rad = max(self._max_tilt_rad, self.robot.tilt_rad if tilt_rad is None else tilt_rad)
         return dict(stability_margin_deg=_deg(reading.dynamic_rad), static_margin_deg=_deg(reading.static_rad),
                     max_tilt_deg=math.degrees(self._max_tilt_rad),
                     min_stability_margin_deg=_deg(self._min_margin_rad),

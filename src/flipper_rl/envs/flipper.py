@@ -192,9 +192,11 @@ class FlipperStairsEnv(gym.Env):
             if not self.physics_hooks:
                 mujoco.mj_step(self.model, self.data, nstep=steps)
             else:  # one physics step at a time (the same trajectory: nstep only loops mj_step)
+                # the names bound once: this loop runs 400 times a simulated second under the seat log
+                mj_step, model, data, hooks = mujoco.mj_step, self.model, self.data, self.physics_hooks
                 for _ in range(steps):
-                    mujoco.mj_step(self.model, self.data)
-                    for hook in self.physics_hooks:
+                    mj_step(model, data)
+                    for hook in hooks:
                         hook(self)
             if sample:
                 sq_gyro += self.robot.gyro ** 2
@@ -264,7 +266,7 @@ class FlipperStairsEnv(gym.Env):
         """The observation and the info dict (:mod:`flipper_rl.envs.observation`) after a reset or a step."""
         info = step_info(self.robot, self.stairs, self._z0, sq_gyro, terms, delta, self._steps * self.control_dt_s,
                          tilt)
-        info.update(self.chair.info(self.data))
+        info.update(self.chair.info(self.data, tilt))
         n = self.layout.n_flippers
         proprio = proprio_vector(self.robot, self._prev_action[:n]) if self.proprioception else None
         privileged = privileged_state(self.robot, self.stairs) if self.privileged else None

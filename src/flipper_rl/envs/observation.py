@@ -15,6 +15,7 @@ from flipper_rl.depth_codec import DEPTH_MAX_M
 from flipper_rl.sim.flipper_topology import PAIR_NAMES
 from flipper_rl.sim.privileged import PRIVILEGED_BOUND, privileged_fields
 from flipper_rl.sim.robot import FLIPPER_LIMIT_RAD, RobotHandles
+from flipper_rl.sim.scalar import clip
 from flipper_rl.sim.sensors import DepthCameraSpec
 from flipper_rl.sim.terrain.course import CourseSpec
 from flipper_rl.sim.terrain.stairs import StairSpec
@@ -68,13 +69,21 @@ class SensorStacks:
         obs = {
             "front_depth": self.front.copy(),
             "back_depth": self.back.copy(),
-            "imu": self.imu.mean(axis=0).astype(np.float32),
+            "imu": _mean_rows(self.imu),
         }
         if proprio is not None:
             obs["proprio"] = proprio
         if privileged is not None:
             obs["privileged"] = privileged
         return obs
+
+
+def _mean_rows(stack: np.ndarray) -> np.ndarray:
+    """``stack.mean(axis=0).astype(np.float32)`` of a float32 stack, the same floats: the two calls numpy's
+    mean makes (the sum along axis 0, then the division by the count as an ``intp``), without its Python
+    wrappers."""
+    total = np.add.reduce(stack, axis=0)
+    return np.true_divide(total, np.intp(stack.shape[0]), out=total, casting="unsafe")
 
 
 def proprio_vector(robot: RobotHandles, prev_action: np.ndarray) -> np.ndarray:
@@ -131,7 +140,7 @@ def step_info(robot: RobotHandles, terrain: StairSpec | CourseSpec, start_z_m: f
         x_m=float(pos[0]), z_m=float(pos[2]), progress_m=float(progress_m),
         pitch_rad=robot.pitch_rad, tilt_rad=robot.tilt_rad if tilt_rad is None else tilt_rad,
         flipper_angles_rad=robot.flipper_angles_rad,
-        climbed_fraction=float(np.clip(climbed, 0.0, 1.0)),
+        climbed_fraction=float(clip(climbed, 0.0, 1.0)),
         sq_gyro=float(sq_gyro.sum()), time_s=time_s,
         flipped=terms["flip"] != 0.0, goal_reached=terms["goal"] != 0.0,
         flip_direction=flip_direction(robot.rotation) if terms["flip"] != 0.0 else None,

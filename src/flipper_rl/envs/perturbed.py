@@ -68,6 +68,7 @@ class EpisodeSensors:
         self._drop = {True: FrameDropper(), False: FrameDropper()}
         self._bias = np.zeros(6)
         self._std = np.zeros(6)
+        self._imu_exact = True  # no bias and no extra noise: the IMU passes through (decided once an episode)
 
     def start(self, rand: DomainRandomization | None, rng: np.random.Generator) -> Perturbation:
         """Draw the episode's perturbation from ``rand`` (NOMINAL without one, drawing nothing; a
@@ -81,6 +82,7 @@ class EpisodeSensors:
         for dropper in self._drop.values():
             dropper.reset()
         self._bias, self._std = imu_offsets(self.p)
+        self._imu_exact = not (self._bias.any() or self._std.any())
         return self.p
 
     def depth(self, frame: np.ndarray, front: bool, rng: np.random.Generator) -> np.ndarray:
@@ -95,7 +97,7 @@ class EpisodeSensors:
 
     def imu(self, gyro: np.ndarray, accel: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         """True gyro and accelerometer values with the episode's bias and extra noise."""
-        if not (self._bias.any() or self._std.any()):
+        if self._imu_exact:
             return gyro, accel
         raw = np.concatenate([gyro, accel]) + self._bias + self._std * rng.standard_normal(6)
         return raw[:3], raw[3:]

@@ -23,6 +23,7 @@ class SeatLog:
 
     def __init__(self) -> None:
         self._env = None
+        self._hook = None
         self._rows: list[np.ndarray] = []
 
     def attach(self, env) -> None:
@@ -35,20 +36,24 @@ class SeatLog:
             raise ValueError("the robot's seat sensors are not adjacent (seat_accel, seat_gyro, seat_quat)")
         # A view of the ten values, made once: MjData's buffers stay where they are for the data's life, and
         # building the view anew (sensordata, then the slice) each physics step was half the hook's time.
-        self._seat = env.data.sensordata[lo:lo + 10]
-        self._rows = [self._seat.copy()]
-        self._append = self._rows.append
+        seat = env.data.sensordata[lo:lo + 10]
+        self._rows = [seat.copy()]
+        append = self._rows.append
+
+        def record(_env) -> None:
+            # The hook, 400 times a simulated second: one copy of the ten values. A closure over the view and
+            # the list's append, not a method: no attribute look-ups (it was half the hook's cost again).
+            append(seat.copy())
+
+        self._hook = record
         self._env = env
-        env.physics_hooks.append(self._on_physics)
+        env.physics_hooks.append(record)
         self.fs_hz = 1.0 / env.physics_dt_s
 
     def detach(self) -> None:
-        if self._env is not None and self._on_physics in self._env.physics_hooks:
-            self._env.physics_hooks.remove(self._on_physics)
+        if self._env is not None and self._hook in self._env.physics_hooks:
+            self._env.physics_hooks.remove(self._hook)
         self._env = None
-
-    def _on_physics(self, env) -> None:
-        self._append(self._seat.copy())
 
     @property
     def samples(self) -> np.ndarray:

@@ -9,11 +9,14 @@ from __future__ import annotations
 
 import mujoco
 
-_DIVERGED = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL)
+_DIVERGED = tuple(int(w) for w in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
+                                     mujoco.mjtWarning.mjWARN_BADQVEL))
 
 
 def physics_failed(data: mujoco.MjData) -> bool:
     """Whether the simulation diverged since ``data`` was made: MuJoCo found a NaN, infinite or huge
     acceleration, position or velocity, warned, and reset the state to the model's reference pose (so the
     episode's state after that is not a continuation of its physics)."""
-    return any(data.warning[int(w)].number > 0 for w in _DIVERGED)
+    # One read of the counters as plain ints: a struct view per warning cost a few us a step.
+    number = data.warning.number.tolist()
+    return any(number[w] > 0 for w in _DIVERGED)

@@ -38,7 +38,11 @@ def hull_2d(qx: list[float], qy: list[float], tol: float) -> list[int]:
     dropped: nearly collinear points give a segment's two ends, a cluster one point.
     """
     # Plain floats (the caller's lists): indexing numpy scalars one by one costs ~10 x more in these loops.
-    pts = sorted(zip(qx, qy, range(len(qx)), strict=True))
+    return hull_sorted(sorted(zip(qx, qy, range(len(qx)), strict=True)), tol)
+
+
+def hull_sorted(pts: list[tuple[float, float, int]], tol: float) -> list[int]:
+    """:func:`hull_2d` of the points ``(x, y, index)`` sorted (by x, then y, then index)."""
     corners: list[tuple[float, float, int]] = []
     lx = ly = math.nan  # the last corner kept; NaN: none yet (every test against it fails)
     for p in _chain(pts) + _chain(pts[::-1]):
@@ -71,6 +75,23 @@ def hull_2d(qx: list[float], qy: list[float], tol: float) -> list[int]:
             else:
                 k += 1
     return [c[2] for c in corners]
+
+
+def apart(pts: list[tuple[float, float, int]], tol: float) -> bool:
+    """Whether every two of the sorted points ``(x, y, index)`` differ by more than ``tol`` in x or in y:
+    then every corner's stack in :func:`corner_stacks` is the corner alone.
+
+    One pass in x order: the points within ``tol`` of one another in x are neighbours in that order,
+    so each is compared with the few before it that are that close in x (mostly none).
+    """
+    for j in range(1, len(pts)):
+        x, y, _ = pts[j]
+        i = j - 1
+        while i >= 0 and x - pts[i][0] <= tol:
+            if abs(y - pts[i][1]) <= tol:
+                return False
+            i -= 1
+    return True
 
 
 def corner_stacks(qx: list[float], qy: list[float], rows: list[list[float]], hull: list[int],

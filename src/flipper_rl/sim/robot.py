@@ -39,6 +39,7 @@ import numpy as np
 
 from flipper_rl.sim.robot_description import RobotDescription, load_robot
 from flipper_rl.sim.robot_mjcf import BELT_SPEED_NOMINAL, robot_mjcf
+from flipper_rl.sim.scalar import clip
 
 _DEFAULT = load_robot()
 FLIPPER_LIMIT_RAD = np.pi / 2
@@ -149,7 +150,7 @@ class RobotHandles:
     @property
     def tilt_rad(self) -> float:
         """Angle between the chassis up axis and the world up axis (rad)."""
-        return float(np.arccos(np.clip(self.rotation[2, 2], -1.0, 1.0)))
+        return float(np.arccos(clip(float(self.data.xmat[self.chassis_id, 8]), -1.0, 1.0)))
 
     @property
     def flipper_angles_rad(self) -> np.ndarray:

@@ -108,7 +108,9 @@ class DepthCamera:
             self._geomid, self._dist, None, self._dist.size, self._cutoff,
         )
         depth = self._dist
-        valid = (self._geomid >= 0) & (depth >= self.spec.min_range_m) & (depth <= self.spec.max_range_m)
+        # A ray that hits nothing reads -1 (and geom -1), below the range's lower end (> 0): the range
+        # test alone keeps exactly the hits in range.
+        valid = (depth >= self.spec.min_range_m) & (depth <= self.spec.max_range_m)
         out = np.where(valid, depth, 0.0).astype(np.float32)
         return out.reshape(self.spec.height_px, self.spec.width_px)
 
@@ -159,8 +161,11 @@ class Imu:
             [self.spec.gyro_noise_std_rad_s] * 3 + [self.spec.accel_noise_std_mps2] * 3
         )
         self._bounds = self.spec.bounds.astype(np.float64)
+        self._low = -self._bounds
 
     def read(self, gyro: np.ndarray, accel: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """One sample from true values ``gyro``/``accel``, noise drawn from ``rng``."""
         raw = np.concatenate([gyro, accel]) + self._noise * rng.standard_normal(6)
-        return np.clip(raw, -self._bounds, self._bounds).astype(np.float32)
+        # np.clip's own arithmetic (max with the low bound, then min with the high one, NaN kept), without
+        # its Python wrappers (a few us a reading)
+        return np.minimum(np.maximum(raw, self._low), self._bounds).astype(np.float32)
