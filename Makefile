@@ -2,7 +2,7 @@
 export MUJOCO_GL ?= egl
 PY := .venv/bin/python
 
-.PHONY: setup run test test-fast lint bench mutation
+.PHONY: setup run run-paper test test-fast lint bench mutation
 
 .venv/.installed: pyproject.toml scripts/setup.sh
 	bash scripts/setup.sh
@@ -10,8 +10,16 @@ PY := .venv/bin/python
 
 setup: .venv/.installed
 
-## Main job: evaluate the shipped learned controller on the standard stairs and write a video.
+## Main job: the chair that carries a person. The shipped camera controller (pretrained-carry) with a 120 kg
+## passenger on 20 held-out flights up and 20 down (seeds never used in training), and a video of a descent.
+CARRY := --policy pretrained-carry --passenger-kg 120 --passenger-com-m 0.36 --seed 60000
 run: setup
+	.venv/bin/flipper-rl eval $(CARRY) --terrain heldout --episodes 20
+	.venv/bin/flipper-rl eval $(CARRY) --terrain stairs-down-heldout --episodes 20
+	.venv/bin/flipper-rl video $(CARRY) --terrain stairs-down-heldout --out carry.mp4
+
+## The paper's chair (22 kg payload) and its shipped controller on the standard stairs, and a video of a climb.
+run-paper: setup
 	.venv/bin/flipper-rl eval --policy pretrained --episodes 20 --seed 0
 	.venv/bin/flipper-rl video --policy pretrained --out climb.mp4
 

@@ -27,6 +27,9 @@ MATRICES = (  # (matrix under docs/, the command that wrote it): searched in thi
     ("comfort/comfort-chair-100",
      "flipper-rl robustness --matrix comfort-chair --controllers scripted,pretrained-passenger --episodes 100 "
      "--out runs/robustness/comfort-chair-100"),
+    ("robustness/carry-pretrained-carry-200",  # the passenger chair: every lever, 1.25 ms, 200 a cell
+     "flipper-rl robustness --matrix carry --controllers pretrained-carry --episodes 200 --seed 100000 --workers 1 "
+     "--out runs/robustness/carry-carry-200"),
 )
 FIELDS = {  # card key -> robustness record key
     "mean_comfort_av_mps2": "mean_comfort_av_mps2", "mean_comfort_vdv_z_mps175": "mean_comfort_vdv_z_mps175",

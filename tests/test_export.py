@@ -97,6 +97,14 @@ def test_a_shipped_controller_exports_with_its_card(tmp_path):
     assert contract["export_check"]["max_abs_diff"] <= 1e-5
 
 
+def test_the_shipped_passenger_controller_exports_every_lever(tmp_path):
+    contract = export_policy_dir("pretrained-carry", tmp_path, check_batch=16)
+    assert contract["robot"]["name"] == "tracked-chair-cushion" and contract["passenger_kg_range"] == [40.0, 120.0]
+    names = [c["name"] for c in contract["outputs"][1]["components"]]
+    assert names == ["front_flipper_target", "rear_flipper_target", "seat_pitch_target", "belt_speed"]
+    assert contract["env_id"] == "flipper_rl/PassengerChair-v0" and contract["export_check"]["max_abs_diff"] <= 1e-5
+
+
 def test_an_unknown_policy_is_refused(tmp_path):
     with pytest.raises(FileNotFoundError):
         export_policy_dir("pretrained-nonesuch", tmp_path)

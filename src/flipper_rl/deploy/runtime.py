@@ -246,8 +246,7 @@ class Runtime:
             feeds["imu"] = self._imu_stack.mean(axis=0, dtype=np.float32)[None]
         if self.contract.input("proprio"):
             angles = self._encoders.valid[1] / self._angle_scale  # then the previous flipper targets, as the env has
-            prev = self._prev_action[:len(angles)]
-            feeds["proprio"] = np.clip(np.concatenate([angles, prev]), -1, 1).astype(np.float32)[None]
+            feeds["proprio"] = np.clip(np.r_[angles, self._prev_action[:len(angles)]], -1, 1).astype(np.float32)[None]
         feeds.update(self._state)
         out = dict(zip(self._outputs, self.session.run(self._outputs, feeds), strict=True))
         if self.contract.kind == "q":
