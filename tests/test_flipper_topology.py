@@ -38,7 +38,8 @@ def test_a_topology_other_than_pairs_or_four_is_refused_in_one_line(tmp_path_fac
     if value in ("pairs", "four"):
         return
     shown = f'"{value}"' if isinstance(value, str) else str(value).lower()
-    if isinstance(value, str) and any(c in value for c in '"\\') or any(ord(c) < 32 for c in str(value)):
+    control = any(ord(c) < 32 or ord(c) == 0x7F for c in str(value))  # TOML forbids them, DEL included
+    if isinstance(value, str) and any(c in value for c in '"\\') or control:
         return  # not a TOML basic string as written here
     path = _file(tmp_path_factory.mktemp("t"), f"topology = {shown}\n")
     with pytest.raises(ValueError) as err:
