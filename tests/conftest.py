@@ -92,3 +92,32 @@ def exported_small(tmp_path_factory):
         contract = export_policy_dir(str(root / "policy.pt"), root / "model")
         out[kind] = (load_policy(root / "policy.pt"), root / "model", contract)
     return out
+
+
+def _tumbling_box(cone: str, condim: int):
+    """A box thrown tumbling onto a plane and a step (contacts made, lost, sliding), every 10th state."""
+    import mujoco
+
+    model = mujoco.MjModel.from_xml_string(f"""
+<mujoco><option timestep="0.002" cone="{cone}"/><worldbody>
+  <geom type="plane" size="3 3 0.1" condim="{condim}"/><geom type="box" pos="0.4 0 0.05" size="0.2 1 0.05"/>
+  <body name="chassis" pos="0 0 0.4" euler="10 20 5"><freejoint/>
+    <geom type="box" size="0.1 0.2 0.3" mass="10" condim="{condim}"/>
+    <geom type="sphere" size="0.05" pos="0.1 0.2 -0.3"/>
+  </body>
+</worldbody></mujoco>""")
+    data = mujoco.MjData(model)
+    data.qvel[:6] = [1.0, 0.3, 0.0, 2.0, -3.0, 1.0]
+    states = []
+    for _ in range(150):
+        mujoco.mj_step(model, data, nstep=10)
+        states.append(mujoco.MjData(model))
+        mujoco.mj_copyData(states[-1], model, data)
+    return model, states
+
+
+@pytest.fixture
+def tumbling_box():
+    """``tumbling_box(cone, condim)``: (model, every 10th state) of a box thrown onto a plane and a step,
+    the contact sets the stability meter's and the step's contact tests run on."""
+    return _tumbling_box

@@ -178,25 +178,33 @@ def _feed(rt: Runtime, obs, imu, angles, t: float) -> None:
     rt.joints(t, *angles)
 
 
-@pytest.mark.parametrize("kind", ("actor-2d", "recurrent", "actor-3d"))
-def test_on_the_envs_own_readings_the_runtime_acts_as_the_policy(exported_small, kind):
-    """Frame stacks, IMU averaging and the previous action rebuilt by the runtime equal the env's observation:
-    the actions equal the torch policy's (the actions fed back are the runtime's)."""
-    policy, model, _ = exported_small[kind]
+def _drive_on_env_readings(model, policy, env, seed: int, steps: int) -> list:
+    """The runtime fed the env's own readings each control step and driving the env with its actions:
+    every step's command, each checked to be "ok" with the torch policy's action on the env's observation."""
     rt = Runtime(model, config=RuntimeConfig(imu_mode="latest"))
     getattr(policy, "reset", lambda: None)()
-    env = gym.make(flipper_rl.ENV_ID, proprioception=True)
-    obs, _ = env.reset(seed=2)
-    base = env.unwrapped
-    for k in range(15):
+    obs, _ = env.reset(seed=seed)
+    base, commands = env.unwrapped, []
+    for k in range(steps):
         t = k * 0.25
         _feed(rt, obs, base.latest_imu, base.robot.flipper_angles_rad, t)
         command = rt.step(t)
         assert command.status == "ok"
         assert np.max(np.abs(command.action - policy(obs))) <= 1e-5
-        np.testing.assert_allclose(command.command, command.action * np.pi / 2, atol=1e-6)
+        commands.append(command)
         obs, *_ = env.step(command.action)
     env.close()
+    return commands
+
+
+@pytest.mark.parametrize("kind", ("actor-2d", "recurrent", "actor-3d"))
+def test_on_the_envs_own_readings_the_runtime_acts_as_the_policy(exported_small, kind):
+    """Frame stacks, IMU averaging and the previous action rebuilt by the runtime equal the env's observation:
+    the actions equal the torch policy's (the actions fed back are the runtime's)."""
+    policy, model, _ = exported_small[kind]
+    env = gym.make(flipper_rl.ENV_ID, proprioception=True)
+    for command in _drive_on_env_readings(model, policy, env, seed=2, steps=15):
+        np.testing.assert_allclose(command.command, command.action * np.pi / 2, atol=1e-6)
 
 
 def test_the_discrete_runtime_moves_its_targets_step_by_step(exported_small):
@@ -311,15 +319,5 @@ def test_on_the_passenger_chairs_readings_the_runtime_acts_as_the_policy(exporte
     """Every lever: the runtime feeds back the previous flipper targets (not the seat's or the speed's) as
     the env does, so its actions equal the torch policy's on the env's own readings."""
     policy, model, _ = exported_levers
-    rt = Runtime(model, config=RuntimeConfig(imu_mode="latest"))
     env = gym.make("flipper_rl/PassengerChair-v0", terrain="stairs-down-heldout")
-    obs, _ = env.reset(seed=3)
-    base = env.unwrapped
-    for k in range(10):
-        t = k * 0.25
-        _feed(rt, obs, base.latest_imu, base.robot.flipper_angles_rad, t)
-        command = rt.step(t)
-        assert command.status == "ok" and command.action.shape == (4,)
-        assert np.max(np.abs(command.action - policy(obs))) <= 1e-5
-        obs, *_ = env.step(command.action)
-    env.close()
+    assert all(c.action.shape == (4,) for c in _drive_on_env_readings(model, policy, env, seed=3, steps=10))

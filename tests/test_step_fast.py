@@ -123,29 +123,11 @@ def test_apart_is_the_pairwise_test(points, tol):
         assert corner_stacks(qx, qy, rows, list(range(len(points))), tol) == [[r] for r in rows]
 
 
-def _tumbling_box(cone: str, condim: int) -> tuple[mujoco.MjModel, list[mujoco.MjData]]:
-    """A box thrown onto a plane and a step: contacts made, lost and sliding; every 10th state."""
-    model = mujoco.MjModel.from_xml_string(f"""
-<mujoco><option timestep="0.002" cone="{cone}"/><worldbody>
-  <geom type="plane" size="3 3 0.1" condim="{condim}"/><geom type="box" pos="0.4 0 0.05" size="0.2 1 0.05"/>
-  <body name="chassis" pos="0 0 0.4" euler="10 20 5"><freejoint/>
-    <geom type="box" size="0.1 0.2 0.3" mass="10" condim="{condim}"/>
-    <geom type="sphere" size="0.05" pos="0.1 0.2 -0.3"/>
-  </body>
-</worldbody></mujoco>""")
-    data = mujoco.MjData(model)
-    data.qvel[:6] = [1.0, 0.3, 0.0, 2.0, -3.0, 1.0]
-    states = []
-    for _ in range(150):
-        mujoco.mj_step(model, data, nstep=10)
-        states.append(mujoco.MjData(model))
-        mujoco.mj_copyData(states[-1], model, data)
-    return model, states
 
 
 @pytest.mark.parametrize("cone, condim", [("elliptic", 3), ("elliptic", 4), ("pyramidal", 3), ("elliptic", 1)])
-def test_pushing_contacts_are_the_numpy_selection(cone, condim):
-    model, states = _tumbling_box(cone, condim)
+def test_pushing_contacts_are_the_numpy_selection(tumbling_box, cone, condim):
+    model, states = tumbling_box(cone, condim)
     meter = StabilityMeter(model)
     robot = np.array(meter._robot_geom)
     sign = np.array([-1.0, 1.0])
