@@ -66,6 +66,35 @@ def test_stop_belts_stops_them_only_while_it_holds():
     assert not guard.step(*reading(-60.0, -90.0), np.zeros(2)).drive
 
 
+@pytest.mark.parametrize(("sign", "scale"), [(1, -0.5), (-1, 1.0)])
+def test_reverse_backs_a_chair_tipping_backwards_off_and_only_that(sign, scale):
+    """Nose-up (a climb beyond the chair): belts backwards at reverse_fraction; nose-down: as stop_belts says."""
+    guard = TipGuard(GuardConfig(reverse_fraction=0.5), LIMIT, 0.25)
+    settle(guard, sign * 35.0)
+    d = guard.step(*reading(sign * 48.0, sign * 60.0), np.zeros(2))
+    assert d.active and d.belt_scale == scale and d.drive == (scale > 0)
+
+
+def test_a_refused_climb_keeps_the_belts_stopped_until_reset():
+    guard = TipGuard(GuardConfig(reverse_fraction=0.5, refuse_climb=True, hold_s=0.5), LIMIT, 0.25)
+    settle(guard, 35.0)
+    assert guard.step(*reading(48.0, 60.0), np.zeros(2)).belt_scale == -0.5
+    after = [guard.step(*reading(0.0), np.array([0.1, 0.1])) for _ in range(40)]
+    assert not after[-1].active and guard.refused
+    assert all(d.belt_scale in (-0.5, 0.0) for d in after) and after[-1].belt_scale == 0.0
+    assert after[-1].flippers_rad == (0.1, -LIMIT)  # where the guard held them: rear pair braced
+    guard.reset()
+    assert guard.step(*reading(0.0), np.zeros(2)).belt_scale == 1.0
+
+
+def test_a_chair_braced_tipping_forwards_is_not_refused():
+    guard = TipGuard(GuardConfig(reverse_fraction=0.5, refuse_climb=True, hold_s=0.5), LIMIT, 0.25)
+    settle(guard, -35.0)
+    assert guard.step(*reading(-48.0, -60.0), np.zeros(2)).active
+    after = [guard.step(*reading(0.0), np.zeros(2)) for _ in range(40)]
+    assert not after[-1].active and not guard.refused and after[-1].belt_scale == 1.0
+
+
 @given(gyro=st.lists(st.floats(allow_nan=True, allow_infinity=True), min_size=3, max_size=3),
        accel=st.lists(st.floats(allow_nan=True, allow_infinity=True, width=32), min_size=3, max_size=3),
        policy=st.lists(st.floats(-1e6, 1e6), min_size=2, max_size=2))
@@ -77,7 +106,8 @@ def test_the_command_is_always_finite_and_within_the_limits(gyro, accel, policy)
 
 
 @pytest.mark.parametrize("bad", [{"engage_deg": 0}, {"release_deg": 50.0}, {"filter_gain": 1.5},
-                                 {"horizon_s": float("nan")}])
+                                 {"horizon_s": float("nan")}, {"reverse_fraction": 1.5},
+                                 {"reverse_fraction": -0.1}])
 def test_a_bad_setting_is_refused_by_name(bad):
     with pytest.raises(ValueError, match=next(iter(bad))):
         GuardConfig(**bad)

@@ -66,6 +66,8 @@ class EpisodeResult:
             separates a pivot over a nosing from a chair going over (:mod:`flipper_rl.sim.costs`).
         physics_failure: The simulation diverged and ended the episode (stairs env only): neither a
             success nor a flip, counted apart.
+        guard_steps: Control steps a tip-over guard held the chair (``active_steps`` of a guarded
+            controller, :mod:`flipper_rl.control.guarded`; None without a guard).
         comfort_av_mps2: ISO 2631-1 point vibration total value at the seat (weighted RMS of the three
             axes, :mod:`flipper_rl.sim.comfort`; stairs env only). comfort_vdv_z_mps175: vertical VDV.
         comfort_crest_factor: Largest crest factor of the three weighted axes.
@@ -99,6 +101,7 @@ class EpisodeResult:
     max_tilt_deg: float | None = None
     physics_failure: bool | None = None
     flip_axis: str | None = None
+    guard_steps: int | None = None
 
 
 def _wrapped_in(env: gym.Env, cls: type) -> bool:
@@ -151,7 +154,7 @@ def run_episode(env: gym.Env, controller, seed: int, options: dict | None = None
     success = info_flag(info, SUCCESS_KEYS)
     terrain = info.get("terrain", info.get("stairs"))
     result = EpisodeResult(seed=seed, success=success, flipped=info_flag(info, FLIP_KEYS),
-                           episode_return=ret, steps=steps)
+                           episode_return=ret, steps=steps, guard_steps=getattr(controller, "active_steps", None))
     if "time_s" in info and success:
         result.time_to_goal_s = float(info["time_s"])
     if "sq_gyro" in info:
@@ -206,7 +209,8 @@ def summarize(results: list[EpisodeResult]) -> dict:
 
     Rates and means the env gives no data for are None. ``roll_over_rate`` and ``pitch_over_rate`` split
     ``flip_rate`` by the angle that took the chassis over (:attr:`EpisodeResult.flip_axis`); they come
-    last, so that every earlier key stays where it was.
+    last, so that every earlier key stays where it was. ``guard_rate`` (behind a tip-over guard only): the
+    share of episodes in which the guard took over.
     """
     if not results:
         raise ValueError("summarize needs at least one episode result")
@@ -232,6 +236,9 @@ def summarize(results: list[EpisodeResult]) -> dict:
         "max_seat_pitch_rate_deg_s": _max([r.peak_seat_pitch_rate_deg_s for r in results]),
         "roll_over_rate": _mean([_flip_over(r, "roll") for r in results]),
         "pitch_over_rate": _mean([_flip_over(r, "pitch") for r in results]),
+        # behind a tip-over guard only, so that every unguarded summary stays as it was
+        **({"guard_rate": _mean([None if r.guard_steps is None else float(r.guard_steps > 0) for r in results])}
+           if any(r.guard_steps is not None for r in results) else {}),
     }
 
 

@@ -1,11 +1,16 @@
 """Any controller with the deploy runtime's tip-over guard between it and the simulated chair.
 
 :class:`GuardedController` wraps a controller (``reset(seed)``, ``act(obs, env)``) and passes each of its
-actions through a :class:`~flipper_rl.deploy.guard.TipGuard` fed with what the robot's IMU reads at the
-control instant (``env.latest_imu``: noisy, as a robot's would be), so that an evaluation measures the
-chair with and without the guard on the same seeds. When the guard stops the belts the wrapper plays the
-belt driver: the chair's belt speed is 0 while the guard holds it (the speed lever, where the layout
-has one, only scales it).
+actions through a :class:`~flipper_rl.deploy.guard.TipGuard` fed, as on a robot, with the mean of the
+IMU's samples over the control step: the env's IMU (its noise, and the episode's bias and extra noise
+where it is randomised) read after every physics step, from the wrapper's own random stream so that the
+episode's draws stay what they are without the guard. An evaluation therefore measures the chair with and
+without the guard on the same seeds. (Neither the observation's ``imu``, a mean over the 1 s frame stack,
+nor one control-instant sample will do: the first lags a chair going over by seconds, the second reads the
+shock of every nosing.) When the guard stops or reverses the belts the
+wrapper plays the belt driver: the chair's belt speed is the guard's fraction of it while the guard holds
+the chair, and the speed lever (where the layout has one) is set to full so that it does not scale the
+guard's command.
 """
 
 from __future__ import annotations
@@ -13,6 +18,30 @@ from __future__ import annotations
 import numpy as np
 
 from flipper_rl.deploy.guard import GuardConfig, TipGuard
+
+IMU_STREAM = 0x6A7D
+"""Mixed with the episode's seed: the stream of the guard's IMU samples."""
+GUARD_SUFFIX = "+guard"
+"""A controller name with this suffix (``pretrained-carry+guard``) is that controller behind
+:data:`CARRY_GUARD`, wherever a controller is named (eval, robustness matrices, benchmarks)."""
+CARRY_GUARD = GuardConfig(reverse_fraction=0.5, refuse_climb=True)
+"""The guard of the chair that carries a person: it braces and backs the chair off a climb it is tipping
+backwards on, then refuses that climb; tipping forwards, it braces (docs/carry-beyond.md has the figures)."""
+
+
+def split_guard(spec: str) -> tuple[str, GuardConfig | None]:
+    """(the controller's own name, the guard it runs behind or None) for a controller name."""
+    if isinstance(spec, str) and spec.endswith(GUARD_SUFFIX) and len(spec) > len(GUARD_SUFFIX):
+        return spec[:-len(GUARD_SUFFIX)], CARRY_GUARD
+    return spec, None
+
+
+def guarded_factory(factory, config: GuardConfig | None):
+    """A controller factory (seed -> controller) whose controllers run behind ``config``'s guard (None:
+    ``factory`` itself)."""
+    if config is None:
+        return factory
+    return lambda seed: GuardedController(factory(seed), config)
 
 
 class GuardedController:
@@ -28,24 +57,51 @@ class GuardedController:
         self.config = config or GuardConfig()
         self.guard: TipGuard | None = None
         self.active_steps = 0
+        self._env = None
+        self._sum, self._samples = np.zeros(6), 0
 
     def reset(self, seed: int | None = None) -> None:
         self.inner.reset(seed)
+        self._detach()
         self.guard = None
         self.active_steps = 0
+        # the IMU samples' own stream: the env's generator is the episode's, and drawing from it would change it
+        self._rng = np.random.default_rng(None if seed is None else [IMU_STREAM, seed])
+
+    def _detach(self) -> None:
+        if self._env is not None and self._sample in self._env.physics_hooks:
+            self._env.physics_hooks.remove(self._sample)
+        self._env, self._sum, self._samples = None, np.zeros(6), 0
+
+    def _sample(self, env) -> None:
+        gyro, accel = env.chair.sensors.imu(env.robot.gyro, env.robot.accel, self._rng)
+        self._sum += env.imu.read(gyro, accel, self._rng)
+        self._samples += 1
+
+    def _step_mean_imu(self, env) -> np.ndarray:
+        """The mean of the IMU samples since the last control step (the env's reading before the first)."""
+        if self._env is not env:
+            self._detach()
+            self._env = env
+            env.physics_hooks.append(self._sample)
+        imu = self._sum / self._samples if self._samples else np.asarray(env.latest_imu, dtype=np.float64)
+        self._sum, self._samples = np.zeros(6), 0
+        return imu
 
     def act(self, obs, env) -> np.ndarray:
         if self.guard is None:  # the first step of an episode: the env's limits, control period and belt speed
             self.guard = TipGuard(self.config, env.chair.flipper_limit_rad, env.control_dt_s)
             self._belt_mps = env.chair.belt_mps
         action = np.array(self.inner.act(obs, env), dtype=np.float64)
-        imu = obs["imu"]
+        imu = self._step_mean_imu(env)
         limit = self.guard.limit_rad
         decision = self.guard.step(imu[:3], imu[3:], action[:2] * limit)
-        if decision.active:
+        if decision.active or decision.belt_scale != 1.0:
             self.active_steps += 1
             action[:2] = np.asarray(decision.flippers_rad) / limit
-        if self.config.stop_belts:  # the chair's belt speed, which its speed lever (if any) scales
-            env.chair.belt_mps = self._belt_mps if decision.drive else 0.0
+        if self.config.stop_belts or self.config.reverse_fraction > 0 or self.config.refuse_climb:
+            env.chair.belt_mps = self._belt_mps * decision.belt_scale  # the env applies it with the action
+            if decision.belt_scale != 1.0 and env.layout.speed_index is not None:
+                action[env.layout.speed_index] = 1.0  # the lever's full range: the guard's speed as it is
             env.robot.set_belt_speed(env.chair.belt_mps * env.layout.speed_fraction(action))
         return action.astype(np.float32)

@@ -5,8 +5,12 @@ step's mean gyro and specific force (a complementary filter: the gyro's integral
 accelerometer's gravity direction), predicts the pitch ``horizon_s`` ahead from the pitch rate, and
 when that prediction passes ``engage_deg`` it takes over: the flipper pair on the side the chair is
 tipping towards is pressed to its limit (tips down, the support polygon extended that way) and,
-with ``stop_belts``, the belts stop. It hands back once the chair has been back under ``release_deg``
-and turning slower than ``release_rate_deg_s`` for ``hold_s``.
+with ``stop_belts``, the belts stop; with ``reverse_fraction``, a chair tipping backwards (nose up: a
+climb beyond it) is backed down, the belts running backwards at that fraction of their speed. It hands
+back once the chair has been back under ``release_deg`` and turning slower than ``release_rate_deg_s``
+for ``hold_s``. With ``refuse_climb`` it does not hand back a climb it took over: once calm, the belts
+stay stopped until :meth:`TipGuard.reset`, where a chair would wait for its attendant rather than try
+the same flight again.
 
 Why these signals (measured in the simulation, ``benchmarks/tip_guard.py``): on held-out flights down
 with a 120 kg passenger, every chair that went over pitched past 45 deg 0.5-1.75 s before it did and
@@ -52,6 +56,14 @@ class GuardConfig:
     drifts; 0: accelerometer only, which reads the chair's own acceleration too)."""
     stop_belts: bool = False
     """Stop the belts while it holds the chair."""
+    reverse_fraction: float = _setting(0.0, ge=0.0, le=1.0)
+    """While it holds a chair tipping backwards (nose up), run the belts backwards at this fraction of their
+    speed, 0-1 (0: as ``stop_belts`` says). Measured: on flights too steep for the chair every climb went over
+    backwards while the pitch rose 3-4 deg a control step past 40 deg (docs/carry-beyond.md)."""
+    refuse_climb: bool = False
+    """After a nose-up takeover, keep the belts stopped and the flippers where the guard last held them to
+    the episode's end (measured: with the flippers handed back, a policy still climbing in its head tipped a
+    refused chair over on its stopped belts)."""
 
     def __post_init__(self) -> None:
         validate_fields(self)
@@ -65,17 +77,24 @@ class GuardDecision:
     """One step's verdict.
 
     Attributes:
-        active: The guard holds the chair (the command below replaces the policy's).
+        active: The guard holds the chair (the command below replaces the policy's). After a refused
+            climb it is False while ``belt_scale`` stays 0 and the flippers stay where it held them.
         flippers_rad: The flipper command (front pair, rear pair), rad.
-        drive: False: stop the belts.
+        belt_scale: The factor on the belts' speed: 1 as the policy drives them, 0 stopped, below 0
+            backwards (a fraction of their speed).
         pitch_deg: The estimated pitch. predicted_deg: The pitch predicted ``horizon_s`` ahead.
     """
 
     active: bool
     flippers_rad: tuple[float, float]
-    drive: bool
+    belt_scale: float
     pitch_deg: float
     predicted_deg: float
+
+    @property
+    def drive(self) -> bool:
+        """The belts drive forward (the policy's speed, or the guard lets them)."""
+        return self.belt_scale > 0
 
 
 class TipGuard:
@@ -100,6 +119,8 @@ class TipGuard:
         self._towards = 0.0
         self._calm_s = 0.0
         self.interventions = 0
+        self.refused = False
+        self._held = (0.0, 0.0)
 
     def step(self, gyro_rad_s: np.ndarray, accel_mps2: np.ndarray, policy_flippers_rad: np.ndarray) -> GuardDecision:
         """Update with the step's mean gyro (3,) and specific force (3,), and decide on the policy's
@@ -123,9 +144,19 @@ class TipGuard:
             self._calm_s = self._calm_s + self.dt_s if calm else 0.0
             if self._calm_s >= c.hold_s:
                 self.active = False
+                self.refused = self.refused or (c.refuse_climb and self._towards > 0)
         flippers = np.clip(np.asarray(policy_flippers_rad, dtype=np.float64)[:2], -self.limit_rad, self.limit_rad)
+        belt_scale = 0.0 if self.refused else 1.0
+        if self.refused and not self.active:
+            flippers[:] = self._held
         if self.active:
             # tipping nose-down: the front pair's tips down ahead; nose-up: the rear pair's tips down behind
             flippers[0 if self._towards < 0 else 1] = -self.limit_rad
-        return GuardDecision(self.active, (float(flippers[0]), float(flippers[1])),
-                             not (self.active and c.stop_belts), math.degrees(self.pitch_rad), math.degrees(predicted))
+            if self._towards > 0 and c.reverse_fraction > 0:
+                belt_scale = -c.reverse_fraction
+            elif c.stop_belts:
+                belt_scale = 0.0
+        if self.active:
+            self._held = (float(flippers[0]), float(flippers[1]))
+        return GuardDecision(self.active, (float(flippers[0]), float(flippers[1])), belt_scale,
+                             math.degrees(self.pitch_rad), math.degrees(predicted))

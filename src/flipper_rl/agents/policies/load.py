@@ -82,7 +82,8 @@ def check_robot_for(policy, spec: str, robot, allow_mismatch: bool = False) -> N
 
 def controller_factory(spec: str, env_id: str = ENV_ID, robot=None, allow_robot_mismatch: bool = False):
     """(controller factory from a seed, env kwargs it needs) for a reference controller name,
-    ``"pretrained"``, a run directory or a checkpoint file, checked against the env it will run in
+    ``"pretrained"``, a run directory or a checkpoint file (any of them with ``+guard``: behind the
+    tip-over guard, :data:`~flipper_rl.control.guarded.GUARD_SUFFIX`), checked against the env it will run in
     and, for a learned policy, against the ``robot`` (name, file or description; None = the robot it
     was trained on, which the returned env kwargs then name when it is not the default).
 
@@ -91,8 +92,13 @@ def controller_factory(spec: str, env_id: str = ENV_ID, robot=None, allow_robot_
             ``env_id`` (another observation or action space; a reference controller off the stairs;
             another robot than it was trained on, unless ``allow_robot_mismatch``).
     """
+    from flipper_rl.control.guarded import guarded_factory, split_guard
     from flipper_rl.control.reference import REFERENCE_CONTROLLERS, make_controller
 
+    spec, guard = split_guard(spec)
+    if guard is not None:  # the controller behind the tip-over guard (control/guarded.py)
+        factory, needs = controller_factory(spec, env_id, robot, allow_robot_mismatch)
+        return guarded_factory(factory, guard), needs
     if spec in REFERENCE_CONTROLLERS:
         if env_id not in FLIPPER_ENV_IDS:
             raise ValueError(f"the reference controller {spec!r} drives only {', '.join(FLIPPER_ENV_IDS)}, "
