@@ -106,10 +106,19 @@ def test_the_command_is_always_finite_and_within_the_limits(gyro, accel, policy)
 
 
 @pytest.mark.parametrize("bad", [{"engage_deg": 0}, {"release_deg": 50.0}, {"filter_gain": 1.5},
-                                 {"horizon_s": float("nan")}, {"reverse_fraction": 1.5},
+                                 {"horizon_s": float("nan")}, {"reverse_fraction": 1.5}, {"engage_down_deg": 10.0},
                                  {"reverse_fraction": -0.1}])
 def test_a_bad_setting_is_refused_by_name(bad):
     with pytest.raises(ValueError, match=next(iter(bad))):
         GuardConfig(**bad)
     with pytest.raises(ValueError, match="limit_rad"):
         TipGuard(GuardConfig(), float("nan"), 0.25)
+
+
+def test_engage_down_deg_sets_the_nose_down_threshold_apart():
+    guard = TipGuard(GuardConfig(engage_deg=45.0, engage_down_deg=90.0), LIMIT, 0.25)
+    settle(guard, -40.0)
+    assert not guard.step(*reading(-60.0, -90.0), np.zeros(2)).active  # nose down: left alone
+    guard.reset()
+    settle(guard, 35.0)
+    assert guard.step(*reading(48.0, 60.0), np.zeros(2)).active  # nose up: still at 45 deg

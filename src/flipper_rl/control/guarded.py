@@ -1,10 +1,12 @@
 """Any controller with the deploy runtime's tip-over guard between it and the simulated chair.
 
 :class:`GuardedController` wraps a controller (``reset(seed)``, ``act(obs, env)``) and passes each of its
-actions through a :class:`~flipper_rl.deploy.guard.TipGuard` fed, as on a robot, with the mean of the
-IMU's samples over the control step: the env's IMU (its noise, and the episode's bias and extra noise
-where it is randomised) read after every physics step, from the wrapper's own random stream so that the
-episode's draws stay what they are without the guard. An evaluation therefore measures the chair with and
+actions through a :class:`~flipper_rl.deploy.guard.TipGuard` fed, as on a robot, with the IMU's mean
+over the control step: the chassis' gyro and specific force averaged over the step's physics steps, then
+read through the env's IMU (its noise, and the episode's bias and extra noise where it is randomised)
+once, from the wrapper's own random stream so that the episode's draws stay what they are without the
+guard. One sample's noise on the mean is more than a robot's mean of its 400 Hz samples carries: the
+guard is measured on a noisier IMU than it would have. An evaluation therefore measures the chair with and
 without the guard on the same seeds. (Neither the observation's ``imu``, a mean over the 1 s frame stack,
 nor one control-instant sample will do: the first lags a chair going over by seconds, the second reads the
 shock of every nosing.) When the guard stops or reverses the belts the
@@ -24,9 +26,11 @@ IMU_STREAM = 0x6A7D
 GUARD_SUFFIX = "+guard"
 """A controller name with this suffix (``pretrained-carry+guard``) is that controller behind
 :data:`CARRY_GUARD`, wherever a controller is named (eval, robustness matrices, benchmarks)."""
-CARRY_GUARD = GuardConfig(reverse_fraction=0.5, refuse_climb=True)
+CARRY_GUARD = GuardConfig(engage_down_deg=90.0, reverse_fraction=0.5, refuse_climb=True)
 """The guard of the chair that carries a person: it braces and backs the chair off a climb it is tipping
-backwards on, then refuses that climb; tipping forwards, it braces (docs/carry-beyond.md has the figures)."""
+backwards on, then refuses that climb. It leaves a chair pitching nose down alone: there it took over on 5
+of 30 held-out descents with 120 kg that did not tip over, and bracing does not stop a chair already going
+over forwards (docs/guard.md). docs/carry-beyond.md has the figures."""
 
 
 def split_guard(spec: str) -> tuple[str, GuardConfig | None]:
@@ -74,19 +78,23 @@ class GuardedController:
         self._env, self._sum, self._samples = None, np.zeros(6), 0
 
     def _sample(self, env) -> None:
-        gyro, accel = env.chair.sensors.imu(env.robot.gyro, env.robot.accel, self._rng)
-        self._sum += env.imu.read(gyro, accel, self._rng)
+        self._sum[:3] += env.robot.gyro
+        self._sum[3:] += env.robot.accel
         self._samples += 1
 
     def _step_mean_imu(self, env) -> np.ndarray:
-        """The mean of the IMU samples since the last control step (the env's reading before the first)."""
+        """The IMU's reading of the chassis' mean motion since the last control step (the env's own reading
+        before the first)."""
         if self._env is not env:
             self._detach()
             self._env = env
             env.physics_hooks.append(self._sample)
-        imu = self._sum / self._samples if self._samples else np.asarray(env.latest_imu, dtype=np.float64)
+        if not self._samples:
+            return np.asarray(env.latest_imu, dtype=np.float64)
+        mean = self._sum / self._samples
         self._sum, self._samples = np.zeros(6), 0
-        return imu
+        gyro, accel = env.chair.sensors.imu(mean[:3], mean[3:], self._rng)
+        return env.imu.read(gyro, accel, self._rng).astype(np.float64)
 
     def act(self, obs, env) -> np.ndarray:
         if self.guard is None:  # the first step of an episode: the env's limits, control period and belt speed

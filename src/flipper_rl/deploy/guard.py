@@ -2,15 +2,15 @@
 
 It sits between a policy and the servos. Each control step it updates an attitude estimate from the
 step's mean gyro and specific force (a complementary filter: the gyro's integral, pulled towards the
-accelerometer's gravity direction), predicts the pitch ``horizon_s`` ahead from the pitch rate, and
-when that prediction passes ``engage_deg`` it takes over: the flipper pair on the side the chair is
-tipping towards is pressed to its limit (tips down, the support polygon extended that way) and,
-with ``stop_belts``, the belts stop; with ``reverse_fraction``, a chair tipping backwards (nose up: a
-climb beyond it) is backed down, the belts running backwards at that fraction of their speed. It hands
-back once the chair has been back under ``release_deg`` and turning slower than ``release_rate_deg_s``
-for ``hold_s``. With ``refuse_climb`` it does not hand back a climb it took over: once calm, the belts
-stay stopped until :meth:`TipGuard.reset`, where a chair would wait for its attendant rather than try
-the same flight again.
+accelerometer's gravity direction), predicts the pitch ``horizon_s`` ahead from the pitch rate, and when
+that prediction passes ``engage_deg`` nose up or ``engage_down_deg`` nose down it takes over: the
+flipper pair on the side the chair is tipping towards is pressed to its limit (tips down, the support
+polygon extended that way) and, with ``stop_belts``, the belts stop; with ``reverse_fraction``, a chair
+tipping backwards (nose up: a climb beyond it) is backed down, the belts running backwards at that
+fraction of their speed. It hands back once the chair has been back under ``release_deg`` and turning
+slower than ``release_rate_deg_s`` for ``hold_s``. With ``refuse_climb`` it does not hand back a climb
+it took over: once calm, the belts stay stopped until :meth:`TipGuard.reset`, where a chair would wait
+for its attendant rather than try the same flight again.
 
 Why these signals (measured in the simulation, ``benchmarks/tip_guard.py``): on held-out flights down
 with a 120 kg passenger, every chair that went over pitched past 45 deg 0.5-1.75 s before it did and
@@ -42,7 +42,9 @@ class GuardConfig:
     """When the guard takes over and hands back."""
 
     engage_deg: float = _setting(45.0, gt=0.0, le=90.0)
-    """Predicted pitch beyond which it takes over (deg)."""
+    """Predicted pitch nose up beyond which it takes over (deg)."""
+    engage_down_deg: float = _setting(45.0, gt=0.0, le=90.0)
+    """Predicted pitch nose down beyond which it takes over (deg; 90: never before the chair is vertical)."""
     horizon_s: float = _setting(0.25, ge=0.0, le=5.0)
     """How far ahead it predicts the pitch from its rate (s)."""
     release_deg: float = _setting(15.0, ge=0.0, le=90.0)
@@ -67,9 +69,10 @@ class GuardConfig:
 
     def __post_init__(self) -> None:
         validate_fields(self)
-        if self.release_deg >= self.engage_deg:  # else it would hand back as soon as it took over
-            raise ValueError(f"release_deg={self.release_deg!r} with engage_deg={self.engage_deg!r}; allowed: "
-                             "release_deg < engage_deg")
+        for name in ("engage_deg", "engage_down_deg"):  # else it would hand back as soon as it took over
+            if self.release_deg >= getattr(self, name):
+                raise ValueError(f"release_deg={self.release_deg!r} with {name}={getattr(self, name)!r}; allowed: "
+                                 f"release_deg < {name}")
 
 
 @dataclass(frozen=True)
@@ -136,7 +139,8 @@ class TipGuard:
         else:
             self.pitch_rad += rate * self.dt_s
         predicted = self.pitch_rad + rate * c.horizon_s
-        if not self.active and abs(predicted) > math.radians(c.engage_deg):
+        if not self.active and (predicted > math.radians(c.engage_deg)
+                                or -predicted > math.radians(c.engage_down_deg)):
             self.active, self._towards, self._calm_s = True, math.copysign(1.0, predicted), 0.0
             self.interventions += 1
         elif self.active:
