@@ -157,6 +157,7 @@ VALID: dict[str, st.SearchStrategy] = {
     # "seat" needs a robot whose seat pitches: tested on its own in test_robot_options.py
     "actions": st.sampled_from([("flippers",), ("flippers", "speed"), ["flippers", "speed"]]),
     "seat_levelling": st.booleans(),
+    "steering": st.sampled_from(["none", "centre-line"]),
     "randomization": st.one_of(st.none(), st.sampled_from(
         [f"{name}{split}" for name in RANDOMIZATIONS for split in ("", ":all", ":train", ":heldout")])),
 }
@@ -182,6 +183,7 @@ BAD: dict[str, st.SearchStrategy] = {
     "actions": st.sampled_from([(), ("seat",), ("flippers", "flippers"), ("speed", "flippers"), "flippers",
                                 ("flippers", "seat"), ("flippers", "wheels")]),
     "seat_levelling": st.sampled_from([0, 1, "yes", None]),
+    "steering": st.sampled_from(["", "Centre-line", "center-line", "left", None, 1]),
     "randomization": st.sampled_from(["", "full:", "full:test", "Full", "sensors:train:x", ":train"]),
 }
 """Values near or past each keyword's limits; numbers default to a margin around the VALID range."""

@@ -30,6 +30,7 @@ from flipper_rl.envs.actions import ActionLayout
 from flipper_rl.envs.dynamics import ModelParameters, delay_substeps, split_chunks
 from flipper_rl.envs.parts import ActionsPart, ChairPart
 from flipper_rl.envs.perturbed import EpisodeSensors
+from flipper_rl.envs.steering import centre_line_turn
 from flipper_rl.sim.costs import SafetyCosts
 from flipper_rl.sim.randomization import NOMINAL, DomainRandomization, Perturbation
 from flipper_rl.sim.robot import RobotHandles
@@ -68,6 +69,7 @@ class Chair:
         self.passenger_com_dz_m = part.passenger_com_dz_m
         self.layout = layout
         self.seat_levelling = actions.seat_levelling
+        self._steered = actions.steering == "centre-line"
         self.randomization = randomization
         self.sensors = EpisodeSensors(camera)
         self.flipper_limit_rad = float(np.radians(self.description.servos.limit_deg))
@@ -118,6 +120,13 @@ class Chair:
             self.robot.set_seat_target(float(act[self.layout.seat_index]) * self.seat_limit_rad)
         if self.layout.speed_index is not None:
             self.robot.set_belt_speed(self.belt_mps * self.layout.speed_fraction(act))
+
+    def steer(self) -> None:
+        """The driver's turn on the belts' commanded speed, where a driver steers (:mod:`flipper_rl.envs.steering`)."""
+        if self._steered:
+            rot, robot = self.robot.rotation, self.robot
+            turn = centre_line_turn(float(robot.position[1]), math.atan2(rot[1, 0], rot[0, 0]))
+            robot.set_belt_speed(robot.belt_speed_mps, turn)
 
     def level_seat(self) -> None:
         """The chair's own seat loop: hold the seat at the chassis pitch, within the seat's limit."""

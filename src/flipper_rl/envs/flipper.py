@@ -189,6 +189,7 @@ class FlipperStairsEnv(gym.Env):
             if apply:  # after the action delay, if the episode has one
                 self.chair.apply(act)
             self.chair.level_seat()
+            self.chair.steer()
             if not self.physics_hooks:
                 mujoco.mj_step(self.model, self.data, nstep=steps)
             else:  # one physics step at a time (the same trajectory: nstep only loops mj_step)

@@ -31,12 +31,13 @@ from flipper_rl.envs.options import (
     check_timing,
 )
 from flipper_rl.envs.perturbed import check_randomization
+from flipper_rl.envs.steering import STEERING
 from flipper_rl.sim.robot_description import RobotDescription
 from flipper_rl.sim.robot_passenger import check_passenger_kg
 from flipper_rl.sim.sensors import DepthCameraSpec, ImuSpec
 from flipper_rl.sim.terrain.course import CourseSpec
 from flipper_rl.sim.terrain.stairs import StairDistribution, StairSpec
-from flipper_rl.validation import check_bool, check_instance, check_number, check_typed
+from flipper_rl.validation import check_bool, check_choice, check_instance, check_number, check_typed
 
 
 def _set(part: Any, **values: Any) -> None:
@@ -110,17 +111,22 @@ class ActionsPart:
         belt_speed_mps: The belts' drive speed, 0-1 m/s (the speed action scales it).
         seat_levelling: On a robot whose seat pitches, without the seat action: the chair keeps the
             seat level itself (True) or holds it at 0.
+        steering: Who steers: ``"none"`` (the belts run together, so a heading error carries the chair
+            sideways, as every env has done) or ``"centre-line"`` (a driver, as the person at a chair's
+            joystick would, steers it towards the terrain's centre line: :mod:`flipper_rl.envs.steering`).
     """
 
     actions: tuple[str, ...] = ("flippers",)
     belt_speed_mps: float = 0.2
     seat_levelling: bool = True
+    steering: str = "none"
 
     def __post_init__(self) -> None:
         check_actions(self.actions, seat_pitches=True)  # the names; the robot's seat is the spec's check
         _set(self, actions=tuple(self.actions),
              belt_speed_mps=check_number("belt_speed_mps", self.belt_speed_mps, ge=0.0, le=1.0),
-             seat_levelling=check_bool("seat_levelling", self.seat_levelling))
+             seat_levelling=check_bool("seat_levelling", self.seat_levelling),
+             steering=check_choice("steering", self.steering, STEERING))
 
 
 @dataclass(frozen=True)

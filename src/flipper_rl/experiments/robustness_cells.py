@@ -138,9 +138,13 @@ MATRICES: dict[str, tuple[Cell, ...]] = {
                         for terrain in ASYMMETRIC_TERRAINS for robot in ASYMMETRIC_ROBOTS),
     # the chair that carries a person (flipper_rl/PassengerChair-v0's robot and levers), nominal and under
     # the held-out half of the `full` randomisation, each cell's passenger kept (docs/guard.md)
+    # and the same with a driver who keeps it on the centre line (envs/steering.py: the belts cannot steer)
     **{name: passenger_cells("tracked-chair-cushion", extra, suffix) for name, extra, suffix in (
         ("carry", CARRY_KWARGS, "_carry"),
-        ("carry-full", {**CARRY_KWARGS, "randomization": "full:heldout"}, "_carry_full"))},
+        ("carry-full", {**CARRY_KWARGS, "randomization": "full:heldout"}, "_carry_full"),
+        ("carry-steered", {**CARRY_KWARGS, "steering": "centre-line"}, "_carry_steered"),
+        ("carry-full-steered", {**CARRY_KWARGS, "randomization": "full:heldout", "steering": "centre-line"},
+         "_carry_full_steered"))},
     # the same chair on ground it cannot climb, on purpose: success is impossible, the figure is its tip-overs
     "carry-beyond": passenger_cells("tracked-chair-cushion", CARRY_KWARGS, "_carry", CARRY_BEYOND_TERRAINS,
                                     COMFORT_PASSENGERS),

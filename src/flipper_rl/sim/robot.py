@@ -97,15 +97,19 @@ class RobotHandles:
             self.belt_nominal = m.geom_surfacevel[belts].copy()
         self._belt_nominal = self.belt_nominal
         self._belt_speed = BELT_SPEED_NOMINAL
+        # -1 for the left belts, +1 for the right (by the names robot_mjcf gives them), for skid steering
+        self._belt_side = np.array([[-1.0 if "_left_" in m.geom(int(g)).name else
+                                     (1.0 if "_right_" in m.geom(int(g)).name else 0.0)] for g in belts])
 
     # --- actuation -----------------------------------------------------------------------
-    def set_belt_speed(self, speed_mps: float) -> None:
-        """Run all belts (tracks and flippers) at ``speed_mps`` (forward positive)."""
+    def set_belt_speed(self, speed_mps: float, turn: float = 0.0) -> None:
+        """Run all belts (tracks and flippers) at ``speed_mps`` (forward positive); with ``turn`` (> 0: to
+        the left) the right belts at (1 + turn) and the left at (1 - turn) of it (skid steering)."""
         self._belt_speed = float(speed_mps)
         self.model.flg_surfacevel = 1
-        self.model.geom_surfacevel[self.belt_geom_ids] = self._belt_nominal * (
-            speed_mps / BELT_SPEED_NOMINAL
-        )
+        scaled = self._belt_nominal * (speed_mps / BELT_SPEED_NOMINAL)
+        self.model.geom_surfacevel[self.belt_geom_ids] = scaled if turn == 0.0 else scaled * (
+            1.0 + turn * self._belt_side)
 
     def set_seat_target(self, angle_rad: float) -> None:
         """Seat servo set-point (rad, positive = front of the seat down); robots with a pitching seat only."""
