@@ -304,6 +304,29 @@ def test_the_deployed_controller_drives_the_sim_from_a_real_cameras_images(expor
     assert {m.data["image"].shape for m in seen if m.kind == "depth"} == {(48, 64)}
 
 
+def test_when_the_runtime_holds_the_simulated_belts_stop(exported_small):
+    """A dead camera makes the runtime hold ("the belts stop"): the sim bridge plays the belt driver, so
+    the chair stops where it was, and drives again once the runtime does."""
+    from flipper_rl.control.deployed import DeployedController
+    from flipper_rl.control.evaluation import run_episode
+
+    controller = DeployedController(exported_small["actor-2d"][1])
+    live = controller.bridge.control_instant
+    dead = range(2, 6)  # control steps with no front depth frame, on the flat before the flight
+    controller.bridge.control_instant = lambda env, obs, step: [
+        m for m in live(env, obs, step) if not (step in dead and m.kind == "depth" and m.data["camera"] == "front")]
+    env = gym.wrappers.TimeLimit(gym.make(flipper_rl.ENV_ID, **controller.env_kwargs).unwrapped, 12)
+    x = []
+    run_episode(env, controller, seed=0, on_step=lambda *_: x.append(float(env.unwrapped.robot.position[0])))
+    status = [c.status for c in controller.commands]
+    holds = [i for i, s in enumerate(status) if s == "hold"]
+    assert len(holds) >= 2 and holds == list(range(holds[0], holds[-1] + 1)) and "safe" not in status
+    moved = [x[i] - x[i - 1] for i in range(1, len(x))]  # moved[i - 1]: during step i
+    # at rest from the second held step on; driving before the holds and again after them
+    assert all(abs(moved[i - 1]) < 0.1 * moved[0] for i in holds[1:]), (status, moved)
+    assert moved[holds[-1] + 1] > 0.3 * moved[0], (status, moved)
+
+
 def test_a_policy_of_the_passenger_chair_exports_its_robot_and_levers(exported_levers):
     """A run of flipper_rl/PassengerChair-v0 stores neither robot nor levers: the contract takes them from the
     id, and the proprioception is the env's (flipper angles and the previous flipper targets only)."""

@@ -53,3 +53,19 @@ def test_where_the_guard_never_takes_over_the_episode_is_the_same():
         env.close()
     assert plain.success and guarded.guard_steps == 0
     assert guarded.episode_return == plain.episode_return and guarded.steps == plain.steps
+
+
+def test_under_full_randomisation_with_the_speed_lever_an_unguarded_episode_is_unchanged():
+    """The episode's action delay applies to the belt lever: a guard that never takes over must not set the
+    belts ahead of it (nor draw from the episode's random stream)."""
+    env = gym.make(flipper_rl.ENV_ID, terrain="heldout", randomization="full:heldout",
+                   **{**CHAIR, "passenger_kg": 60.0, "passenger_com_above_seat_m": 0.22})
+    try:
+        factory, _ = controller_factory("scripted", flipper_rl.ENV_ID)
+        for seed in (2, 5):
+            plain = run_episode(env, factory(seed), seed)
+            guarded = run_episode(env, GuardedController(factory(seed), CARRY_GUARD), seed)
+            assert guarded.guard_steps == 0
+            assert (guarded.episode_return, guarded.steps) == (plain.episode_return, plain.steps)
+    finally:
+        env.close()

@@ -50,12 +50,14 @@ def test_steering_is_checked_by_name():
 
 
 def test_a_chair_started_askew_stays_on_the_centre_line_only_with_the_driver():
-    offsets = {}
-    for steering in ("none", "centre-line"):
+    def largest_offset_m(steering: str) -> float:
         env = gym.make(flipper_rl.ENV_ID, terrain="standard", start_yaw_jitter_deg=25.0, steering=steering)
         factory, _ = controller_factory("scripted", flipper_rl.ENV_ID)
-        heading = []
-        run_episode(env, factory(4), 4, on_step=lambda *_: heading.append(abs(float(env.unwrapped.robot.position[1]))))
-        offsets[steering] = max(heading)
+        offsets_m = []
+        robot = env.unwrapped
+        run_episode(env, factory(4), 4, on_step=lambda *_: offsets_m.append(abs(float(robot.robot.position[1]))))
         env.close()
+        return max(offsets_m)
+
+    offsets = {steering: largest_offset_m(steering) for steering in ("none", "centre-line")}
     assert offsets["centre-line"] < 0.5 * offsets["none"], offsets

@@ -6,7 +6,9 @@ millimetres, ray cast at the robot's camera mounts), IMU samples at the physics 
 env's noise model, drawn from the bridge's own generator so the env's episode is untouched) and the
 flipper encoders. :class:`DeployedController` feeds those messages to a
 :class:`~flipper_rl.deploy.Runtime` and drives the env with its commands, so an evaluation through it
-measures the whole deployed path. Every message also goes to ``listeners`` (a bag recorder).
+measures the whole deployed path; a hold or safe command (``drive`` False) stops the simulated belts
+(:class:`~flipper_rl.control.belts.BeltDriver`), as it would the robot's. Every message also goes to
+``listeners`` (a bag recorder).
 
 ``camera=None`` is the parity mode: the policy's own grid (34 x 34, float metres) and the IMU read at
 the control instants (``imu_mode="latest"``), the env's very observations sent as messages; the
@@ -21,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from flipper_rl.control.belts import BeltDriver
 from flipper_rl.deploy import CameraModel, Runtime, RuntimeConfig, load_contract
 from flipper_rl.deploy.messages import NS, Message, feed
 from flipper_rl.sim.sensors import DepthCamera, RobotCameraSpec
@@ -141,10 +144,14 @@ class DeployedController:
             self._tell(message)
         command = self.runtime.step(self._step * self.bridge.step_ns / NS)
         self.commands.append(command)
+        if self._step == 0:
+            self._belts = BeltDriver(env)
+        action = np.array(command.action, dtype=np.float32)
+        self._belts.drive(env, 1.0 if command.drive else 0.0, action)  # a hold or safe step stops the belts
         self._tell(Message(self._step * self.bridge.step_ns, "command",
                            {"names": command.names, "command": command.command, "action": command.action,
                             "status": command.status}))
-        return command.action
+        return action
 
     def _tell(self, message: Message) -> None:
         for listener in self.listeners:

@@ -1,24 +1,23 @@
 """Any controller with the deploy runtime's tip-over guard between it and the simulated chair.
 
 :class:`GuardedController` wraps a controller (``reset(seed)``, ``act(obs, env)``) and passes each of its
-actions through a :class:`~flipper_rl.deploy.guard.TipGuard` fed, as on a robot, with the IMU's mean
-over the control step: the chassis' gyro and specific force averaged over the step's physics steps, then
-read through the env's IMU (its noise, and the episode's bias and extra noise where it is randomised)
-once, from the wrapper's own random stream so that the episode's draws stay what they are without the
-guard. One sample's noise on the mean is more than a robot's mean of its 400 Hz samples carries: the
-guard is measured on a noisier IMU than it would have. An evaluation therefore measures the chair with and
-without the guard on the same seeds. (Neither the observation's ``imu``, a mean over the 1 s frame stack,
-nor one control-instant sample will do: the first lags a chair going over by seconds, the second reads the
-shock of every nosing.) When the guard stops or reverses the belts the
-wrapper plays the belt driver: the chair's belt speed is the guard's fraction of it while the guard holds
-the chair, and the speed lever (where the layout has one) is set to full so that it does not scale the
-guard's command.
+actions through a :class:`~flipper_rl.deploy.guard.TipGuard` fed, as on a robot, with the IMU's mean over
+the control step: the chassis' gyro and specific force averaged over the step's physics steps, then read
+through the env's IMU (its noise, and the episode's bias and extra noise where it is randomised) once,
+from the wrapper's own random stream so that the episode's draws stay what they are without the guard.
+One sample's noise on the mean is more than a robot's mean of its 400 Hz samples carries: the guard is
+measured on a noisier IMU than it would have. Where the guard stops or reverses the belts,
+:class:`~flipper_rl.control.belts.BeltDriver` plays the chair's belt driver. An evaluation therefore
+measures the chair with and without the guard on the same seeds. (Neither the observation's ``imu``, a
+mean over the 1 s frame stack, nor one control-instant sample will do: the first lags a chair going over
+by seconds, the second reads the shock of every nosing.)
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from flipper_rl.control.belts import BeltDriver
 from flipper_rl.deploy.guard import GuardConfig, TipGuard
 
 IMU_STREAM = 0x6A7D
@@ -99,7 +98,7 @@ class GuardedController:
     def act(self, obs, env) -> np.ndarray:
         if self.guard is None:  # the first step of an episode: the env's limits, control period and belt speed
             self.guard = TipGuard(self.config, env.chair.flipper_limit_rad, env.control_dt_s)
-            self._belt_mps = env.chair.belt_mps
+            self._belts = BeltDriver(env)
         action = np.array(self.inner.act(obs, env), dtype=np.float64)
         imu = self._step_mean_imu(env)
         limit = self.guard.limit_rad
@@ -107,9 +106,5 @@ class GuardedController:
         if decision.active or decision.belt_scale != 1.0:
             self.active_steps += 1
             action[:2] = np.asarray(decision.flippers_rad) / limit
-        if self.config.stop_belts or self.config.reverse_fraction > 0 or self.config.refuse_climb:
-            env.chair.belt_mps = self._belt_mps * decision.belt_scale  # the env applies it with the action
-            if decision.belt_scale != 1.0 and env.layout.speed_index is not None:
-                action[env.layout.speed_index] = 1.0  # the lever's full range: the guard's speed as it is
-            env.robot.set_belt_speed(env.chair.belt_mps * env.layout.speed_fraction(action))
+        self._belts.drive(env, decision.belt_scale, action)
         return action.astype(np.float32)
