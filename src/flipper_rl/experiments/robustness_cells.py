@@ -145,6 +145,9 @@ MATRICES: dict[str, tuple[Cell, ...]] = {
         ("carry-steered", {**CARRY_KWARGS, "steering": "centre-line"}, "_carry_steered"),
         ("carry-full-steered", {**CARRY_KWARGS, "randomization": "full:heldout", "steering": "centre-line"},
          "_carry_full_steered"))},
+    # its mixed courses alone, where the chair drove off the course's side (docs/carry-mixed.md)
+    "carry-mixed-steered": passenger_cells("tracked-chair-cushion", {**CARRY_KWARGS, "steering": "centre-line"},
+                                           "_carry_steered", ("mixed-heldout",)),
     # the same chair on ground it cannot climb, on purpose: success is impossible, the figure is its tip-overs
     "carry-beyond": passenger_cells("tracked-chair-cushion", CARRY_KWARGS, "_carry", CARRY_BEYOND_TERRAINS,
                                     COMFORT_PASSENGERS),
