@@ -147,7 +147,8 @@ class DeployedController:
         if self._step == 0:
             self._belts = BeltDriver(env)
         action = np.array(command.action, dtype=np.float32)
-        self._belts.drive(env, 1.0 if command.drive else 0.0, action)  # a hold or safe step stops the belts
+        # a hold or safe step stops the belts; the tip-over guard (RuntimeConfig.guard) may scale them
+        self._belts.drive(env, command.belt_scale if command.drive else 0.0, action)
         self._tell(Message(self._step * self.bridge.step_ns, "command",
                            {"names": command.names, "command": command.command, "action": command.action,
                             "status": command.status}))

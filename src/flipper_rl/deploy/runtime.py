@@ -20,74 +20,18 @@ a bad or stale input makes the step a *hold* (the last command, the network not 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 import onnxruntime as ort
 
 from flipper_rl.deploy import inputs
 from flipper_rl.deploy.camera import CameraModel, DepthResampler
 from flipper_rl.deploy.contract import Contract, load_contract
-from flipper_rl.deploy.imu import MODES, ImuAverager
-from flipper_rl.validation import bounds, check_choice, validate_fields
+from flipper_rl.deploy.imu import ImuAverager
+from flipper_rl.deploy.runtime_guard import guarded, make_guard
+from flipper_rl.deploy.runtime_types import JOINT_RANGE_RAD, STATUSES, Command, RuntimeConfig
+from flipper_rl.validation import check_choice
 
-STATUSES = ("ok", "hold", "safe")
-JOINT_RANGE_RAD = float(np.pi / 2)  # the widest flipper range a robot description allows (limit_deg <= 90)
-
-
-@dataclass(frozen=True)
-class RuntimeConfig:
-    """How the runtime treats late, missing and bad inputs (times in seconds; docs/deploy.md, F1-F9).
-
-    Attributes:
-        depth_timeout_s, imu_timeout_s, joints_timeout_s: The oldest a sensor's newest valid input may be.
-        safe_after_s: How long faults last before the step is safe. safe_flippers_rad: The safe posture's
-            flipper angles, one per servo (None: where the encoders last said), within +-pi/2 and the
-            model's flipper limits. latch_safe: Safe until ``reset()``.
-        future_tolerance_s: How far after a step's time an input's stamp may lie (clock skew).
-        blind_fraction: A frame with fewer valid pixels (of the policy's grid) is blind.
-        blind_timeout_s: How long a camera may send only blind frames (0: not at all). The policy was
-            trained with them: the front camera saw nothing for up to 9 s of a scripted climb.
-        encoder_margin_rad: How far outside the flipper limits an encoder reading is still taken.
-    """
-
-    depth_timeout_s: float = field(default=0.3, metadata=bounds(gt=0, le=60))
-    imu_timeout_s: float = field(default=0.3, metadata=bounds(gt=0, le=60))
-    joints_timeout_s: float = field(default=0.3, metadata=bounds(gt=0, le=60))
-    safe_after_s: float = field(default=1.0, metadata=bounds(ge=0, le=600))
-    safe_flippers_rad: tuple[float, ...] | None = field(
-        default=None, metadata=bounds(ge=-JOINT_RANGE_RAD, le=JOINT_RANGE_RAD, min_len=2, max_len=4))
-    future_tolerance_s: float = field(default=0.05, metadata=bounds(ge=0, le=1))
-    blind_fraction: float = field(default=0.05, metadata=bounds(ge=0, le=1))
-    blind_timeout_s: float = field(default=10.0, metadata=bounds(ge=0, le=600))
-    encoder_margin_rad: float = field(default=0.05, metadata=bounds(ge=0, le=0.5))
-    latch_safe: bool = True
-    imu_mode: str = "period_mean"
-    threads: int = field(default=1, metadata=bounds(ge=1, le=256))
-
-    def __post_init__(self) -> None:
-        validate_fields(self)
-        check_choice("imu_mode", self.imu_mode, MODES)
-
-
-@dataclass(frozen=True)
-class Command:
-    """One control step's output.
-
-    Attributes:
-        stamp_s: The step's time. status: ``"ok"``, ``"hold"`` or ``"safe"``. reason: why not ok.
-        command: Physical command per ``names`` (rad; belt speed in m/s). action: the env-scale action.
-        drive: False: stop the belts (every hold and safe step). names: the command components.
-    """
-
-    stamp_s: float
-    status: str
-    command: np.ndarray
-    action: np.ndarray
-    drive: bool
-    names: tuple[str, ...]
-    reason: str = ""
-
+__all__ = ["JOINT_RANGE_RAD", "STATUSES", "Command", "Runtime", "RuntimeConfig"]
 
 class Runtime:
     """An exported policy on raw sensor messages (module docstring).
@@ -143,6 +87,7 @@ class Runtime:
         self._cameras = {side: inputs.Channel(f"{side} depth") for side in self._resamplers}
         self._encoders = inputs.Channel("flipper encoders")
         self._refused = 0
+        self._guard = make_guard(self.contract, self.config.guard, self.limits, self.n_flippers)
         self.reset()
 
     @property
@@ -166,6 +111,8 @@ class Runtime:
         self._state = {i: np.zeros((1, n), np.float32) for i, _, n in self._state_shapes}
         self._targets = np.zeros(2)
         self.imu_gate.reset()
+        if self._guard is not None:
+            self._guard.reset()
 
     def depth(self, camera: str, image, stamp_s: float) -> bool:
         """A depth image of camera ``"front"`` or ``"back"`` at the robot camera's resolution and units;
@@ -210,6 +157,9 @@ class Runtime:
         self._last_step_s = t
         if not faults and not self._safe:
             command = self._act(t, imu)
+            if command is not None and self._guard is not None:
+                command = guarded(self._guard, command, imu, self._scale, self._offset)
+                self._prev_action = command.action  # fed back as the chair was sent it
             if command is not None:
                 self._fault_since = None
                 self._last = command
