@@ -69,3 +69,13 @@ def test_under_full_randomisation_with_the_speed_lever_an_unguarded_episode_is_u
             assert (guarded.episode_return, guarded.steps) == (plain.episode_return, plain.steps)
     finally:
         env.close()
+
+
+def test_an_exported_model_behind_the_guard_runs_through_the_runtime(exported_levers):
+    from flipper_rl.control.deployed import DeployedController
+
+    _, model, _ = exported_levers
+    factory, needs = controller_factory(f"{model}+guard", flipper_rl.ENV_ID)
+    controller = factory(0)
+    assert isinstance(controller, GuardedController) and isinstance(controller.inner, DeployedController)
+    assert needs["robot"] == "tracked-chair-cushion"

@@ -57,7 +57,7 @@ def _controller_factory(policy: str, env_id: str | None = None, robot: str | Non
 
     if is_exported(policy):  # an exported model: through the on-robot runtime
         return _deployed_factory(policy, robot, allow_robot_mismatch)
-    try:
+    try:  # (an exported model with +guard too, behind the guard: controller_factory)
         return controller_factory(policy, env_id or ENV_ID, robot, allow_robot_mismatch)
     except (FileNotFoundError, CheckpointError) as exc:
         from flipper_rl.agents.policies.load import shipped_policies
@@ -94,6 +94,7 @@ def _home_env_id(factory, env_id: str) -> str:
     from flipper_rl import PASSENGER_ENV_ID
 
     controller = factory(0)
+    controller = getattr(controller, "inner", controller)  # behind the tip-over guard: the guarded one
     runtime = getattr(controller, "runtime", None)  # an exported model: its contract names the id
     trained = runtime.contract.raw.get("env_id") if runtime is not None else getattr(
         getattr(controller, "policy", None), "env_id", None)

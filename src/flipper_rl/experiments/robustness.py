@@ -58,17 +58,10 @@ def _factory(controller: str, env_id: str, robot=None, allow_robot_mismatch: boo
     """controller_factory for a cell (deployed_factory for an exported model): a learned policy is
     checked against the cell's robot."""
     from flipper_rl.agents.policies.load import controller_factory
-    from flipper_rl.control.deployed import deployed_factory, is_exported
-    from flipper_rl.control.guarded import guarded_factory, split_guard
 
     key = (controller, env_id, str(robot), allow_robot_mismatch)
-    if key not in _FACTORIES:
-        name, guard = split_guard(controller)
-        if is_exported(name):
-            factory, needs = deployed_factory(name, robot, allow_robot_mismatch)
-            _FACTORIES[key] = guarded_factory(factory, guard), needs
-        else:  # controller_factory reads the guard suffix itself
-            _FACTORIES[key] = controller_factory(controller, env_id, robot, allow_robot_mismatch)
+    if key not in _FACTORIES:  # an exported model runs through the deploy runtime, a +guard name behind the guard
+        _FACTORIES[key] = controller_factory(controller, env_id, robot, allow_robot_mismatch)
     return _FACTORIES[key]
 
 

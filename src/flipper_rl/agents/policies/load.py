@@ -82,7 +82,8 @@ def check_robot_for(policy, spec: str, robot, allow_mismatch: bool = False) -> N
 
 def controller_factory(spec: str, env_id: str = ENV_ID, robot=None, allow_robot_mismatch: bool = False):
     """(controller factory from a seed, env kwargs it needs) for a reference controller name,
-    ``"pretrained"``, a run directory or a checkpoint file (any of them with ``+guard``: behind the
+    ``"pretrained"``, a run directory, a checkpoint file or an exported model directory (through the
+    deploy runtime, :func:`~flipper_rl.control.deployed.deployed_factory`; any of them with ``+guard``: behind the
     tip-over guard, :data:`~flipper_rl.control.guarded.GUARD_SUFFIX`), checked against the env it will run in
     and, for a learned policy, against the ``robot`` (name, file or description; None = the robot it
     was trained on, which the returned env kwargs then name when it is not the default).
@@ -92,6 +93,7 @@ def controller_factory(spec: str, env_id: str = ENV_ID, robot=None, allow_robot_
             ``env_id`` (another observation or action space; a reference controller off the stairs;
             another robot than it was trained on, unless ``allow_robot_mismatch``).
     """
+    from flipper_rl.control.deployed import deployed_factory, is_exported
     from flipper_rl.control.guarded import guarded_factory, split_guard
     from flipper_rl.control.reference import REFERENCE_CONTROLLERS, make_controller
 
@@ -99,6 +101,8 @@ def controller_factory(spec: str, env_id: str = ENV_ID, robot=None, allow_robot_
     if guard is not None:  # the controller behind the tip-over guard (control/guarded.py)
         factory, needs = controller_factory(spec, env_id, robot, allow_robot_mismatch)
         return guarded_factory(factory, guard), needs
+    if is_exported(spec):  # an exported model: through the on-robot runtime (control/deployed.py)
+        return deployed_factory(spec, robot, allow_robot_mismatch)
     if spec in REFERENCE_CONTROLLERS:
         if env_id not in FLIPPER_ENV_IDS:
             raise ValueError(f"the reference controller {spec!r} drives only {', '.join(FLIPPER_ENV_IDS)}, "
