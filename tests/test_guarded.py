@@ -79,3 +79,16 @@ def test_an_exported_model_behind_the_guard_runs_through_the_runtime(exported_le
     controller = factory(0)
     assert isinstance(controller, GuardedController) and isinstance(controller.inner, DeployedController)
     assert needs["robot"] == "tracked-chair-cushion"
+
+
+def test_a_new_guard_per_episode_leaves_one_hook_on_the_env():
+    """tip_guard.py wraps every episode's controller anew on one env: the hooks must not pile up."""
+    env = gym.make(flipper_rl.ENV_ID, terrain="standard")
+    try:
+        factory, _ = controller_factory("scripted", flipper_rl.ENV_ID)
+        for seed in range(3):
+            run_episode(gym.wrappers.TimeLimit(env.unwrapped, 3), GuardedController(factory(seed), CARRY_GUARD), seed)
+        hooks = [h for h in env.unwrapped.physics_hooks if isinstance(getattr(h, "__self__", None), GuardedController)]
+        assert len(hooks) == 1
+    finally:
+        env.close()

@@ -87,6 +87,10 @@ class GuardedController:
         if self._env is not env:
             self._detach()
             self._env = env
+            # a guard that drove this env before and was not reset since (a new wrapper per episode) left
+            # its hook there: one controller drives an env at a time, so every other guard's hook goes
+            env.physics_hooks[:] = [h for h in env.physics_hooks
+                                    if not isinstance(getattr(h, "__self__", None), GuardedController)]
             env.physics_hooks.append(self._sample)
         if not self._samples:
             return np.asarray(env.latest_imu, dtype=np.float64)
