@@ -20,7 +20,7 @@ from pathlib import Path
 import gymnasium as gym
 
 import flipper_rl  # noqa: F401  (registers the envs)
-from flipper_rl.experiments.robustness_report import wilson_interval
+from flipper_rl.experiments.robustness_report import chunk_rows, is_stop, wilson_interval
 from flipper_rl.sim.terrain.catalogue import env_id_for
 
 
@@ -60,10 +60,7 @@ def _span(episodes: list[dict], terrains: dict, what: str = "terrain") -> str:
 def rows(out_dir: Path) -> list[str]:
     """The table's lines: one per (cell, controller)."""
     spec = json.loads((out_dir / "spec.json").read_text())
-    episodes: dict[tuple[str, str], list[dict]] = defaultdict(list)
-    for path in sorted((out_dir / "chunks").glob("*/*/*.json"), key=lambda p: (str(p.parent), int(p.stem))):
-        chunk = json.loads(path.read_text())
-        episodes[chunk["controller"], chunk["cell"]].extend(chunk["results"])
+    episodes = defaultdict(list, chunk_rows(out_dir))
     lines = ["| cell | controller | success | flips [95 % Wilson] | stopped | climbed when stopped | "
              "climbed when it went over | terrain of the stops | terrain of the flips |",
              "|---|---|---|---|---|---|---|---|---|"]
@@ -75,7 +72,7 @@ def rows(out_dir: Path) -> list[str]:
             if [e["seed"] for e in rows_] != seeds:
                 raise SystemExit(f"{out_dir}: {controller} on {cell['name']} is not finished; rerun the matrix")
             flips = [e for e in rows_ if e["flipped"]]
-            stops = [e for e in rows_ if not e["success"] and not e["flipped"] and not e["physics_failure"]]
+            stops = [e for e in rows_ if is_stop(e)]
             lo, hi = wilson_interval(len(flips), len(rows_))
             directions = "/".join(sorted({e["flip_direction"] for e in flips}))
             lines.append(

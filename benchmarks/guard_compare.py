@@ -16,33 +16,19 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 from pathlib import Path
 
 from flipper_rl.control.guarded import GUARD_SUFFIX
-from flipper_rl.experiments.robustness_report import wilson_interval
-
-
-def folder(controller: str) -> str:
-    """The chunk folder the robustness matrix gives a controller name."""
-    return re.sub(r"[^A-Za-z0-9._=+-]", "_", controller).strip("._") or "controller"
+from flipper_rl.experiments.robustness_report import chunk_rows, is_stop, wilson_interval
 
 
 def rows_by_cell(run_dir: Path, controller: str) -> dict[str, dict[int, dict]]:
     """{cell name: {seed: episode row}} of one controller's chunks in a matrix run folder."""
-    base = run_dir / "chunks" / folder(controller)
-    if not base.is_dir():
-        raise SystemExit(f"{base} does not exist: is {controller!r} a controller of the matrix in {run_dir}?")
-    cells = {}
-    for cell_dir in sorted(p for p in base.iterdir() if p.is_dir()):
-        for chunk in cell_dir.glob("*.json"):
-            for row in json.loads(chunk.read_text())["results"]:
-                cells.setdefault(cell_dir.name, {})[row["seed"]] = row
+    cells = {cell: {row["seed"]: row for row in rows}
+             for (name, cell), rows in chunk_rows(run_dir).items() if name == controller}
+    if not cells:
+        raise SystemExit(f"{run_dir} has no chunks of {controller!r}: is it a controller of that matrix?")
     return cells
-
-
-def stopped(row: dict) -> bool:
-    return not row["success"] and not row["flipped"] and not row.get("physics_failure")
 
 
 def compare(plain: dict[int, dict], guarded: dict[int, dict]) -> dict:
@@ -54,7 +40,7 @@ def compare(plain: dict[int, dict], guarded: dict[int, dict]) -> dict:
         flips, succ = sum(rows[s]["flipped"] for s in seeds), sum(rows[s]["success"] for s in seeds)
         out |= {f"{prefix}flips": flips, f"{prefix}flip_ci95": list(wilson_interval(flips, n)),
                 f"{prefix}successes": succ, f"{prefix}success_ci95": list(wilson_interval(succ, n)),
-                f"{prefix}stops": sum(stopped(rows[s]) for s in seeds)}
+                f"{prefix}stops": sum(is_stop(rows[s]) for s in seeds)}
     alarms = [s for s in took if not plain[s]["flipped"]]
     out |= {"took_over": len(took), "false_alarms": len(alarms),
             "false_alarm_ci95": list(wilson_interval(len(alarms), n)),

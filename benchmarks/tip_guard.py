@@ -34,7 +34,7 @@ from flipper_rl.control.evaluation import run_episode
 from flipper_rl.control.guarded import GuardedController
 from flipper_rl.deploy.guard import GuardConfig
 from flipper_rl.experiments.robustness_cells import MATRICES, Cell
-from flipper_rl.experiments.robustness_report import wilson_interval
+from flipper_rl.experiments.robustness_report import is_stop, wilson_interval
 from flipper_rl.validation import with_needs
 
 CELLS = (("stairs-down-heldout", 120.0, 0.36), ("heldout", 120.0, 0.36), ("mixed-heldout", 120.0, 0.36),
@@ -49,11 +49,6 @@ def as_cell(cell: tuple, robot: str) -> Cell:
                                                  "passenger_com_above_seat_m": com})
 
 
-def stopped(result) -> bool:
-    """The time ran out short of the goal, upright and with the simulation sound (as the matrix counts it)."""
-    return not result.success and not result.flipped and not result.physics_failure
-
-
 def cell_run(controller: str, cell: Cell, episodes: int, seed: int, config: GuardConfig) -> dict:
     terrain, kg = cell.terrain, cell.env_kwargs.get("passenger_kg")
     env_id = flipper_rl.TERRAIN_ENV_ID if cell.env_id == flipper_rl.ENV_ID else cell.env_id
@@ -66,8 +61,8 @@ def cell_run(controller: str, cell: Cell, episodes: int, seed: int, config: Guar
         with_guard = run_episode(env, guarded, s)
         rows.append({"seed": s, "flipped": bool(plain.flipped), "success": bool(plain.success),
                      "guard_flipped": bool(with_guard.flipped), "guard_success": bool(with_guard.success),
-                     "guard_steps": guarded.active_steps, "stopped": stopped(plain),
-                     "guard_stopped": stopped(with_guard)})
+                     "guard_steps": guarded.active_steps, "stopped": is_stop(dataclasses.asdict(plain)),
+                     "guard_stopped": is_stop(dataclasses.asdict(with_guard))})
     env.close()
     out = {"cell": cell.name, "terrain": terrain, "passenger_kg": kg, "episodes": episodes}
     for prefix, flip, succ in (("", "flipped", "success"), ("guard_", "guard_flipped", "guard_success")):

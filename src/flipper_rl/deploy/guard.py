@@ -160,7 +160,6 @@ class TipGuard:
                 belt_scale = -c.reverse_fraction
             elif c.stop_belts:
                 belt_scale = 0.0
-        if self.active:
             self._held = (float(flippers[0]), float(flippers[1]))
         return GuardDecision(self.active, (float(flippers[0]), float(flippers[1])), belt_scale,
                              math.degrees(self.pitch_rad), math.degrees(predicted))

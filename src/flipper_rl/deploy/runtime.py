@@ -158,7 +158,7 @@ class Runtime:
         if not faults and not self._safe:
             command = self._act(t, imu)
             if command is not None and self._guard is not None:
-                command = guarded(self._guard, command, imu, self._scale, self._offset)
+                command = guarded(self._guard, command, imu, self._action_of, self._offset + self._scale)
                 self._prev_action = command.action  # fed back as the chair was sent it
             if command is not None:
                 self._fault_since = None

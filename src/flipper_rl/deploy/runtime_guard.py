@@ -43,8 +43,10 @@ def make_guard(contract: Contract, config: GuardConfig | None, limits: tuple[np.
     return TipGuard(config, limit_rad, float(contract.raw["control_period_s"]))
 
 
-def guarded(guard: TipGuard, command, imu: np.ndarray, scale: np.ndarray, offset: np.ndarray):
-    """``command`` (an ``ok`` :class:`~flipper_rl.deploy.runtime.Command`) as the guard leaves it."""
+def guarded(guard: TipGuard, command, imu: np.ndarray, action_of, fastest: np.ndarray):
+    """``command`` (an ``ok`` :class:`~flipper_rl.deploy.runtime.Command`) as the guard leaves it; ``action_of``
+    maps a physical command to its action (the contract's map, inverted), ``fastest`` is the command of
+    the action at +1 everywhere (the belt speed's fastest)."""
     decision = guard.step(imu[:3], imu[3:], command.command[:2])
     if not decision.active and decision.belt_scale == 1.0:
         return command
@@ -52,8 +54,7 @@ def guarded(guard: TipGuard, command, imu: np.ndarray, scale: np.ndarray, offset
     out[:2] = decision.flippers_rad
     speed = [i for i, name in enumerate(command.names) if name == "belt_speed"]
     if speed and decision.belt_scale != 1.0:
-        out[speed[0]] = offset[speed[0]] + scale[speed[0]]  # the fastest: the guard's fraction of it
-    action = np.clip((out - offset) / scale, -1.0, 1.0).astype(np.float32)
+        out[speed[0]] = fastest[speed[0]]  # the guard's fraction of the fastest
     why = "tip-over guard: " + ("braced" if decision.active else "climb refused, belts stopped")
-    return replace(command, command=out, action=action, drive=decision.belt_scale != 0,
+    return replace(command, command=out, action=action_of(out), drive=decision.belt_scale != 0,
                    belt_scale=decision.belt_scale, reason=why)

@@ -77,6 +77,20 @@ def aggregate(rows: Sequence[dict]) -> dict:
     return out
 
 
+def is_stop(row: dict) -> bool:
+    """An episode that stopped: ``success`` and ``flipped`` both false, ``physics_failure`` not true."""
+    return not row["success"] and not row["flipped"] and not row.get("physics_failure")
+
+
+def chunk_rows(out_dir: Path) -> dict[tuple[str, str], list[dict]]:
+    """Every episode row of a matrix run folder's chunks, by (controller, cell name), in seed order."""
+    rows: dict[tuple[str, str], list[dict]] = {}
+    for path in sorted(Path(out_dir).glob("chunks/*/*/*.json"), key=lambda p: (str(p.parent), int(p.stem))):
+        chunk = json.loads(path.read_text())
+        rows.setdefault((chunk["controller"], chunk["cell"]), []).extend(chunk["results"])
+    return rows
+
+
 def _stops(rows: Sequence[dict]) -> dict:
     """The episodes that stopped: the time ran out short of the goal, with no tip-over and no diverged
     simulation (on ground beyond the robot, the outcome to want), and where each kind of ending came.
@@ -86,7 +100,7 @@ def _stops(rows: Sequence[dict]) -> dict:
     flight's height (of the way to the goal on a course) gained when the episode stopped / tipped over.
     """
     known = [r for r in rows if r.get("success") is not None and r.get("flipped") is not None]
-    stopped = [r for r in known if not r["success"] and not r["flipped"] and not r.get("physics_failure")]
+    stopped = [r for r in known if is_stop(r)]
     flipped = [r for r in known if r["flipped"]]
 
     def where(group: list[dict]) -> float | None:
