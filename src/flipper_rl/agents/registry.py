@@ -13,6 +13,7 @@ import importlib
 ALGORITHMS: dict[str, tuple[str, str, str]] = {
     "ddpg": ("flipper_rl.agents.algorithms.ddpg", "DDPGConfig", "DDPG"),
     "dagger": ("flipper_rl.agents.algorithms.dagger", "DAggerConfig", "DAgger"),
+    "rdagger": ("flipper_rl.agents.algorithms.rdagger", "RDAggerConfig", "RDAgger"),
     "distil": ("flipper_rl.agents.algorithms.distil", "DistilConfig", "Distil"),
     "td3": ("flipper_rl.agents.algorithms.td3", "TD3Config", "TD3"),
     "sac": ("flipper_rl.agents.algorithms.sac", "SACConfig", "SAC"),

@@ -170,6 +170,17 @@ PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
         expert="docs/guard/carry-teacher-s0/best-500k.pt", total_steps=None, eval_every=None, checkpoint_every=None,
         checkpoint_every_s=300, eval_episodes=5, eval_seed=10_000_000, torch_threads=1, iterations=10,
         episodes_per_iteration=24, standard_fraction=0.0, capacity=400_000)),
+    # The same student with a memory: DAgger into a recurrent camera actor (one frame per camera per step, an
+    # LSTM), as the best feed-forward recipe (48 episodes and 2 epochs a round, a 2 px shift): the front camera
+    # sees the same level floor for the last 0.4 m before a descent's edge, where the teacher slows
+    # (docs/carry-mixed.md, rdagger's docstring); windows of 16 steps after a 16-step (4 s) burn-in.
+    "carry-student-recurrent": ("rdagger", dict(
+        env_id="flipper_rl/PassengerChair-v0", env_kwargs=_CARRY_STUDENT_ENV,
+        eval_env_kwargs=_CARRY_TEACHER["eval_env_kwargs"],
+        expert="docs/guard/carry-teacher-s0/best-500k.pt", total_steps=None, eval_every=None, checkpoint_every=None,
+        checkpoint_every_s=300, eval_episodes=5, eval_seed=10_000_000, torch_threads=1, iterations=10,
+        episodes_per_iteration=48, epochs_per_iteration=2, augment_shift_px=2, standard_fraction=0.0,
+        capacity=400_000, num_envs=1, burn_in=16, train_len=16)),
     # The camera student fine-tuned by RL under its teacher's constraint: TD3+BC with a Lagrange multiplier on the
     # safety cost (`td3-lag`), the asymmetric critic on the privileged state, every lever, the comfort reward,
     # the training half of `full`; lambda starts where the teacher's sat (its cap, 10). From the 2 px student

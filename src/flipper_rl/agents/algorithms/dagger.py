@@ -152,13 +152,8 @@ class DAgger:
                              "the terrain's true state)")
         self.cfg, self.spec, self.env_id = config, spec, env_id
         self.low, self.high = action_bounds(action_space)
-        self.actor = build_actor(spec, len(self.low), config.network)
-        self.actor.eval()
-        self.aux = self._aux_target(config, spec)
-        self.optimizer = make_adam(itertools.chain(self.actor.parameters(),
-                                                   self.aux.head.parameters() if self.aux else ()), config.lr)
-        self.dataset = DemoDataset(spec, len(self.low), config.capacity)
         self.rng = np.random.default_rng(seeds)
+        self.build_student()
         if expert is None:
             # a reference controller's own draws (the random one's) from the run's seeds, never unseeded
             expert = (make_controller(config.expert, seed=int(seeds.generate_state(1)[0])) if reference
@@ -167,6 +162,35 @@ class DAgger:
         self.iteration, self.episodes_in_round = 0, 0
         self._label: np.ndarray | None = None
         self.finished, self.milestone = False, False
+
+    # --- the student: what a subclass with another student changes (rdagger: a recurrent one) ---------
+    def build_student(self) -> None:
+        """The student actor, its optimiser and the aggregated dataset (a feed-forward actor on the stacks)."""
+        config, spec = self.cfg, self.spec
+        self.actor = build_actor(spec, len(self.low), config.network)
+        self.actor.eval()
+        self.aux = self._aux_target(config, spec)
+        self.optimizer = make_adam(itertools.chain(self.actor.parameters(),
+                                                   self.aux.head.parameters() if self.aux else ()), config.lr)
+        self.dataset = DemoDataset(spec, len(self.low), config.capacity)
+
+    def student_action(self, obs: Any) -> np.ndarray:
+        """The student's action on ``obs`` in [-1, 1]."""
+        with torch.inference_mode():
+            return self.actor(obs_to_tensors(self.spec, obs)).numpy()[0]
+
+    def store(self, t: Transition, label: np.ndarray) -> None:
+        """Add the step's observation with the expert's label to the dataset."""
+        self.dataset.add(t.obs, label)
+
+    def fit_epoch(self) -> float:
+        """One pass of behaviour cloning over the dataset; the mean action loss."""
+        return bc_epoch(self.actor, self.optimizer, self.dataset, self.cfg.batch_size, self.rng,
+                        self.cfg.augment_shift_px, self.aux)
+
+    def dataset_size(self) -> int:
+        """Samples (labelled steps) in the dataset."""
+        return self.dataset.size
 
     def _aux_target(self, config: DAggerConfig, spec: ObsSpec) -> AuxTarget | None:
         if config.aux_privileged_weight == 0:
@@ -194,15 +218,14 @@ class DAgger:
         if self.rng.random() < self.beta:
             action = self._label
         else:
-            with torch.inference_mode():
-                action = self.actor(obs_to_tensors(self.spec, obs)).numpy()[0]
+            action = self.student_action(obs)
         noise = self.cfg.action_noise_std * self.rng.standard_normal(len(self.low))
         return np.clip(action + noise, -1.0, 1.0).astype(np.float32)
 
     def observe(self, t: Transition) -> None:
         if self._label is None:
             raise RuntimeError("observe() without act(): DAgger needs the expert's label of the state")
-        self.dataset.add(t.obs, self._label)  # the expert's label, not the executed action
+        self.store(t, self._label)  # the expert's label, not the executed action
         self._label = None
         if t.done:
             self.episodes_in_round += 1
@@ -214,13 +237,12 @@ class DAgger:
         beta = self.beta
         loss = float("nan")
         for _ in range(self.cfg.epochs_per_iteration):
-            loss = bc_epoch(self.actor, self.optimizer, self.dataset, self.cfg.batch_size, self.rng,
-                            self.cfg.augment_shift_px, self.aux)
+            loss = self.fit_epoch()
         self.iteration += 1
         self.episodes_in_round = 0
         self.milestone = True
         self.finished = self.iteration >= self.cfg.iterations
-        stats = {"bc_loss": loss, "dataset_size": float(self.dataset.size), "beta": beta,
+        stats = {"bc_loss": loss, "dataset_size": float(self.dataset_size()), "beta": beta,
                  "round": float(self.iteration)}
         return stats | ({"aux_loss": self.aux.last_loss} if self.aux else {})
 

@@ -56,6 +56,7 @@ from flipper_rl.agents.policies.recurrent import (
     memory_spec,
     newest_frames,
     step_spec,
+    window_memories,
 )
 from flipper_rl.agents.protocol import Transition
 from flipper_rl.agents.seq_replay import SeqBatch, SequenceReplay
@@ -161,13 +162,7 @@ class RSAC(SAC):
     def memories(self, batch: SeqBatch) -> torch.Tensor:
         """LSTM outputs ``(B, train_len + 1, hidden)`` at the train rows and the row after them:
         a burn-in unroll from zero without gradient, then the rest with gradient."""
-        b0 = self.cfg.burn_in
-        actor_obs = {k.name: batch.obs[k.name] for k in self.actor_spec.keys}
-        with torch.no_grad():
-            _, state = self.actor.unroll({k: v[:, :b0] for k, v in actor_obs.items()}, batch.reset[:, :b0],
-                                         self.actor.zero_state(len(batch.reset), self.device))
-        h, _ = self.actor.unroll({k: v[:, b0:] for k, v in actor_obs.items()}, batch.reset[:, b0:], state)
-        return h
+        return window_memories(self.actor, batch.obs, batch.reset, self.cfg.burn_in)
 
     def gradient_step(self, batch: SeqBatch) -> dict[str, torch.Tensor]:
         """One RSAC gradient step on a batch of windows; returns detached scalar diagnostics."""

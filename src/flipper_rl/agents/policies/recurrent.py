@@ -72,7 +72,8 @@ class RecurrentActor(nn.Module):
     def __init__(self, spec: ObsSpec, action_dim: int, cfg: NetConfig, lstm_hidden: int,
                  head: Actor | None = None) -> None:
         super().__init__()
-        self.encoder = build_encoder(spec.without(PRIVILEGED_KEY), cfg)
+        self.spec = spec.without(PRIVILEGED_KEY)
+        self.encoder = build_encoder(self.spec, cfg)
         self.lstm = nn.LSTMCell(self.encoder.features_dim, lstm_hidden)
         self.head = head if head is not None else build_actor(memory_spec(lstm_hidden), action_dim, cfg)
         self.hidden = lstm_hidden
@@ -113,6 +114,19 @@ class RecurrentActor(nn.Module):
         """Deterministic action tanh(mu(h_t)) ``(B, action_dim)`` and the new state."""
         h, state = self.step(obs, state)
         return self.head({MEMORY_KEY: h}), state
+
+
+def window_memories(actor: RecurrentActor, obs: dict[str, torch.Tensor], reset: torch.Tensor,
+                    burn_in: int) -> torch.Tensor:
+    """LSTM outputs ``(B, S - burn_in, hidden)`` over sampled windows (:class:`~flipper_rl.agents.seq_replay.SeqBatch`
+    ``obs`` and ``reset``, ``(B, S, ...)``): the first ``burn_in`` rows unrolled from the zero state without
+    gradient (they only warm the memory up), the rest with gradient (R2D2's burn-in)."""
+    actor_obs = {k.name: obs[k.name] for k in actor.spec.keys}
+    with torch.no_grad():
+        _, state = actor.unroll({k: v[:, :burn_in] for k, v in actor_obs.items()}, reset[:, :burn_in],
+                                actor.zero_state(len(reset), reset.device))
+    h, _ = actor.unroll({k: v[:, burn_in:] for k, v in actor_obs.items()}, reset[:, burn_in:], state)
+    return h
 
 
 class RecurrentPolicy:
