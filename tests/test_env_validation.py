@@ -152,6 +152,8 @@ VALID: dict[str, st.SearchStrategy] = {
     "render_width": st.integers(16, 4096),
     "render_height": st.integers(16, 4096),
     "robot": st.sampled_from(["b-free", "tracked-chair"]),
+    # a map goes with a URDF robot only (tests/test_robot_import_direct.py): with a preset, none
+    "robot_map": st.none(),
     "passenger_kg": st.one_of(st.none(), st.floats(0.1, 200.0)),
     "passenger_com_above_seat_m": st.one_of(st.none(), st.floats(0.0, 1.0)),
     # "seat" needs a robot whose seat pitches: tested on its own in test_robot_options.py
@@ -179,6 +181,7 @@ BAD: dict[str, st.SearchStrategy] = {
     "render_width": st.one_of(st.integers(-1, 5000), st.sampled_from([15, 4097, 640.0])),
     "render_height": st.one_of(st.integers(-1, 5000), st.sampled_from([15, 4097, 480.0])),
     "robot": st.sampled_from(["b_free", "B-FREE", "robot.toml", "missing.toml", "tracked-chair "]),
+    "robot_map": st.sampled_from(["map.toml", "", "tests/data/fixture_tracker/fixture_tracker.map.toml", 1]),
     "passenger_com_above_seat_m": around(0.0, 1.0),
     "actions": st.sampled_from([(), ("seat",), ("flippers", "flippers"), ("speed", "flippers"), "flippers",
                                 ("flippers", "seat"), ("flippers", "wheels")]),

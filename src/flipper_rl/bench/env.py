@@ -56,7 +56,7 @@ def _climb_actions(env, steps: int, seed: int) -> np.ndarray:
 
 
 def bench_env(steps: int = 600, repeats: int = 5, seed: int = 0, physics_dt_s: float | None = None,
-              robot: str | None = None) -> dict:
+              robot: str | None = None, robot_map: str | None = None) -> dict:
     """Measure env and physics-only control steps per second.
 
     Args:
@@ -65,6 +65,7 @@ def bench_env(steps: int = 600, repeats: int = 5, seed: int = 0, physics_dt_s: f
         seed: Seed of the env and of the random actions.
         physics_dt_s: Physics timestep; the env's default when None.
         robot: Robot preset or file (the env's default when None).
+        robot_map: The map file of a URDF or xacro ``robot``.
 
     Returns:
         A dict with ``env_steps_per_s``, ``physics_steps_per_s``, ``efficiency`` and the setting.
@@ -73,6 +74,8 @@ def bench_env(steps: int = 600, repeats: int = 5, seed: int = 0, physics_dt_s: f
     kwargs = {} if physics_dt_s is None else {"physics_dt_s": physics_dt_s}
     if robot is not None:
         kwargs["robot"] = robot
+    if robot_map is not None:
+        kwargs["robot_map"] = robot_map
     env = gym.make(ENV_ID, **kwargs).unwrapped
     actions = _climb_actions(env, steps, seed)
 
@@ -136,7 +139,7 @@ def bench_env(steps: int = 600, repeats: int = 5, seed: int = 0, physics_dt_s: f
 
 def bench_vector_env(num_envs: int = 2, steps: int = 300, repeats: int = 3, seed: int = 0,
                      info_keys: tuple[str, ...] | None = STEP_INFO_KEYS, robot: str | None = None,
-                     kinds: tuple[str, ...] = VECTOR_ENVS) -> dict:
+                     kinds: tuple[str, ...] = VECTOR_ENVS, robot_map: str | None = None) -> dict:
     """Env steps per second of ``num_envs`` envs, in subprocesses and in threads, against one env in
     this process.
 
@@ -158,7 +161,7 @@ def bench_vector_env(num_envs: int = 2, steps: int = 300, repeats: int = 3, seed
         raise ValueError(f"num_envs={num_envs!r} must be a whole number >= 1")
     for kind in kinds:
         check_choice("vector_env", kind, VECTOR_ENVS)
-    kwargs = {} if robot is None else {"robot": robot}
+    kwargs = {k: v for k, v in (("robot", robot), ("robot_map", robot_map)) if v is not None}
     single = gym.make(ENV_ID, **kwargs)
     actions = _climb_actions(single.unwrapped, steps, seed)
     vecs = {}

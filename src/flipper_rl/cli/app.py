@@ -9,7 +9,7 @@ from typing import Annotated
 
 import typer
 
-from flipper_rl.cli.common import RobotOpt, fail
+from flipper_rl.cli.common import MapOpt, RobotOpt, fail
 from flipper_rl.cli.common import robot_kwargs as _robot_kwargs
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
@@ -47,7 +47,7 @@ OutsideRangeOpt = Annotated[bool, typer.Option("--allow-passenger-outside-range"
 
 
 def _controller_factory(policy: str, env_id: str | None = None, robot: str | None = None,
-                        allow_robot_mismatch: bool = False):
+                        allow_robot_mismatch: bool = False, robot_map: str | None = None):
     """(controller factory, env kwargs it needs); a policy that cannot be loaded is a clear error."""
     from flipper_rl import ENV_ID
     from flipper_rl.agents.policies.load import controller_factory
@@ -56,9 +56,9 @@ def _controller_factory(policy: str, env_id: str | None = None, robot: str | Non
     from flipper_rl.storage import CheckpointError
 
     if is_exported(policy):  # an exported model: through the on-robot runtime
-        return _deployed_factory(policy, robot, allow_robot_mismatch)
+        return _deployed_factory(policy, robot, allow_robot_mismatch, robot_map)
     try:  # (an exported model with +guard too, behind the guard: controller_factory)
-        return controller_factory(policy, env_id or ENV_ID, robot, allow_robot_mismatch)
+        return controller_factory(policy, env_id or ENV_ID, robot, allow_robot_mismatch, robot_map)
     except (FileNotFoundError, CheckpointError) as exc:
         from flipper_rl.agents.policies.load import shipped_policies
 
@@ -81,7 +81,7 @@ def _with_needs(needs: dict, env_kwargs: dict, allow_outside_range: bool = False
         fail(f"--policy: {exc}")
     try:
         if "passenger_kg" in merged:
-            check_passenger_kg(load_robot(merged.get("robot")), merged["passenger_kg"],
+            check_passenger_kg(load_robot(merged.get("robot"), merged.get("robot_map")), merged["passenger_kg"],
                                allow_outside_range=allow_outside_range, name="--passenger-kg")
     except ValueError as exc:
         fail(str(exc))
@@ -101,14 +101,14 @@ def _home_env_id(factory, env_id: str) -> str:
     return PASSENGER_ENV_ID if trained == PASSENGER_ENV_ID else env_id
 
 
-def _deployed_factory(model_dir: str, robot: str | None, allow_robot_mismatch: bool):
+def _deployed_factory(model_dir: str, robot: str | None, allow_robot_mismatch: bool, robot_map: str | None = None):
     """An exported model as a controller through :mod:`flipper_rl.deploy` (the env's own sensor grid as
     raw messages), refusing another robot than its contract's unless allowed."""
     from flipper_rl.control.deployed import deployed_factory
     from flipper_rl.deploy import ContractError
 
     try:
-        return deployed_factory(model_dir, robot, allow_robot_mismatch)
+        return deployed_factory(model_dir, robot, allow_robot_mismatch, robot_map)
     except ContractError as exc:
         fail(f"--policy {model_dir!r}: {exc}")
     except ValueError as exc:  # another robot than the contract's
@@ -132,6 +132,7 @@ def eval_cmd(
                                                  "policies.")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print a JSON summary as the last line.")] = False,
     robot: RobotOpt = None,
+    robot_map: MapOpt = None,
     passenger_kg: PassengerOpt = None,
     passenger_com_m: PassengerComOpt = None,
     randomization: RandomizationOpt = None,
@@ -152,10 +153,11 @@ def eval_cmd(
         if terrain != "standard" or any(v is not None for v in (rise_m, tread_m, num_steps, friction)):
             fail(f"--terrain/--rise-m/--tread-m/--num-steps/--friction apply to the flipper envs, not --env {env}")
         env_id, where, terrain_kwargs = env, env, {}
-    robot_kwargs = _robot_kwargs(robot, passenger_kg, passenger_com_m, randomization)
+    robot_kwargs = _robot_kwargs(robot, passenger_kg, passenger_com_m, randomization, robot_map)
     if robot_kwargs and env_id not in flipper_envs:
-        fail(f"--robot/--passenger-kg/--passenger-com-m/--randomization apply to the flipper envs, not --env {env}")
-    factory, needs = _controller_factory(policy, env_id, robot, allow_robot_mismatch)
+        fail(f"--robot/--map/--passenger-kg/--passenger-com-m/--randomization apply to the flipper envs, not --env "
+             f"{env}")
+    factory, needs = _controller_factory(policy, env_id, robot, allow_robot_mismatch, robot_map)
     if env is None:
         env_id = _home_env_id(factory, env_id)
         where = f"{terrain} ({env_id})"
@@ -165,7 +167,9 @@ def eval_cmd(
     except ValueError as exc:
         fail(str(exc))
     summary = {"policy": policy, "env": env_id, "terrain": terrain if env_id in flipper_envs else None,
-               "robot": env_kwargs.get("robot", "b-free") if env_id in flipper_envs else None, **summary}
+               "robot": env_kwargs.get("robot", "b-free") if env_id in flipper_envs else None,
+               # a URDF robot's map beside it, so the summary names the robot it ran (absent otherwise: as before)
+               **({"robot_map": env_kwargs["robot_map"]} if "robot_map" in env_kwargs else {}), **summary}
     physics_dt_s = None
     if env_id in flipper_envs:  # the step the episodes ran at: asked for, else the env id's registered one
         import gymnasium as gym
@@ -190,6 +194,7 @@ def video(
     height: Annotated[int, typer.Option(min=48, max=1080, help="Chase-camera height (px).")] = 480,
     speedup: Annotated[int, typer.Option(min=1, max=64, help="Play N times faster (every N-th frame).")] = 1,
     robot: RobotOpt = None,
+    robot_map: MapOpt = None,
     passenger_kg: PassengerOpt = None,
     passenger_com_m: PassengerComOpt = None,
     randomization: RandomizationOpt = None,
@@ -200,8 +205,8 @@ def video(
     from flipper_rl.control.video import record_episode
 
     env_id, terrain_kwargs = _terrain(terrain, rise_m, tread_m, num_steps, friction)
-    robot_kwargs = _robot_kwargs(robot, passenger_kg, passenger_com_m, randomization)
-    factory, needs = _controller_factory(policy, env_id, robot, allow_robot_mismatch)
+    robot_kwargs = _robot_kwargs(robot, passenger_kg, passenger_com_m, randomization, robot_map)
+    factory, needs = _controller_factory(policy, env_id, robot, allow_robot_mismatch, robot_map)
     env_id = _home_env_id(factory, env_id)
     env_kwargs = _with_needs(needs, {**terrain_kwargs, **robot_kwargs}, allow_passenger_outside_range)
     controller = factory(seed)

@@ -11,7 +11,7 @@ from typing import Annotated
 
 import typer
 
-from flipper_rl.cli.common import RobotOpt, fail, robot_kwargs
+from flipper_rl.cli.common import MapOpt, RobotOpt, fail, robot_kwargs
 
 
 def register(bench_app: typer.Typer) -> None:
@@ -28,12 +28,13 @@ def register(bench_app: typer.Typer) -> None:
                                                                   "back, not only what training reads.")] = False,
         as_json: Annotated[bool, typer.Option("--json", help="Print a JSON line last.")] = False,
         robot: RobotOpt = None,
+        robot_map: MapOpt = None,
     ) -> None:
         """Env control steps/s on one core against physics alone; efficiency = env / physics."""
         from flipper_rl.bench.env import bench_env, bench_vector_env
         from flipper_rl.training.collect import VECTOR_ENVS
 
-        robot_kwargs(robot, None, None, None)  # a bad --robot is one clear line
+        robot_kwargs(robot, None, None, None, robot_map)  # a bad --robot or --map is one clear line
 
         if envs == 1 and all_info:
             fail("--all-info applies to --envs N with N > 1")
@@ -42,14 +43,14 @@ def register(bench_app: typer.Typer) -> None:
                 fail("--physics-dt-s applies to the one-env benchmark, not to --envs")
             kwargs = {"info_keys": None} if all_info else {}
             result = bench_vector_env(num_envs=envs, steps=min(steps, 300), repeats=min(repeats, 3), robot=robot,
-                                      **kwargs)
+                                      robot_map=robot_map, **kwargs)
             typer.echo(f"one env {result['single_env_steps_per_s']:.0f} steps/s; {envs} envs: " + ", ".join(
                 f"{kind} {result[kind]['steps_per_s']:.0f} steps/s (speed-up {result[kind]['speedup']:.2f})"
                 for kind in VECTOR_ENVS) + f" on {result['cores']} cores")
             if as_json:
                 typer.echo(json.dumps(result))
             return
-        result = bench_env(steps=steps, repeats=repeats, physics_dt_s=physics_dt_s, robot=robot)
+        result = bench_env(steps=steps, repeats=repeats, physics_dt_s=physics_dt_s, robot=robot, robot_map=robot_map)
         typer.echo(f"env {result['env_steps_per_s']:.0f} steps/s, physics only {result['physics_steps_per_s']:.0f} "
                    f"steps/s, efficiency {result['efficiency']:.2f} (dt {result['physics_dt_s']} s)")
         if as_json:

@@ -1,6 +1,7 @@
 """Command-line hook: ``robots``, the robot presets ``--robot`` accepts, ``--show`` of one robot's
-complete description (every value, schema defaults included) as a robot file, and ``robots import``,
-a robot file from a URDF or xacro file and a map file (docs/robots.md).
+complete description (every value, schema defaults included) as a robot file (a URDF or xacro file
+with ``--map``: the robot file it imports to), and ``robots import``, that robot file written, with the
+import's assumptions as comments (docs/robots.md).
 
 Mount it with :func:`register`.
 """
@@ -13,19 +14,22 @@ from typing import Annotated
 
 import typer
 
-from flipper_rl.cli.common import fail
+from flipper_rl.cli.common import MapOpt, check_map_option, fail
 
 
-def _list(as_json: bool, show: str | None) -> None:
-    """The presets, or ``show``'s whole description."""
+def _list(as_json: bool, show: str | None, robot_map: str | None = None) -> None:
+    """The presets, or ``show``'s whole description (``robot_map``: the map file of a URDF ``show``)."""
     from flipper_rl.sim.robot_description import load_robot, robot_presets
     from flipper_rl.sim.robot_text import to_toml
 
+    if robot_map is not None and show is None:
+        fail(f"--map {robot_map!r} goes with --show ROBOT.urdf (or .xacro, .urdf.xacro)")
     if show is not None:
         if as_json:
             fail("--show prints one robot as TOML; leave out --json")
+        check_map_option(show, robot_map, "--show")
         try:
-            desc = load_robot(show)
+            desc = load_robot(show, robot_map)
         except ValueError as exc:
             fail(f"--show: {exc}")
         typer.echo(f"# {desc.name}: fingerprint {desc.fingerprint()}, {desc.total_mass_kg:g} kg with its "
@@ -53,15 +57,17 @@ def register(app: typer.Typer) -> None:
         as_json: Annotated[bool, typer.Option("--json", help="Print every preset's description as JSON last.")
                            ] = False,
         show: Annotated[str | None, typer.Option(
-            help="A preset or .toml file: print its full resolved description, every value, as a robot file "
-                 "(TOML; it loads back to the same robot).")] = None,
+            help="A preset, .toml file, or .urdf / .xacro file with --map: print its full resolved description, "
+                 "every value, as a robot file (TOML; it loads back to the same robot).")] = None,
+        robot_map: MapOpt = None,
     ) -> None:
         """List the robot presets --robot accepts (a .toml file of the same layout works too; `robots import`
         writes one from a URDF)."""
         if ctx.invoked_subcommand is None:
-            _list(as_json, show)
-        elif as_json or show is not None:
-            fail(f"--json and --show belong to `robots` alone, not to `robots {ctx.invoked_subcommand}`")
+            _list(as_json, show, robot_map)
+        elif as_json or show is not None or robot_map is not None:
+            fail(f"--json, --show and --map belong to `robots` alone, not to `robots {ctx.invoked_subcommand}` "
+                 "(whose own options go after its name)")
 
     @robots_app.command("import")
     def import_(

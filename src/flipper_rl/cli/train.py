@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 
 from flipper_rl.agents.registry import ALGORITHMS
-from flipper_rl.cli.common import fail
+from flipper_rl.cli.common import MapOpt, fail, robot_kwargs
 from flipper_rl.training.presets import PRESETS
 
 if TYPE_CHECKING:
@@ -71,8 +71,10 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         set_: Annotated[list[str] | None,
                         typer.Option("--set", help="Override name=value (repeatable; any config field).")] = None,
         progress: Annotated[bool, typer.Option(help="Show the progress bar.")] = True,
-        robot: Annotated[str | None, typer.Option(help="Robot preset name or .toml file (flipper-rl robots); "
-                                                       "recorded in the run's env_kwargs.")] = None,
+        robot: Annotated[str | None, typer.Option(help="Robot preset name, .toml file, or .urdf / .xacro file with "
+                                                       "--map (flipper-rl robots); recorded in the run's env_kwargs.")
+                         ] = None,
+        robot_map: MapOpt = None,
     ) -> None:
         """Train an agent (DDPG as in Paolo, Tai & Liu 2017; DAgger with --preset climb; ...)."""
         from flipper_rl.storage import CheckpointError, StorageError
@@ -82,14 +84,18 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             fail("give --out DIR for a new run or --resume DIR to continue one")
         if out is not None and resume is not None and out.resolve() != resume.resolve():
             fail("--out and --resume name different directories")
+        # a bad --robot or --map is one line, before anything is written
+        robot_env = (robot_kwargs(robot, None, None, None, robot_map)
+                     if robot is not None or robot_map is not None else None)
         try:
             cfg = build_train_config(preset, algo, net, total_steps, seed, env, set_ or [], resume)
-            if robot is not None:
-                from flipper_rl.envs.options import check_robot
+            if robot_env is not None:
                 from flipper_rl.training.overrides import replace_fields
 
-                check_robot(robot)
-                cfg = replace_fields(cfg, {"env_kwargs": {**cfg.env.env_kwargs, "robot": robot}})
+                # both recorded, so a resumed run and its evaluations build the same robot; a map left
+                # from the run's earlier robot goes with it
+                kept = {k: v for k, v in cfg.env.env_kwargs.items() if k != "robot_map"}
+                cfg = replace_fields(cfg, {"env_kwargs": {**kept, **robot_env}})
             summary = train(cfg, resume or out, resume=resume is not None, progress=progress)
         except (ValueError, CheckpointError, FileExistsError, StorageError) as exc:
             fail(str(exc))

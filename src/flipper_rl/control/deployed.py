@@ -164,10 +164,12 @@ def is_exported(path) -> bool:
     return (Path(path) / "contract.json").is_file()
 
 
-def deployed_factory(model_dir, robot: str | None = None, allow_robot_mismatch: bool = False):
+def deployed_factory(model_dir, robot: str | None = None, allow_robot_mismatch: bool = False,
+                     robot_map: str | None = None):
     """(controller factory from a seed, env kwargs it needs) of an exported model, driving the env
     through :class:`DeployedController` in parity mode; as ``controller_factory`` for a checkpoint, the
-    robot is the contract's when ``robot`` is None, and another robot is refused unless allowed.
+    robot is the contract's when ``robot`` is None, and another robot is refused unless allowed
+    (``robot_map``: the map file of a URDF ``robot``).
 
     Raises:
         ContractError: ``model_dir`` is not a model directory the runtime can use.
@@ -180,7 +182,7 @@ def deployed_factory(model_dir, robot: str | None = None, allow_robot_mismatch: 
     needs = dict(controller.env_kwargs)
     if robot is None and contract["name"] != "b-free":
         needs["robot"] = robot = contract["name"]
-    if load_robot(robot).fingerprint() != contract["fingerprint"] and not allow_robot_mismatch:
+    if load_robot(robot, robot_map).fingerprint() != contract["fingerprint"] and not allow_robot_mismatch:
         raise ValueError(f"{str(model_dir)!r} was exported for robot {contract['name']!r}, not {robot!r}; pass "
                          "--allow-robot-mismatch to run it anyway")
     return (lambda seed: controller), needs

@@ -21,8 +21,9 @@ Numbers must be finite; ranges are inclusive:
 - Reward weights: see :class:`RewardWeights` (each 0-1e6, ``stuck_threshold_m`` 0-2);
   ``reward``: ``"paper"``, ``"shaped"`` or ``"comfort"`` (the last with ``physics_dt_s`` at most
   0.004: it samples the seat at 250 Hz or faster).
-- ``robot``: a preset name, a ``.toml`` file or a RobotDescription, no wider than ``b-free``;
-  ``render_width`` / ``render_height``: whole numbers 16-4096 (px).
+- ``robot``: a preset name, a ``.toml`` file, a ``.urdf`` / ``.xacro`` file or a RobotDescription, no
+  wider than ``b-free``; ``robot_map``: None, or the map file (TOML) a URDF or xacro ``robot`` needs
+  (and only such a robot takes); ``render_width`` / ``render_height``: whole numbers 16-4096 (px).
 """
 
 from __future__ import annotations
@@ -91,14 +92,16 @@ def check_terrain(terrain: Any, distribution: Any) -> StairDistribution:
     return distribution
 
 
-def check_robot(robot: Any) -> RobotDescription:
-    """The env's robot: a preset name, a ``.toml`` path or a :class:`RobotDescription`, no wider than the
-    default robot (the terrain catalogue's narrowest flight leaves it 0.1 m of room).
+def check_robot(robot: Any, robot_map: Any = None) -> RobotDescription:
+    """The env's robot: a preset name, a ``.toml`` path, a URDF or xacro path with its map file
+    ``robot_map`` or a :class:`RobotDescription`, no wider than the default robot (the terrain catalogue's
+    narrowest flight leaves it 0.1 m of room).
 
     Raises:
-        ValueError: An unknown name, a bad file (naming it), or a robot too wide for the terrains.
+        ValueError: An unknown name, a bad file (naming it), a ``robot_map`` without a URDF ``robot`` or a
+            URDF without one, or a robot too wide for the terrains.
     """
-    desc = load_robot(robot)
+    desc = load_robot(robot, robot_map)
     if desc.width_m > ROBOT_WIDTH_M + 1e-9:
         raise ValueError(f"robot {desc.name!r} is {desc.width_m:.3f} m wide over the flippers; allowed: at most "
                          f"{ROBOT_WIDTH_M} m (the terrains' narrowest flight is {ROBOT_WIDTH_M + 0.1:.2f} m)")

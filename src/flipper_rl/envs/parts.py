@@ -74,7 +74,10 @@ class ChairPart:
     """The robot and its passenger.
 
     Attributes:
-        robot: A preset name (``flipper-rl robots``), a ``.toml`` robot file or a RobotDescription.
+        robot: A preset name (``flipper-rl robots``), a ``.toml`` robot file, a ``.urdf`` / ``.xacro``
+            file (with ``robot_map``) or a RobotDescription.
+        robot_map: None, or the map file a URDF or xacro ``robot`` is imported with (docs/robots.md):
+            a path, so that run configs and the robustness matrix's workers carry it as plain data.
         passenger_kg: None (the description's passenger) or 0.1-200 kg.
         passenger_com_above_seat_m: None (the description's) or 0-1 m above the seat pan.
         description: The loaded robot description.
@@ -82,13 +85,14 @@ class ChairPart:
     """
 
     robot: str | RobotDescription = "b-free"
+    robot_map: str | None = None
     passenger_kg: float | None = None
     passenger_com_above_seat_m: float | None = None
     description: RobotDescription = _derived()
     passenger_com_dz_m: float = _derived()
 
     def __post_init__(self) -> None:
-        desc = check_robot(self.robot)
+        desc = check_robot(self.robot, self.robot_map)
         kg = self.passenger_kg
         com = self.passenger_com_above_seat_m
         _set(self, description=desc,

@@ -51,17 +51,19 @@ class _Chunk:
 
 
 _FACTORIES: dict[tuple, tuple] = {}
-"""(controller, env id, robot, allow mismatch) -> controller_factory's answer, per process: a policy loads once."""
+"""(controller, env id, robot, its map, allow mismatch) -> controller_factory's answer, per process: a policy
+loads once."""
 
 
-def _factory(controller: str, env_id: str, robot=None, allow_robot_mismatch: bool = False) -> tuple:
+def _factory(controller: str, env_id: str, env_kwargs: dict, allow_robot_mismatch: bool = False) -> tuple:
     """controller_factory for a cell (deployed_factory for an exported model): a learned policy is
-    checked against the cell's robot."""
+    checked against the cell's robot (``env_kwargs``' ``robot``, and ``robot_map`` for a URDF)."""
     from flipper_rl.agents.policies.load import controller_factory
 
-    key = (controller, env_id, str(robot), allow_robot_mismatch)
+    robot, robot_map = env_kwargs.get("robot"), env_kwargs.get("robot_map")
+    key = (controller, env_id, str(robot), str(robot_map), allow_robot_mismatch)
     if key not in _FACTORIES:  # an exported model runs through the deploy runtime, a +guard name behind the guard
-        _FACTORIES[key] = controller_factory(controller, env_id, robot, allow_robot_mismatch)
+        _FACTORIES[key] = controller_factory(controller, env_id, robot, allow_robot_mismatch, robot_map)
     return _FACTORIES[key]
 
 
@@ -80,8 +82,7 @@ def _run_chunk(chunk: _Chunk) -> list[dict]:
     """Run one chunk's episodes, write its file and return its rows."""
     import gymnasium as gym
 
-    factory, needs = _factory(chunk.controller, chunk.cell.env_id, chunk.cell.env_kwargs.get("robot"),
-                              chunk.allow_robot_mismatch)
+    factory, needs = _factory(chunk.controller, chunk.cell.env_id, chunk.cell.env_kwargs, chunk.allow_robot_mismatch)
     env = gym.make(chunk.cell.env_id, terrain=chunk.cell.terrain,
                    **with_needs(needs, chunk.cell.env_kwargs, f"cell {chunk.cell.name!r}"))
     try:
@@ -129,7 +130,7 @@ def _check_inputs(cells: tuple[Cell, ...], controllers: Sequence[str],
     for controller in controllers:
         for cell in cells:
             try:
-                _, needs = _factory(controller, cell.env_id, cell.env_kwargs.get("robot"), allow_robot_mismatch)
+                _, needs = _factory(controller, cell.env_id, cell.env_kwargs, allow_robot_mismatch)
             except (FileNotFoundError, CheckpointError, ValueError, RuntimeError) as exc:
                 raise ValueError(f"controller {controller!r}: {exc}; allowed: {allowed}") from None
             kwargs = with_needs(needs, cell.env_kwargs, f"cell {cell.name!r} (controller {controller!r})")

@@ -35,7 +35,7 @@ def command_map(policy) -> list[dict[str, Any]]:
     """The command components of a continuous policy's action: name, units, and the affine map
     ``command = action * scale + offset`` from the env-scale action (what the env applies)."""
     kwargs = training_env_kwargs(policy)
-    robot = load_robot(kwargs.get("robot"))
+    robot = load_robot(kwargs.get("robot"), kwargs.get("robot_map"))
     flipper_rad = float(np.radians(robot.servos.limit_deg))
     # one component per flipper servo of the robot's topology (two pairs, or four flippers), named as the layout does
     comps = [{"name": f"{s.name}_target", "units": "rad", "scale": flipper_rad, "offset": 0.0,
@@ -85,7 +85,7 @@ def build_contract(policy, outputs: dict[str, Any], card: dict[str, Any] | None 
     """
     kind = getattr(policy, "kind", "actor")
     kwargs = training_env_kwargs(policy)
-    robot = load_robot(kwargs.get("robot"))
+    robot = load_robot(kwargs.get("robot"), kwargs.get("robot_map"))
     camera = kwargs.get("camera")
     camera = DepthCameraSpec(**camera) if isinstance(camera, dict) else DepthCameraSpec()
     frames = 1 if kind == "recurrent" else FRAMES

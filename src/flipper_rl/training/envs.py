@@ -14,7 +14,8 @@ def make_env(cfg: EnvConfig, evaluation: bool = False) -> gym.Env:
     """``gymnasium.make`` for ``cfg.env_id`` with the config's env options.
 
     ``reward`` goes to the flipper env only; ``max_episode_steps`` (if set) to any env;
-    ``evaluation`` applies ``eval_env_kwargs`` on top of ``env_kwargs``. ``curriculum`` wraps the
+    ``evaluation`` applies ``eval_env_kwargs`` on top of ``env_kwargs`` (a ``robot`` there replaces
+    ``env_kwargs``' robot and its ``robot_map``). ``curriculum`` wraps the
     training env (never the evaluation env: every result is scored the same way) in a
     :class:`~flipper_rl.training.curriculum.StairCurriculum` with ``curriculum_kwargs``, outside its time limit.
 
@@ -23,6 +24,8 @@ def make_env(cfg: EnvConfig, evaluation: bool = False) -> gym.Env:
     """
     kwargs = dict(cfg.env_kwargs)
     if evaluation:
+        if "robot" in cfg.eval_env_kwargs:  # another robot to evaluate on: a URDF's map goes with the robot it maps
+            kwargs.pop("robot_map", None)
         kwargs.update(cfg.eval_env_kwargs)
     if cfg.env_id.startswith("flipper_rl/"):
         importlib.import_module("flipper_rl")  # registers the package's envs

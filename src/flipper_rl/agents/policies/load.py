@@ -17,7 +17,8 @@ from flipper_rl.sim.robot_text import differences
 from flipper_rl.storage import find_checkpoint, load_checkpoint, save_checkpoint
 
 __all__ = ["PRETRAINED", "check_env_for", "controller_factory", "export_policy", "load_controller",
-           "pretrained_dir", "pretrained_path", "shipped_policies", "training_env_kwargs", "trained_robot"]
+           "pretrained_dir", "pretrained_path", "shipped_policies", "training_env_kwargs", "trained_robot",
+           "trained_robot_map"]
 
 OBSERVATION_KWARGS = ("proprioception", "actions")
 """Env arguments that change the observation or the action, so an evaluation must match the training run."""
@@ -62,15 +63,23 @@ def trained_robot(policy) -> str:
     return str(training_env_kwargs(policy).get("robot", DEFAULT_ROBOT))
 
 
-def check_robot_for(policy, spec: str, robot, allow_mismatch: bool = False) -> None:
+def trained_robot_map(policy) -> str | None:
+    """The map file of the URDF robot a learned policy was trained on (its run's ``env_kwargs["robot_map"]``),
+    None for any other robot."""
+    robot_map = training_env_kwargs(policy).get("robot_map")
+    return None if robot_map is None else str(robot_map)
+
+
+def check_robot_for(policy, spec: str, robot, allow_mismatch: bool = False, robot_map=None) -> None:
     """Refuse to run a learned policy on another machine than the one it was trained on: the robots'
-    fingerprints (dimensions, masses but the passenger's, servos, cameras) must match.
+    fingerprints (dimensions, masses but the passenger's, servos, cameras) must match. ``robot_map`` is the
+    map file of a URDF ``robot``.
 
     Raises:
         ValueError: The robots differ (unless ``allow_mismatch``), or either cannot be loaded.
     """
     trained = trained_robot(policy)
-    mine, theirs = load_robot(robot), load_robot(trained)
+    mine, theirs = load_robot(robot, robot_map), load_robot(trained, trained_robot_map(policy))
     if mine.fingerprint() != theirs.fingerprint() and not allow_mismatch:
         changed = differences(theirs, mine)
         shown = "; ".join(changed[:6]) + (f"; and {len(changed) - 6} more" if len(changed) > 6 else "")
@@ -80,13 +89,15 @@ def check_robot_for(policy, spec: str, robot, allow_mismatch: bool = False) -> N
                          "--allow-robot-mismatch (allow_robot_mismatch=True) to run it anyway")
 
 
-def controller_factory(spec: str, env_id: str = ENV_ID, robot=None, allow_robot_mismatch: bool = False):
+def controller_factory(spec: str, env_id: str = ENV_ID, robot=None, allow_robot_mismatch: bool = False,
+                       robot_map=None):
     """(controller factory from a seed, env kwargs it needs) for a reference controller name,
     ``"pretrained"``, a run directory, a checkpoint file or an exported model directory (through the
     deploy runtime, :func:`~flipper_rl.control.deployed.deployed_factory`; any of them with ``+guard``: behind the
     tip-over guard, :data:`~flipper_rl.control.guarded.GUARD_SUFFIX`), checked against the env it will run in
-    and, for a learned policy, against the ``robot`` (name, file or description; None = the robot it
-    was trained on, which the returned env kwargs then name when it is not the default).
+    and, for a learned policy, against the ``robot`` (name, file or description; a URDF with its map file
+    ``robot_map``; None = the robot it was trained on, which the returned env kwargs then name, with its
+    map file if it has one, when it is not the default).
 
     Raises:
         FileNotFoundError, ValueError, RuntimeError: The policy cannot be loaded or cannot act in
@@ -99,10 +110,10 @@ def controller_factory(spec: str, env_id: str = ENV_ID, robot=None, allow_robot_
 
     spec, guard = split_guard(spec)
     if guard is not None:  # the controller behind the tip-over guard (control/guarded.py)
-        factory, needs = controller_factory(spec, env_id, robot, allow_robot_mismatch)
+        factory, needs = controller_factory(spec, env_id, robot, allow_robot_mismatch, robot_map)
         return guarded_factory(factory, guard), needs
     if is_exported(spec):  # an exported model: through the on-robot runtime (control/deployed.py)
-        return deployed_factory(spec, robot, allow_robot_mismatch)
+        return deployed_factory(spec, robot, allow_robot_mismatch, robot_map)
     if spec in REFERENCE_CONTROLLERS:
         if env_id not in FLIPPER_ENV_IDS:
             raise ValueError(f"the reference controller {spec!r} drives only {', '.join(FLIPPER_ENV_IDS)}, "
@@ -118,8 +129,12 @@ def controller_factory(spec: str, env_id: str = ENV_ID, robot=None, allow_robot_
     trained = trained_robot(controller.policy)
     if robot is None and ("robot" in controller.policy.env_kwargs or trained != DEFAULT_ROBOT):
         needs["robot"] = robot = trained  # no robot asked for: its own
-    check_robot_for(controller.policy, spec, robot, allow_robot_mismatch)
-    check_env_for(controller.policy, env_id, {**needs, "robot": robot} if robot is not None else needs)
+        robot_map = trained_robot_map(controller.policy)
+        if robot_map is not None:  # a URDF robot: its map file goes with it
+            needs["robot_map"] = robot_map
+    check_robot_for(controller.policy, spec, robot, allow_robot_mismatch, robot_map)
+    robot_kwargs = {} if robot is None else {"robot": robot, **({} if robot_map is None else {"robot_map": robot_map})}
+    check_env_for(controller.policy, env_id, {**needs, **robot_kwargs})
     return (lambda seed: controller), needs
 
 
