@@ -1,4 +1,5 @@
-"""The tables of docs/terrains.md: controllers on every terrain kind (presets and held-out draws).
+"""The tables of docs/terrains.md and docs/terrain-tables.md: controllers on every terrain kind (presets and
+held-out draws).
 
 Run: .venv/bin/python benchmarks/terrains.py NAME=POLICY ... [--episodes 100] [--out docs/terrains.json]
      [--terrains standard,heldout,...]

@@ -40,6 +40,7 @@ from flipper_rl.sim.terrain.catalogue import (
 )
 from flipper_rl.sim.terrain.course import CourseSpec
 from flipper_rl.sim.terrain.one_side import OneSideCourse
+from flipper_rl.sim.terrain.rough import RoughCourse
 from flipper_rl.sim.terrain.sections import Flat, Flight, Ramp, curb
 from flipper_rl.sim.terrain.side_slope import SideSlopeSpec
 from flipper_rl.sim.terrain.stairs import StairSpec
@@ -234,6 +235,7 @@ def test_both_terrain_types_and_every_kind_of_the_catalogue_are_terrain_specs():
     assert set(drawn) == set(ALL_KINDS) and set(KINDS) < set(ALL_KINDS)
     assert drawn.pop("stairs-up") == {StairSpec} and drawn.pop("stairs-yaw") == {AngledStairSpec}
     assert drawn.pop("side-step") == {OneSideCourse} and drawn.pop("side-slope") == {SideSlopeSpec}
+    assert drawn.pop("rough") == drawn.pop("mixed-rough") == {RoughCourse}
     assert all(types == {CourseSpec} for types in drawn.values())
 
 

@@ -279,7 +279,7 @@ def test_a_cell_may_set_what_the_controller_needs_alike_but_not_otherwise(tmp_pa
     assert not (tmp_path / "out2").exists()
 
 
-@pytest.mark.parametrize("cell", MATRICES["asymmetric"], ids=lambda c: c.name)
+@pytest.mark.parametrize("cell", MATRICES["asymmetric"] + MATRICES["rough"], ids=lambda c: c.name)
 def test_the_asymmetric_matrix_runs_its_robot_on_its_terrain(cell):
     env = gym.make(cell.env_id, terrain=cell.terrain, **cell.env_kwargs)
     env.reset(seed=0)

@@ -80,7 +80,8 @@ class ScriptedController:
        flippers prop the chassis a few degrees steeper than the flight and it
        slips at low friction; raised ones let it tip over backwards;
     4. top edge: front flippers pointed down ``crest_deg`` below the horizon so the
-       chassis tips onto the landing gently.
+       chassis tips onto the landing gently (not at the end of a level feature, a side slope's run or a
+       rough patch: there is no edge; there the front flippers stay flat).
 
     Going down (a flight, a curb, a ramp):
 
@@ -152,7 +153,8 @@ class ScriptedController:
 
     def _slow(self, state, env) -> bool:
         x = float(state["position_m"][0])
-        edges = [f.x_start if not f.up else f.x_end for f in state["terrain"].features()]
+        edges = [f.x_start if not f.up else f.x_end for f in state["terrain"].features()
+                 if not f.up or f.slope_rad > 0.0]  # a level feature's end is no edge to tip over
         near = any(0.0 < x - e < self.slow_zone_m for e in edges)  # tipping over it, not before: slow there stalls
         turning = abs(float(env.robot.gyro[1])) > 0.1
         return near or (abs(state["pitch_rad"]) > math.radians(self.slow_tilt_deg) and turning)
@@ -192,7 +194,8 @@ class ScriptedController:
             rear = -max(pitch - slope + math.radians(self.mount_margin_deg), 0.0)
         else:
             rear = math.radians(self.climb_rear_deg)
-        if x_front > f.x_end - 0.05:
+        # a level feature (a side slope's run, a rough patch) ends on level ground: no top edge to tip over
+        if x_front > f.x_end - 0.05 and slope > 0.0:
             front = -(pitch + math.radians(self.crest_deg))
         elif x_front < f.x_start - 0.05 and pitch < 0.1:
             front = math.radians(self.approach_deg)

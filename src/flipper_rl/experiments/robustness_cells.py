@@ -108,6 +108,9 @@ ASYMMETRIC_TERRAINS = ("stairs-yaw-heldout", "side-step-heldout", "side-slope-he
 """The held-out halves of the ground that differs left and right (docs/terrains.md)."""
 ASYMMETRIC_ROBOTS = ("b-free", "markhor")
 """The paper's robot and the imported Markhor (docs/robots.md)."""
+ROUGH_TERRAINS = ("rough-heldout", "mixed-rough-heldout")
+"""The held-out halves of the heightfield patches, alone and in mixed courses (docs/terrains.md): a matrix
+of their own, so that ``asymmetric``'s cells (and its record, docs/robustness/asymmetric-scripted-100) stay."""
 
 
 CARRY_KWARGS: dict[str, Any] = {"actions": ["flippers", "seat", "speed"], "physics_dt_s": COMFORT_PHYSICS_DT_S}
@@ -134,8 +137,10 @@ MATRICES: dict[str, tuple[Cell, ...]] = {
         ("sensors-chair", {"randomization": "sensors:heldout"}, "_sensors"),
         ("full-chair", {"randomization": "full:heldout"}, "_full"))},
     # ground that differs left and right, on the paper's robot and the imported Markhor: roll matters here
-    "asymmetric": tuple(Cell(f"{terrain}_{robot}", terrain, {"robot": robot}, f"{terrain}, {robot}")
-                        for terrain in ASYMMETRIC_TERRAINS for robot in ASYMMETRIC_ROBOTS),
+    # (rough: the heightfield patches)
+    **{name: tuple(Cell(f"{terrain}_{robot}", terrain, {"robot": robot}, f"{terrain}, {robot}")
+                   for terrain in terrains for robot in ASYMMETRIC_ROBOTS)
+       for name, terrains in (("asymmetric", ASYMMETRIC_TERRAINS), ("rough", ROUGH_TERRAINS))},
     # the chair that carries a person (flipper_rl/PassengerChair-v0's robot and levers), nominal and under
     # the held-out half of the `full` randomisation, each cell's passenger kept (docs/guard.md)
     # and the same with a driver who keeps it on the centre line (envs/steering.py: the belts cannot steer)

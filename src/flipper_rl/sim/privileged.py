@@ -31,7 +31,10 @@ On ground that differs left and right the entries keep their meaning in course c
 met at an angle (:mod:`~flipper_rl.sim.terrain.angled`) x and the distances run across the risers and the
 yaw is the heading off square; on a step under one track (:mod:`~flipper_rl.sim.terrain.one_side`) the
 obstacle is a curb up, then down (rise +-h); on a side slope (:mod:`~flipper_rl.sim.terrain.side_slope`)
-the obstacle is the slope's run (rise 0, 0 steps, its length as tread). The roll (index 3) is what tells
+the obstacle is the slope's run (rise 0, 0 steps, its length as tread); on a rough patch
+(:mod:`~flipper_rl.sim.terrain.rough`) it is the patch (0 steps, the bumps' amplitude as rise, their
+wavelength as tread) and the height above the floor is over the heightfield's surface under the chassis
+origin (one point: the bumps under the tracks are in neither entry). The roll (index 3) is what tells
 these terrains apart.
 
 Every entry is clipped to +-:data:`PRIVILEGED_BOUND` (the observation space's bounds).

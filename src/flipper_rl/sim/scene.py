@@ -53,8 +53,16 @@ SCENE_TEMPLATE = """
 
 
 def scene_xml(spec: StairSpec | CourseSpec, timestep_s: float) -> str:
-    """Full scene MJCF for ``spec`` (the robot comes in through ``<include>``)."""
-    return SCENE_TEMPLATE.format(timestep=timestep_s, stairs=spec.mjcf())
+    """Full scene MJCF for ``spec`` (the robot comes in through ``<include>``).
+
+    A terrain with assets of its own (a heightfield: :meth:`~flipper_rl.sim.terrain.rough.RoughCourse.mjcf_assets`)
+    has them added to the scene's ``<asset>``; every other terrain's scene is the template's text as it was.
+    """
+    xml = SCENE_TEMPLATE.format(timestep=timestep_s, stairs=spec.mjcf())
+    assets = getattr(spec, "mjcf_assets", None)
+    if assets is not None:
+        xml = xml.replace("\n  </asset>", f"\n    {assets()}\n  </asset>", 1)
+    return xml
 
 
 def build_model(spec: StairSpec | CourseSpec, timestep_s: float = 0.002,

@@ -5,8 +5,10 @@ A terrain is any object that satisfies :class:`TerrainSpec`: today a flight of s
 :class:`~flipper_rl.sim.terrain.angled.AngledStairSpec`), a course of sections
 (:class:`~flipper_rl.sim.terrain.course.CourseSpec`, also raised under one track only:
 :class:`~flipper_rl.sim.terrain.one_side.OneSideCourse`) or a side slope
-(:class:`~flipper_rl.sim.terrain.side_slope.SideSlopeSpec`). The env, the scene, the privileged state and
-the scripted controller read a terrain only through that interface. Course coordinates: the robot
+(:class:`~flipper_rl.sim.terrain.side_slope.SideSlopeSpec`) or a course with a rough heightfield patch
+(:class:`~flipper_rl.sim.terrain.rough.RoughCourse`). The env, the scene, the privileged state and
+the scripted controller read a terrain only through that interface (and the scene, where a terrain has
+one, its ``mjcf_assets()``: the heightfield's asset, which the worldbody cannot hold). Course coordinates: the robot
 starts at x = 0 facing +x (offset by the terrain's ``start_y_m``, turned by its ``start_yaw_rad`` and
 rolled by its ``start_roll_rad``: all 0 but on an angled flight and a side slope), the terrain is centred
 on y = 0 and its lowest surface is the floor z = 0. Every x of the interface is a course x, whatever the
@@ -126,8 +128,8 @@ class TerrainSpec(Protocol):
 
     def floor_height(self, x_m: float, y_m: float = 0.0) -> float:
         """Height of the terrain surface under course position (``x_m``, ``y_m``) (m); ``y_m`` matters on a
-        side slope only (a profile terrain is the same across its width; a one-side course gives the
-        two sides' mean)."""
+        side slope and a rough patch only (a profile terrain is the same across its width; a one-side
+        course gives the two sides' mean)."""
 
     def features(self) -> tuple[Feature, ...]:
         """The obstacles in driving order (at least one)."""

@@ -5,7 +5,8 @@ Kinds: ``stairs-up`` (:mod:`flipper_rl.sim.terrain.stairs`, the paper's task), `
 other kinds' random terrains, for training one controller on all of them); ground that differs left and
 right: ``stairs-yaw`` (a flight met at an angle, :mod:`flipper_rl.sim.terrain.angled`), ``side-step`` (a
 step under one track, :mod:`flipper_rl.sim.terrain.one_side`) and ``side-slope``
-(:mod:`flipper_rl.sim.terrain.side_slope`); and ground beyond the chair on purpose, flights too slippery or
+(:mod:`flipper_rl.sim.terrain.side_slope`), ``rough`` patches of a heightfield and ``mixed-rough`` courses
+with one (:mod:`flipper_rl.sim.terrain.rough`); and ground beyond the chair on purpose, flights too slippery or
 too steep and steps too high (:mod:`flipper_rl.sim.terrain.beyond`). ``flipper-rl terrains`` lists them.
 
 Splits: each random kind draws its parameters from a checkerboard of cells over its ranges (as
@@ -29,6 +30,7 @@ from flipper_rl.sim.terrain.beyond import BEYOND_TERRAINS
 from flipper_rl.sim.terrain.course import CourseSpec
 from flipper_rl.sim.terrain.entries import TerrainEntry, random_entries
 from flipper_rl.sim.terrain.one_side import ONE_SIDE_TERRAINS
+from flipper_rl.sim.terrain.rough import ROUGH_TERRAINS, RoughCourse, with_rough_patch
 from flipper_rl.sim.terrain.sections import Flat, Flight, Ramp, curb
 from flipper_rl.sim.terrain.side_slope import SIDE_SLOPE_TERRAINS
 from flipper_rl.sim.terrain.stairs import PRESETS, StairDistribution, StairSpec
@@ -135,11 +137,12 @@ _RANDOM_KINDS: dict[str, Callable[[np.random.Generator, str], StairSpec | Course
 """Each terrain kind and its random draw ``draw(rng, split)``: the one list of the kinds."""
 KINDS = tuple(_RANDOM_KINDS)
 """Terrain kinds (``multi`` mixes them per episode)."""
-ASYMMETRIC_KINDS = ("stairs-yaw", "side-step", "side-slope")
+ASYMMETRIC_KINDS = ("stairs-yaw", "side-step", "side-slope", "rough", "mixed-rough")
 """Kinds whose ground differs left and right (:mod:`~flipper_rl.sim.terrain.angled`,
-:mod:`~flipper_rl.sim.terrain.one_side`, :mod:`~flipper_rl.sim.terrain.side_slope`); ``multi`` and
-``mixed`` leave them out, so that what they draw
-(and every figure on them) is what it was before these kinds existed."""
+:mod:`~flipper_rl.sim.terrain.one_side`, :mod:`~flipper_rl.sim.terrain.side_slope`,
+:mod:`~flipper_rl.sim.terrain.rough`); ``multi`` and ``mixed`` leave them out, so that what they draw
+(and every figure on them) is what it was before these kinds existed: a mixed course with a rough patch
+is a kind of its own, ``mixed-rough``."""
 ALL_KINDS = KINDS + ASYMMETRIC_KINDS
 """Every terrain kind a named terrain may have."""
 _OBSTACLE_KINDS = tuple(kind for kind in KINDS if kind != "mixed")
@@ -181,6 +184,16 @@ MIXED_PRESET = CourseSpec(
     (Flat(0.6), Flight(4, 0.17, 0.29), Flat(1.2), Flight(4, 0.17, 0.29, down=True), Flat(1.0),
      curb(0.12, down=True), Flat(1.0), Ramp(15.0, 1.5), Flat(1.5)),
     friction=0.65, kind="mixed")
+MIXED_ROUGH_PRESET = RoughCourse(
+    (*MIXED_PRESET.sections[:3], Flat(2.0), Flat(0.6), *MIXED_PRESET.sections[3:]), width_m=MIXED_PRESET.width_m,
+    friction=0.8, kind="mixed-rough", rough_section=3, amplitude_m=0.15, wavelength_m=0.6)
+"""The mixed preset with a 2 m rough patch on the landing between its flights (the ``rough`` preset's bumps)."""
+
+
+def random_mixed_rough(rng: np.random.Generator, split: str = "all") -> RoughCourse:
+    """A random mixed course (:func:`random_mixed`, the same draws) with a rough patch after one of its flats
+    (:func:`~flipper_rl.sim.terrain.rough.with_rough_patch`), both from ``split``."""
+    return with_rough_patch(random_mixed(rng, split), rng, split)
 
 
 def _randoms(prefix: str, kind: str, what: str) -> dict[str, TerrainEntry]:
@@ -211,7 +224,11 @@ TERRAINS: dict[str, TerrainEntry] = {
     **_randoms("multi-", "multi", "terrain of a random kind per episode"),
     **_randoms("flights-", "flights", "flights up or down (even odds, the ascent's ranges)"),
     **_randoms("carry-", "carry", "flights up, flights down or mixed courses (a third each)"),
-    **ANGLED_TERRAINS, **ONE_SIDE_TERRAINS, **SIDE_SLOPE_TERRAINS, **BEYOND_TERRAINS,
+    **ANGLED_TERRAINS, **ONE_SIDE_TERRAINS, **SIDE_SLOPE_TERRAINS, **BEYOND_TERRAINS, **ROUGH_TERRAINS,
+    "mixed-rough": TerrainEntry("mixed-rough", "the mixed preset with a 2 m rough patch between its flights",
+                                spec=MIXED_ROUGH_PRESET),
+    **random_entries("mixed-rough-", "mixed-rough", "mixed courses with a 2 m rough patch after one flat",
+                     random_mixed_rough),
 }
 """Every terrain name the env's ``terrain`` argument and ``--terrain`` accept."""
 ASCENT_TERRAINS = {name: e.split for name, e in TERRAINS.items() if e.draw is _stair_flight}
