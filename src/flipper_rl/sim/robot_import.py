@@ -23,7 +23,6 @@ from pathlib import Path
 
 import numpy as np
 
-from flipper_rl.sim.robot_description import RobotDescription, from_dict, load_robot
 from flipper_rl.sim.robot_import_frame import ImportFrame, g
 from flipper_rl.sim.robot_import_map import read_map
 from flipper_rl.sim.robot_import_parts import (
@@ -34,6 +33,8 @@ from flipper_rl.sim.robot_import_parts import (
     servos_table,
     tracks_table,
 )
+from flipper_rl.sim.robot_schema import RobotDescription, from_dict
+from flipper_rl.sim.robot_settle import check_integrable
 from flipper_rl.sim.robot_text import to_toml
 from flipper_rl.sim.robot_urdf import read_urdf
 
@@ -71,7 +72,8 @@ def import_robot(urdf_path: Path, map_path: Path) -> ImportedRobot:
         raise ValueError(text if text.startswith(tree.origin) else f"{robot_map.origin}: {text}") from None
     origin = f"{robot_map.origin} with {tree.origin}"
     try:
-        description = load_robot(from_dict(data, origin=origin))  # the load-time settle, as for a robot file
+        description = from_dict(data, origin=origin)
+        check_integrable(description)  # the load-time settle, as load_robot gives a robot file
     except ValueError as exc:
         text = str(exc)
         raise ValueError(text if text.startswith(origin) else f"{origin}: {text}") from None
