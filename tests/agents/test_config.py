@@ -76,7 +76,7 @@ def test_presets():
                             "climb-comfort", "finetune", "finetune-qf", "finetune-comfort", "finetune-comfort-speed",
                             "recurrent", "teacher-student", "teacher-student-multi",
                             "teacher-student-multi-kinds", "carry-teacher", "carry-teacher-all", "carry-student",
-                            "carry-finetune"}
+                            "carry-student-recurrent", "carry-finetune"}
     assert make_config() == fast  # no preset and no algo: fast
     assert make_config(algo="ddpg").agent.actor_lr == 1e-4
 

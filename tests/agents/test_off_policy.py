@@ -33,8 +33,8 @@ BOX_KEY = "obs"
 NET = NetConfig(hidden=(32, 32), vector_dim=16)
 
 
-# not replay-based: DAgger, and distil (a composite of SAC and DAgger)
-@pytest.mark.parametrize("algo", sorted(set(ALGORITHMS) - {"dagger", "distil"}))
+# not replay-based: DAgger (rdagger: its recurrent student), and distil (a composite of SAC and DAgger)
+@pytest.mark.parametrize("algo", sorted(set(ALGORITHMS) - {"dagger", "rdagger", "distil"}))
 def test_every_replay_based_algorithm_is_one_base_with_one_shared_config(algo):
     config_cls, agent_cls = algorithm(algo)
     assert issubclass(agent_cls, OffPolicyAgent) and issubclass(config_cls, OffPolicyConfig)
