@@ -44,6 +44,7 @@ from flipper_rl.agents.augment import random_shift
 from flipper_rl.agents.common import make_adam
 from flipper_rl.agents.obs import obs_to_tensors
 from flipper_rl.agents.policies.recurrent import (
+    MEMORY_KEY,
     RecurrentActor,
     RecurrentPolicy,
     State,
@@ -121,6 +122,7 @@ class RDAgger(DAgger):
         c = self.cfg
         updates = max(1, math.ceil(len(self.dataset) / (c.batch_size * c.train_len)))
         generator = torch.Generator().manual_seed(int(self.rng.integers(2**63))) if c.augment_shift_px else None
+        stacks = {k.name for k in self.spec.stack_keys}
         losses = []
         self.actor.train()
         for _ in range(updates):
@@ -128,9 +130,9 @@ class RDAgger(DAgger):
             obs = batch.obs
             if generator is not None:  # one offset per window and camera: (B, S, 1, H, W) as (B, S, H, W)
                 obs = {k: random_shift(v.squeeze(2), c.augment_shift_px, generator).unsqueeze(2)
-                       if k in {s.name for s in self.spec.stack_keys} else v for k, v in obs.items()}
+                       if k in stacks else v for k, v in obs.items()}
             h = window_memories(self.actor, obs, batch.reset, c.burn_in)[:, :-1]  # the train rows
-            predicted = self.actor.head({"memory": h.flatten(0, 1)})
+            predicted = self.actor.head({MEMORY_KEY: h.flatten(0, 1)})
             mask = batch.mask.flatten(0, 1)
             error = nn.functional.mse_loss(predicted, batch.actions.flatten(0, 1), reduction="none")
             loss = (error * mask).sum() / (mask.sum().clamp(min=1.0) * error.shape[1])

@@ -114,7 +114,6 @@ class RSAC(SAC):
                              f"does not give (keys: {[k.name for k in spec.keys]}): make the env with "
                              "privileged=True (env_kwargs)")
         steps = step_spec(spec)
-        self.actor_spec = steps.without(PRIVILEGED_KEY)
         self.gauss = SquashedGaussianActor(memory_spec(c.lstm_hidden), self.action_dim, c.network).to(self.device)
         self.actor = RecurrentActor(steps, self.action_dim, c.network, c.lstm_hidden,
                                     self.gauss.mean_actor).to(self.device)
@@ -127,6 +126,7 @@ class RSAC(SAC):
         self.state: State | None = None  # LSTM state of the episode in progress (None: zero)
 
     log_std = property(lambda self: self.gauss.log_std)  # saved under this name
+    actor_spec = property(lambda self: self.actor.spec)  # what the actor reads: one step, no privileged state
 
     def make_replay(self) -> SequenceReplay:
         c = self.cfg
