@@ -45,10 +45,12 @@ def seeds_of(text: str) -> list[int]:
     return out
 
 
-def trace(seed: int, still_m: float) -> list[dict]:
-    """Every descent of one course: the steps near its edge and the summary figures."""
+def trace(seed: int, still_m: float, robot: str | None = None) -> list[dict]:
+    """Every descent of one course: the steps near its edge and the summary figures; ``robot`` replaces the
+    cell's (a robot whose cameras differ: the teacher reads the privileged state, not the cameras)."""
     cell = {c.name: c for c in MATRICES["carry-steered"]}[CELL]
-    env = gym.make(cell.env_id, terrain=cell.terrain, **{**cell.env_kwargs, "privileged": True, "proprioception": True})
+    kwargs = {**cell.env_kwargs, "privileged": True, "proprioception": True} | ({"robot": robot} if robot else {})
+    env = gym.make(cell.env_id, terrain=cell.terrain, **kwargs)
     teacher = load_controller(TEACHER)
     teacher.reset(seed)
     u = env.unwrapped
@@ -98,17 +100,18 @@ def main() -> None:
     parser.add_argument("--seeds", default="100004,100060,100102,100158,100185")
     parser.add_argument("--extra", default="100000:10", help="more seeds, first:count")
     parser.add_argument("--still-m", type=float, default=0.05, help="a row mean's change below this is none (m)")
+    parser.add_argument("--robot", default=None, help="another robot than the cell's (its cameras)")
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
     seeds = sorted(set(seeds_of(args.seeds) + seeds_of(args.extra)))
-    descents = [d for s in tqdm(seeds, desc="edge view", unit="course") for d in trace(s, args.still_m)]
+    descents = [d for s in tqdm(seeds, desc="edge view", unit="course") for d in trace(s, args.still_m, args.robot)]
     reached = [d for d in descents if d["reached_edge"]]
 
     def mean_of(key: str) -> float | None:
         values = [d["rows_changed_per_step"][key] for d in reached if d["rows_changed_per_step"][key] is not None]
         return round(float(np.mean(values)), 2) if values else None
 
-    summary = {"cell": CELL, "teacher": TEACHER, "seeds": seeds, "still_m": args.still_m,
+    summary = {"cell": CELL, "robot": args.robot, "teacher": TEACHER, "seeds": seeds, "still_m": args.still_m,
                "descents_reached": len(reached), "image_rows": 34,
                "rows_changed_per_step": {k: mean_of(k) for k in ("1.2-0.6 m before", "0.3-0 m before")},
                "descents": descents}
