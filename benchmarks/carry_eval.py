@@ -21,7 +21,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 import flipper_rl
-from flipper_rl.agents.policies.load import load_controller
+from flipper_rl.agents.policies.load import load_controller, own_robot_kwargs
 from flipper_rl.control.evaluation import evaluate
 from flipper_rl.control.reference import REFERENCE_CONTROLLERS, make_controller
 from flipper_rl.experiments.robustness_report import wilson_interval
@@ -34,7 +34,8 @@ def run(name: str, args: argparse.Namespace) -> dict:
     else:
         controller = load_controller(name)
         reads = {k.name for k in controller.policy.spec.keys}
-        extra = {**controller.env_kwargs, **({"privileged": True} if "privileged" in reads else {})}
+        extra = {**controller.env_kwargs, **own_robot_kwargs(controller.policy),
+                 **({"privileged": True} if "privileged" in reads else {})}
     env_kwargs = {**extra, "terrain": args.terrain, "passenger_kg": args.passenger_kg,
                   "passenger_com_above_seat_m": args.passenger_com_m}
     summary, episodes = evaluate(lambda seed: controller, args.episodes, args.seed, env_kwargs, progress=True,

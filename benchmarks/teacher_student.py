@@ -30,7 +30,7 @@ import numpy as np
 from flipper_rl.agents.algorithms.distil import Distil
 from flipper_rl.agents.obs import ObsSpec
 from flipper_rl.agents.policies.actor import PolicyController
-from flipper_rl.agents.policies.load import load_controller
+from flipper_rl.agents.policies.load import load_controller, own_robot_kwargs
 from flipper_rl.control.evaluation import evaluate
 from flipper_rl.sim.terrain.catalogue import env_id_for
 from flipper_rl.storage import EVALS, LAST, SUMMARY, load_checkpoint
@@ -65,8 +65,9 @@ def hand_over(run: Path) -> dict | None:
 
 
 def _on(controller, terrain: str, episodes: int) -> dict:
-    summary, _ = evaluate(lambda s, c=controller: c, episodes, 0, {**controller.env_kwargs, "terrain": terrain},
-                          progress=False, env_id=env_id_for(terrain))
+    env_kwargs = {**controller.env_kwargs, **own_robot_kwargs(controller.policy), "terrain": terrain}
+    summary, _ = evaluate(lambda s, c=controller: c, episodes, 0, env_kwargs, progress=False,
+                          env_id=env_id_for(terrain))
     return {"success_rate": summary["success_rate"], "flip_rate": summary["flip_rate"],
             "mean_sq_gyro": round(summary["mean_sq_gyro"], 5)}
 

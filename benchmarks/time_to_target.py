@@ -13,7 +13,7 @@ import argparse
 import json
 from pathlib import Path
 
-from flipper_rl.agents.policies.load import load_controller
+from flipper_rl.agents.policies.load import load_controller, own_robot_kwargs
 from flipper_rl.control.evaluation import evaluate
 from flipper_rl.storage import EVALS, load_checkpoint
 
@@ -31,8 +31,8 @@ def main() -> None:
     for path in snapshots:
         meta = load_checkpoint(path, require=("step", "wall_s"))
         controller = load_controller(str(path))
-        summary, _ = evaluate(lambda s, c=controller: c, args.episodes, 0,
-                              {"terrain": args.terrain, **controller.env_kwargs}, progress=False)
+        env_kwargs = {"terrain": args.terrain, **controller.env_kwargs, **own_robot_kwargs(controller.policy)}
+        summary, _ = evaluate(lambda s, c=controller: c, args.episodes, 0, env_kwargs, progress=False)
         row = {"snapshot": path.stem, "env_steps": meta["step"], "wall_s": round(meta["wall_s"], 1),
                "success_rate": summary["success_rate"], "flip_rate": summary["flip_rate"],
                "mean_sq_gyro": round(summary["mean_sq_gyro"], 5)}

@@ -6,7 +6,7 @@ import json
 import pytest
 from typer.testing import CliRunner
 
-from flipper_rl.agents.policies.load import controller_factory
+from flipper_rl.agents.policies.load import controller_factory, load_controller, own_robot_kwargs
 from flipper_rl.cli.app import app
 from flipper_rl.sim.robot_description import robot_presets
 
@@ -61,6 +61,13 @@ def test_without_robot_a_learned_policy_runs_on_its_own_robot():
     assert "robot" not in needs  # trained before robots had names: the default robot
     with pytest.raises(ValueError, match="trained on robot 'tracked-chair'"):
         controller_factory("pretrained-passenger", robot="b-free")
+
+
+def test_a_loaded_policy_names_its_own_robot_for_whoever_builds_its_env():
+    # benchmarks build their env from load_controller(...).env_kwargs, which name the observation, not the
+    # robot: own_robot_kwargs is what puts a policy trained with --robot on its own cameras
+    assert own_robot_kwargs(load_controller("pretrained-passenger").policy) == {"robot": "tracked-chair"}
+    assert own_robot_kwargs(load_controller("pretrained").policy) == {}
 
 
 def test_train_refuses_a_bad_robot_before_anything_is_written(tmp_path):

@@ -17,8 +17,8 @@ from flipper_rl.sim.robot_text import differences
 from flipper_rl.storage import find_checkpoint, load_checkpoint, save_checkpoint
 
 __all__ = ["PRETRAINED", "check_env_for", "controller_factory", "export_policy", "load_controller",
-           "pretrained_dir", "pretrained_path", "shipped_policies", "training_env_kwargs", "trained_robot",
-           "trained_robot_map"]
+           "own_robot_kwargs", "pretrained_dir", "pretrained_path", "shipped_policies", "training_env_kwargs",
+           "trained_robot", "trained_robot_map"]
 
 OBSERVATION_KWARGS = ("proprioception", "actions")
 """Env arguments that change the observation or the action, so an evaluation must match the training run."""
@@ -68,6 +68,18 @@ def trained_robot_map(policy) -> str | None:
     None for any other robot."""
     robot_map = training_env_kwargs(policy).get("robot_map")
     return None if robot_map is None else str(robot_map)
+
+
+def own_robot_kwargs(policy) -> dict[str, str]:
+    """The env kwargs that put a learned policy on the robot it was trained on: ``{"robot": ...}`` (and its
+    ``robot_map`` for a URDF robot) where its run named a robot or trained on another than ``b-free``; empty
+    where the env's own default is that robot. Whoever builds an env for a loaded policy adds these, so that
+    a policy trained with ``--robot`` is not run on another robot's cameras or masses."""
+    trained = trained_robot(policy)
+    if "robot" not in policy.env_kwargs and trained == DEFAULT_ROBOT:
+        return {}
+    robot_map = trained_robot_map(policy)
+    return {"robot": trained, **({} if robot_map is None else {"robot_map": robot_map})}
 
 
 def check_robot_for(policy, spec: str, robot, allow_mismatch: bool = False, robot_map=None) -> None:
@@ -126,12 +138,9 @@ def controller_factory(spec: str, env_id: str = ENV_ID, robot=None, allow_robot_
     torch.set_num_threads(1)
     controller = load_controller(spec)
     needs = dict(controller.env_kwargs)
-    trained = trained_robot(controller.policy)
-    if robot is None and ("robot" in controller.policy.env_kwargs or trained != DEFAULT_ROBOT):
-        needs["robot"] = robot = trained  # no robot asked for: its own
-        robot_map = trained_robot_map(controller.policy)
-        if robot_map is not None:  # a URDF robot: its map file goes with it
-            needs["robot_map"] = robot_map
+    if robot is None and (own := own_robot_kwargs(controller.policy)):
+        needs.update(own)  # no robot asked for: its own (a URDF robot's map file goes with it)
+        robot, robot_map = own["robot"], own.get("robot_map")
     check_robot_for(controller.policy, spec, robot, allow_robot_mismatch, robot_map)
     robot_kwargs = {} if robot is None else {"robot": robot, **({} if robot_map is None else {"robot_map": robot_map})}
     check_env_for(controller.policy, env_id, {**needs, **robot_kwargs})
