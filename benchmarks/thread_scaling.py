@@ -9,7 +9,10 @@ interleaved repeats (best of each):
 - ``env.step``: the whole env step, free-running (each thread steps its own env, never waiting for
   the other);
 - ``ThreadedVectorEnv``: the two envs in lockstep, as a training run steps them (both start a step
-  together; the slower one's end is the step's end; observations batched in this thread).
+  together; the slower one's end is the step's end; observations batched in this thread);
+- ``RunAheadVectorEnv``: the two envs in run-ahead threads (``vector_env="runahead"``), every action
+  queued at once, the results taken in the fixed order env 0, env 1, ..., each env at most ``lag``
+  (default 4) steps ahead of that order.
 
 Actions are zero (the robot drives straight at the first riser and climbs with flat flippers):
 the same work in both envs, so the figures measure the threads, not the terrain.
@@ -28,6 +31,7 @@ import mujoco
 import numpy as np
 
 from flipper_rl import ENV_ID
+from flipper_rl.envs.runahead import RunAheadVectorEnv
 from flipper_rl.envs.threaded import ThreadedVectorEnv
 
 
@@ -63,9 +67,10 @@ def main() -> None:
         for i, e in enumerate(envs):
             e.reset(seed=i)
 
-    rates: dict[str, dict[str, list[float]]] = {w: {"one": [], "two": []} for w in ("mj_step", "env.step",
-                                                                                     "ThreadedVectorEnv")}
+    rates: dict[str, dict[str, list[float]]] = {w: {"one": [], "two": []} for w in (
+        "mj_step", "env.step", "ThreadedVectorEnv", "RunAheadVectorEnv")}
     vec = ThreadedVectorEnv([lambda: gym.make(ENV_ID)] * 2)
+    ahead = RunAheadVectorEnv([lambda: gym.make(ENV_ID)] * 2)
     try:
         for _ in range(args.repeats + 1):  # the first round warms up and is dropped
             for name, work, targets in (("mj_step", physics, raw), ("env.step", stepping, envs)):
@@ -84,8 +89,22 @@ def main() -> None:
             for _ in range(n):
                 vec.step(np.zeros((2, 2), np.float32))
             rates["ThreadedVectorEnv"]["two"].append(2 * n / (time.perf_counter() - t0))
+            reset()
+            t0 = time.perf_counter()
+            stepping(envs[0])
+            rates["RunAheadVectorEnv"]["one"].append(n / (time.perf_counter() - t0))
+            ahead.reset(seed=[0, 1])
+            t0 = time.perf_counter()
+            for i in range(2):
+                for _ in range(n):
+                    ahead.send(i, zero)
+            for _ in range(n):
+                ahead.recv(0)
+                ahead.recv(1)
+            rates["RunAheadVectorEnv"]["two"].append(2 * n / (time.perf_counter() - t0))
     finally:
         vec.close()
+        ahead.close()
         for e in envs:
             e.close()
     rows = []

@@ -95,3 +95,18 @@ def test_a_policy_of_the_passenger_chair_runs_there_unless_env_names_another(exp
                                  "--env", "flipper_rl/FlipperTerrain-v0", "--json"])
     assert result.exit_code == 0, result.output
     assert _last_json(result.output)["env"] == "flipper_rl/FlipperTerrain-v0"
+
+
+def test_bench_env_times_the_runahead_envs_beside_the_lockstep_ones():
+    from flipper_rl.bench.env import bench_vector_env
+
+    result = bench_vector_env(num_envs=2, steps=20, repeats=1, kinds=("threads", "runahead"), lag=2)
+    assert result["lag"] == 2 and set(result) >= {"threads", "runahead", "single_env_steps_per_s"}
+    assert result["runahead"]["steps_per_s"] > 0 and result["best"] in ("threads", "runahead")
+    with pytest.raises(ValueError, match=r"lag=0.*allowed"):
+        bench_vector_env(num_envs=2, steps=20, repeats=1, kinds=("runahead",), lag=0)
+
+
+def test_bench_env_lag_needs_envs():
+    result = runner.invoke(app, ["bench", "env", "--lag", "2"])
+    assert result.exit_code == 2 and "--lag applies to --envs N with N > 1" in result.output

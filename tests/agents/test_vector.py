@@ -1,4 +1,5 @@
-"""Vectorised collection: several envs in subprocesses or threads feed one agent through the same skeleton."""
+"""Vectorised collection: several envs in subprocesses or threads feed one agent through the same skeleton
+(the run-ahead collector's own tests: tests/agents/test_runahead.py)."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import numpy as np
 import pytest
 
 import flipper_rl
+from flipper_rl.envs.runahead import RunAheadVectorEnv
 from flipper_rl.envs.threaded import ThreadedVectorEnv
 from flipper_rl.storage import load_checkpoint
 from flipper_rl.training.collect import STEP_INFO_KEYS, VECTOR_ENVS, vector_envs
@@ -89,29 +91,30 @@ def test_a_vector_run_still_logs_every_episode_outcome(tmp_path, synth_config):
 
 def test_a_threaded_run_is_the_subprocess_run_bit_for_bit(tmp_path, synth_config):
     """Same seeds, same envs, same order of calls: where the envs step changes nothing the agent sees."""
-    runs = {}
-    for kind in VECTOR_ENVS:
+    runs, lockstep = {}, ("subprocess", "threads")
+    for kind in lockstep:
         cfg = synth_config(num_envs=2, total_steps=90, vector_env=kind,
                            env_kwargs={"episode_len": 20, "terminate_prob": 0.05})
         train(cfg, tmp_path / kind, progress=False)
         runs[kind] = load_checkpoint(tmp_path / kind / "last.pt", require=("agent",))
-    a, b = (runs[k]["agent"] for k in VECTOR_ENVS)
+    a, b = (runs[k]["agent"] for k in lockstep)
     for net in ("actor", "critic"):
         assert all(np.array_equal(a[net][k], b[net][k]) for k in a[net]), net
     assert a["replay"]["count"] == b["replay"]["count"] == 90
     logs = [{key: (list(steps), list(values)) for key, (steps, values) in read_metrics(tmp_path / k).items()
-             if not key.startswith("perf/")} for k in VECTOR_ENVS]
+             if not key.startswith("perf/")} for k in lockstep]
     assert logs[0] == logs[1] and "train/episode_return" in logs[0]
 
 
-def test_each_threaded_stairs_env_steps_as_the_single_env_does():
+@pytest.mark.parametrize("vector_cls", [ThreadedVectorEnv, RunAheadVectorEnv])
+def test_each_threaded_stairs_env_steps_as_the_single_env_does(vector_cls):
     """Real physics in two threads at once: each env's observations equal its own single env's, bit for bit,
     across a same-step autoreset."""
     def make():
         return gym.make(flipper_rl.ENV_ID, max_episode_steps=6)
 
     actions = np.random.default_rng(0).uniform(-1, 1, (14, 2, 2)).astype(np.float32)
-    vec = ThreadedVectorEnv([make, make])
+    vec = vector_cls([make, make])
     singles = [make(), make()]
     try:
         obs, _ = vec.reset(seed=[3, 4])

@@ -21,8 +21,9 @@ import numpy as np
 
 from flipper_rl import ENV_ID, MAX_EPISODE_STEPS
 from flipper_rl.control.reference import ScriptedController
+from flipper_rl.envs.runahead import DEFAULT_LAG
 from flipper_rl.training.collect import STEP_INFO_KEYS, VECTOR_ENVS, vector_envs
-from flipper_rl.validation import check_choice
+from flipper_rl.validation import check_choice, check_number
 
 
 def _pin_one_core() -> bool:
@@ -139,28 +140,33 @@ def bench_env(steps: int = 600, repeats: int = 5, seed: int = 0, physics_dt_s: f
 
 def bench_vector_env(num_envs: int = 2, steps: int = 300, repeats: int = 3, seed: int = 0,
                      info_keys: tuple[str, ...] | None = STEP_INFO_KEYS, robot: str | None = None,
-                     kinds: tuple[str, ...] = VECTOR_ENVS, robot_map: str | None = None) -> dict:
-    """Env steps per second of ``num_envs`` envs, in subprocesses and in threads, against one env in
-    this process.
+                     kinds: tuple[str, ...] = VECTOR_ENVS, robot_map: str | None = None,
+                     lag: int = DEFAULT_LAG) -> dict:
+    """Env steps per second of ``num_envs`` envs, in subprocesses, in threads in lockstep and in
+    run-ahead threads, against one env in this process.
 
     All replay the scripted climb's actions (all sub-envs the same ones), in interleaved repeats
     (the order rotates each repeat), best of each. Nothing is pinned: the point is to use every
     core. The envs are built as a vectorised training run builds them
     (:func:`~flipper_rl.training.collect.vector_envs`; ``info_keys=None`` passes every info entry on),
-    so this is the collection speed such a run can reach (learning not included).
+    so this is the collection speed such a run can reach (learning not included). The lockstep kinds
+    take one vector step at a time; ``runahead`` gets each env's whole sequence queued at once and its
+    results are taken in the fixed order (env 0's step t, env 1's, ...), each env at most ``lag``
+    steps ahead of that order (a training run acts on each env's last result: one step).
 
     Returns:
-        ``single_env_steps_per_s``; per kind (``subprocess``, ``threads``) ``{"steps_per_s"`` (all
-        sub-envs together), ``"speedup"}``; ``speedup`` and ``best`` (the faster kind); ``num_envs``,
-        ``cores``.
+        ``single_env_steps_per_s``; per kind (``subprocess``, ``threads``, ``runahead``)
+        ``{"steps_per_s"`` (all sub-envs together), ``"speedup"}``; ``speedup`` and ``best`` (the
+        faster kind); ``num_envs``, ``lag``, ``cores``.
 
     Raises:
-        ValueError: ``num_envs`` not a whole number >= 1, or an unknown kind.
+        ValueError: ``num_envs`` not a whole number >= 1, an unknown kind, or ``lag`` below 1.
     """
     if not isinstance(num_envs, int) or isinstance(num_envs, bool) or num_envs < 1:
         raise ValueError(f"num_envs={num_envs!r} must be a whole number >= 1")
     for kind in kinds:
         check_choice("vector_env", kind, VECTOR_ENVS)
+    lag = check_number("lag", lag, ge=1, le=1_000_000, integer=True)
     kwargs = {k: v for k, v in (("robot", robot), ("robot_map", robot_map)) if v is not None}
     single = gym.make(ENV_ID, **kwargs)
     actions = _climb_actions(single.unwrapped, steps, seed)
@@ -183,10 +189,25 @@ def bench_vector_env(num_envs: int = 2, steps: int = 300, repeats: int = 3, seed
             vec.step(np.repeat(a[None], num_envs, axis=0))
         return steps * num_envs / (time.perf_counter() - t)
 
+    def run_ahead() -> float:
+        vec = vecs["runahead"]
+        vec.reset(seed=[seed + i for i in range(num_envs)])
+        t = time.perf_counter()
+        for i in range(num_envs):
+            for a in actions:
+                vec.send(i, a)  # queued: each thread steps on alone, held back only by the bound
+        for _ in actions:
+            for i in range(num_envs):
+                vec.recv(i)
+        return steps * num_envs / (time.perf_counter() - t)
+
     try:
         for kind in kinds:
-            vecs[kind] = vector_envs(lambda: gym.make(ENV_ID, **kwargs), num_envs, kind, info_keys=info_keys)
+            vecs[kind] = vector_envs(lambda: gym.make(ENV_ID, **kwargs), num_envs, kind, info_keys=info_keys,
+                                     lag=lag)
         runs = {"single": run_single, **{kind: (lambda k=kind: run_vector(k)) for kind in kinds}}
+        if "runahead" in runs:
+            runs["runahead"] = run_ahead
         for run in runs.values():
             run()  # warm-up: worker start, first models
         rates: dict[str, list[float]] = {name: [] for name in runs}
@@ -203,7 +224,7 @@ def bench_vector_env(num_envs: int = 2, steps: int = 300, repeats: int = 3, seed
     for kind in kinds:
         out[kind] = {"steps_per_s": round(max(rates[kind]), 1), "speedup": round(max(rates[kind]) / best_single, 3)}
     best = max(kinds, key=lambda k: out[k]["speedup"]) if kinds else None
-    out.update({"best": best, "speedup": out[best]["speedup"] if best else None, "num_envs": num_envs,
+    out.update({"best": best, "speedup": out[best]["speedup"] if best else None, "num_envs": num_envs, "lag": lag,
                 "info_keys": None if info_keys is None else list(info_keys),
                 "cores": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()})
     return out

@@ -22,8 +22,12 @@ def register(bench_app: typer.Typer) -> None:
         steps: Annotated[int, typer.Option(min=50, help="Control steps per timed block.")] = 600,
         repeats: Annotated[int, typer.Option(min=1, help="Interleaved env/physics blocks.")] = 5,
         physics_dt_s: Annotated[float | None, typer.Option(help="Physics timestep (default: the env's).")] = None,
-        envs: Annotated[int, typer.Option(min=1, max=64, help="With N > 1: N envs in subprocesses and in threads "
-                                                              "against one env (collection speed-up, all cores).")] = 1,
+        envs: Annotated[int, typer.Option(min=1, max=64, help="With N > 1: N envs in subprocesses, in lockstep "
+                                                              "threads and in run-ahead threads against one env "
+                                                              "(collection speed-up, all cores).")] = 1,
+        lag: Annotated[int | None, typer.Option(min=1, max=10_000, help="With --envs: steps a run-ahead env may "
+                                                                        "be ahead of the merged order (default 4).")]
+        = None,
         all_info: Annotated[bool, typer.Option("--all-info", help="With --envs: the workers send every info entry "
                                                                   "back, not only what training reads.")] = False,
         as_json: Annotated[bool, typer.Option("--json", help="Print a JSON line last.")] = False,
@@ -36,17 +40,19 @@ def register(bench_app: typer.Typer) -> None:
 
         robot_kwargs(robot, None, None, None, robot_map)  # a bad --robot or --map is one clear line
 
-        if envs == 1 and all_info:
-            fail("--all-info applies to --envs N with N > 1")
+        if envs == 1 and (all_info or lag is not None):
+            fail(f"{'--all-info' if all_info else '--lag'} applies to --envs N with N > 1")
         if envs > 1:
             if physics_dt_s is not None:
                 fail("--physics-dt-s applies to the one-env benchmark, not to --envs")
             kwargs = {"info_keys": None} if all_info else {}
+            if lag is not None:
+                kwargs["lag"] = lag
             result = bench_vector_env(num_envs=envs, steps=min(steps, 300), repeats=min(repeats, 3), robot=robot,
                                       robot_map=robot_map, **kwargs)
             typer.echo(f"one env {result['single_env_steps_per_s']:.0f} steps/s; {envs} envs: " + ", ".join(
                 f"{kind} {result[kind]['steps_per_s']:.0f} steps/s (speed-up {result[kind]['speedup']:.2f})"
-                for kind in VECTOR_ENVS) + f" on {result['cores']} cores")
+                for kind in VECTOR_ENVS) + f" (run-ahead lag {result['lag']}) on {result['cores']} cores")
             if as_json:
                 typer.echo(json.dumps(result))
             return

@@ -25,13 +25,29 @@ from gymnasium.vector import AutoresetMode, SyncVectorEnv
 from gymnasium.vector.utils import concatenate, iterate
 
 
-def _step_one(env, action) -> tuple[Any, float, bool, bool, dict, Any, dict | None]:
+def step_one(env, action) -> tuple[Any, float, bool, bool, dict, Any, dict | None]:
     """One env's step and, when its episode ends, its reset (same-step autoreset), in a worker thread."""
     obs, reward, terminated, truncated, info = env.step(action)
     if not (terminated or truncated):
         return obs, reward, terminated, truncated, info, None, None
     next_obs, reset_info = env.reset()
     return next_obs, reward, terminated, truncated, reset_info, obs, info
+
+
+def batch_results(vec: SyncVectorEnv, results) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, dict]:
+    """``vec.step``'s return from one :func:`step_one` result per env, in env order, as
+    ``SyncVectorEnv`` batches them (infos merged, ``final_obs`` / ``final_info`` where an episode ended)."""
+    infos: dict[str, Any] = {}
+    for i, (obs, reward, terminated, truncated, info, final_obs, final_info) in enumerate(results):
+        vec._env_obs[i], vec._rewards[i] = obs, reward
+        vec._terminations[i], vec._truncations[i] = terminated, truncated
+        if final_obs is not None:
+            infos = vec._add_info(infos, {"final_obs": final_obs, "final_info": final_info}, i)
+        infos = vec._add_info(infos, info, i)
+    vec._observations = concatenate(vec.single_observation_space, vec._env_obs, vec._observations)
+    vec._autoreset_envs = np.logical_or(vec._terminations, vec._truncations)
+    return (deepcopy(vec._observations) if vec.copy else vec._observations, np.copy(vec._rewards),
+            np.copy(vec._terminations), np.copy(vec._truncations), infos)
 
 
 class ThreadedVectorEnv(SyncVectorEnv):
@@ -51,7 +67,7 @@ class ThreadedVectorEnv(SyncVectorEnv):
         """Start every env's step on ``actions`` (one row per env); collect with :meth:`step_wait`."""
         if self._pending is not None:
             raise RuntimeError("step_async() twice without step_wait()")
-        self._pending = [self._pool.submit(_step_one, env, action)
+        self._pending = [self._pool.submit(step_one, env, action)
                          for env, action in zip(self.envs, iterate(self.action_space, actions), strict=True)]
 
     def step_wait(self):
@@ -59,17 +75,7 @@ class ThreadedVectorEnv(SyncVectorEnv):
         if self._pending is None:
             raise RuntimeError("step_wait() without step_async()")
         results, self._pending = [f.result() for f in self._pending], None
-        infos: dict[str, Any] = {}
-        for i, (obs, reward, terminated, truncated, info, final_obs, final_info) in enumerate(results):
-            self._env_obs[i], self._rewards[i] = obs, reward
-            self._terminations[i], self._truncations[i] = terminated, truncated
-            if final_obs is not None:
-                infos = self._add_info(infos, {"final_obs": final_obs, "final_info": final_info}, i)
-            infos = self._add_info(infos, info, i)
-        self._observations = concatenate(self.single_observation_space, self._env_obs, self._observations)
-        self._autoreset_envs = np.logical_or(self._terminations, self._truncations)
-        return (deepcopy(self._observations) if self.copy else self._observations, np.copy(self._rewards),
-                np.copy(self._terminations), np.copy(self._truncations), infos)
+        return batch_results(self, results)
 
     def step(self, actions):
         """Step every env at once (:meth:`step_async` then :meth:`step_wait`)."""

@@ -1,5 +1,8 @@
 """How the run skeleton gathers experience: one env in this process, or several in subprocesses or threads.
 
+(The run-ahead collector, where each env steps on as soon as its action is chosen, is
+:mod:`flipper_rl.training.runahead`.)
+
 Both collectors do, per call of :meth:`step`: ask the agent for actions, step the env(s),
 let the agent ``observe`` each transition, and call ``learn(n)`` for the agent's updates
 (``n`` = transitions to learn after). They return the transitions (with the env index) so
@@ -33,6 +36,7 @@ import numpy as np
 
 from flipper_rl.agents.protocol import Transition
 from flipper_rl.control.evaluation import FLIP_KEYS, SUCCESS_KEYS
+from flipper_rl.envs.runahead import DEFAULT_LAG, RunAheadVectorEnv
 from flipper_rl.envs.threaded import ThreadedVectorEnv
 from flipper_rl.validation import check_choice
 
@@ -65,13 +69,15 @@ class InfoSubset(gym.Wrapper):
         return obs, reward, terminated, truncated, self._subset(info)
 
 
-VECTOR_ENVS = ("subprocess", "threads")
-"""How several envs step: in subprocesses (Gymnasium's AsyncVectorEnv) or in threads of this process
-(:class:`~flipper_rl.envs.threaded.ThreadedVectorEnv`)."""
+VECTOR_ENVS = ("subprocess", "threads", "runahead")
+"""How several envs step: in subprocesses (Gymnasium's AsyncVectorEnv) or in threads of this process,
+in lockstep (:class:`~flipper_rl.envs.threaded.ThreadedVectorEnv`) or each as soon as its action is
+there (:class:`~flipper_rl.envs.runahead.RunAheadVectorEnv`, collected by
+:class:`~flipper_rl.training.runahead.RunAheadEnvs`)."""
 
 
 def vector_envs(make: Callable[[], gym.Env], num_envs: int, kind: str = "subprocess",
-                info_keys: tuple[str, ...] | None = STEP_INFO_KEYS) -> gym.vector.VectorEnv:
+                info_keys: tuple[str, ...] | None = STEP_INFO_KEYS, lag: int = DEFAULT_LAG) -> gym.vector.VectorEnv:
     """``num_envs`` envs from ``make``, same-step autoreset, with ``step_async`` / ``step_wait``, as
     training collects.
 
@@ -81,9 +87,10 @@ def vector_envs(make: Callable[[], gym.Env], num_envs: int, kind: str = "subproc
         kind: One of :data:`VECTOR_ENVS`.
         info_keys: Info entries each env passes on (None: all of them; in subprocesses the rest never
             crosses the pipe).
+        lag: With ``runahead``: steps an env may run ahead of the consumer.
 
     Raises:
-        ValueError: Another ``kind``.
+        ValueError: Another ``kind``; a ``lag`` below 1.
     """
     check_choice("vector_env", kind, VECTOR_ENVS)
 
@@ -93,6 +100,8 @@ def vector_envs(make: Callable[[], gym.Env], num_envs: int, kind: str = "subproc
 
     if kind == "threads":
         return ThreadedVectorEnv([make_one for _ in range(num_envs)])
+    if kind == "runahead":
+        return RunAheadVectorEnv([make_one for _ in range(num_envs)], lag=lag)
     return gym.vector.AsyncVectorEnv([make_one for _ in range(num_envs)],
                                      autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
 

@@ -102,9 +102,11 @@ class LoopConfig:
     """Envs collecting experience: 1 in this process (exact resume), more in subprocesses that
     step while the agent learns (both cores busy; agents that read the env's state need 1). They
     step together, so a run may end up to ``num_envs - 1`` steps past ``total_steps``."""
-    vector_env: Literal["subprocess", "threads"] = "subprocess"
-    """How ``num_envs`` > 1 envs step: ``subprocess`` (Gymnasium's AsyncVectorEnv, one process each) or
-    ``threads`` (all in this process, one thread each: :mod:`flipper_rl.envs.threaded`)."""
+    vector_env: Literal["subprocess", "threads", "runahead"] = "subprocess"
+    """How ``num_envs`` > 1 envs step: ``subprocess`` (Gymnasium's AsyncVectorEnv, one process each),
+    ``threads`` (all in this process, one thread each, in lockstep: :mod:`flipper_rl.envs.threaded`) or
+    ``runahead`` (one thread each, each stepping as soon as its action is chosen, transitions taken in a
+    fixed order: reproducible, but not the lockstep run; :mod:`flipper_rl.training.runahead`)."""
     torch_threads: int = field(default=0, metadata=bounds(ge=0, le=256))
     """Torch intra-op threads; 0 = auto = 1. Set 2 only on an otherwise idle 2-core machine:
     it speeds conv updates ~1.6x there, but slows them ~30x when another process holds a core."""

@@ -37,6 +37,7 @@ from flipper_rl.training.collect import SingleEnv, VectorEnvs
 from flipper_rl.training.config import RunConfig
 from flipper_rl.training.envs import make_env
 from flipper_rl.training.logger import RunLogger
+from flipper_rl.training.runahead import RunAheadEnvs
 from flipper_rl.training.rundir import RunDirLock, claim_run_dir, open_run_dir
 from flipper_rl.training.state import RunState, last_checkpoint, restore
 
@@ -148,8 +149,7 @@ class Run:
         self.state = RunState(next_eval=cfg.loop.eval_every, next_checkpoint=cfg.loop.checkpoint_every)
         if ckpt is not None:
             self.state = restore(ckpt, self.agent, self.rng)
-        self.resumed = ckpt is not None
-        self._curriculum_ckpt = ckpt.get("curriculum") if ckpt is not None else None
+        self.resumed, self._curriculum_ckpt = ckpt is not None, (ckpt or {}).get("curriculum")
         self.session_t0, self.wall_at_start = time.monotonic(), self.state.wall_s
         self.last_save_t = time.monotonic()
         self.window = _Window()
@@ -187,12 +187,12 @@ class Run:
                 self.collector = SingleEnv(self.env, self.rng, self.to_env)
             else:
                 self.env.close()  # the workers make their own
-                self.collector = VectorEnvs(lambda: make_env(cfg.env), cfg.loop.num_envs, self.rng, self.to_env,
-                                            self.agent, cfg.loop.vector_env)
+                vector = RunAheadEnvs if cfg.loop.vector_env == "runahead" else VectorEnvs
+                self.collector = vector(lambda: make_env(cfg.env), cfg.loop.num_envs, self.rng, self.to_env, self.agent,
+                                        cfg.loop.vector_env)
             if self._curriculum_ckpt is not None and cfg.env.curriculum:
                 self.collector.curriculum_states(self._curriculum_ckpt)
-            returns = np.zeros(self.collector.num_envs)
-            lengths = np.zeros(self.collector.num_envs, int)
+            returns, lengths = np.zeros(self.collector.num_envs), np.zeros(self.collector.num_envs, int)
             while not self.done():
                 for i, t in self.collector.step(self.agent, self.learn):
                     state.step += 1
