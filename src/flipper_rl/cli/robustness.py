@@ -12,7 +12,17 @@ from typing import Annotated
 
 import typer
 
-from flipper_rl.cli.common import fail
+from flipper_rl.cli.common import MapOpt, fail, robot_kwargs
+
+
+def on_robot(cells, robot: dict) -> tuple:
+    """``cells`` with their robot (and a URDF robot's map file) replaced by ``robot``'s env kwargs; the names
+    stay (the output folder tells the matrices apart), the labels say which robot."""
+    import dataclasses
+
+    return tuple(dataclasses.replace(c, env_kwargs={**{k: v for k, v in c.env_kwargs.items() if k != "robot_map"},
+                                                    **robot}, label=f"{c.label or c.name}, on {robot['robot']}")
+                 for c in cells)
 
 
 def register(app: typer.Typer) -> None:
@@ -41,6 +51,10 @@ def register(app: typer.Typer) -> None:
         allow_robot_mismatch: Annotated[bool, typer.Option(
             "--allow-robot-mismatch", help="Run learned policies on another robot than they were trained on.")
         ] = False,
+        robot: Annotated[str | None, typer.Option(
+            help="Put every cell on this robot instead of its own (a preset, .toml, or .urdf / .xacro with --map): "
+                 "the matrix's conditions on another machine, e.g. a variant whose cameras differ.")] = None,
+        robot_map: MapOpt = None,
     ) -> None:
         """Success and flip rates (Wilson 95 % intervals) of controllers across conditions."""
         from flipper_rl.experiments.robustness import resolve_matrix, run_matrix
@@ -52,6 +66,8 @@ def register(app: typer.Typer) -> None:
             name, cells = resolve_matrix(matrix)
         except ValueError as exc:
             fail(f"--matrix: {exc}")
+        if robot is not None or robot_map is not None:
+            cells = on_robot(cells, robot_kwargs(robot, None, None, None, robot_map))
         names = [c.strip() for c in controllers.split(",") if c.strip()]
         if not names:
             fail(f"--controllers {controllers!r} names no controller; give comma-separated names "
