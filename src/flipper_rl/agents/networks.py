@@ -30,6 +30,9 @@ features extractors), so TD3 / recurrent / discrete agents reuse it, and it
 works for plain Box observations (dense branch only, e.g. Pendulum-v1).
 Conv inputs and weights are channels_last: oneDNN's conv backward is 2-3x
 slower in NCHW on this CPU (measured in the project's simulation findings).
+The first dense layer on the conv features (the actor's first trunk layer, the
+critic's ``obs_in``) is a :class:`WideLinear`: inside a gradient update it may
+multiply with oneDNN instead of MKL (:mod:`flipper_rl.agents.gemm`).
 """
 
 from __future__ import annotations
@@ -39,6 +42,7 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
+from flipper_rl.agents.gemm import wide_linear
 from flipper_rl.agents.net_config import NetConfig
 from flipper_rl.agents.obs import PRIVILEGED_KEY, ObsSpec
 
@@ -117,11 +121,20 @@ def dense_branch(in_dim: int, out_dim: int, slope: float) -> nn.Sequential:
     return nn.Sequential(nn.Linear(in_dim, out_dim), nn.LeakyReLU(slope))
 
 
-def mlp(in_dim: int, hidden: Sequence[int], slope: float) -> nn.Sequential:
-    """Dense LeakyReLU trunk; its output width is ``hidden[-1]``."""
+class WideLinear(nn.Linear):
+    """An ``nn.Linear`` on the conv features (the widest layer of a network): inside a gradient update
+    it may multiply with oneDNN (:mod:`flipper_rl.agents.gemm`); the same parameters, initialisation
+    and state dict as ``nn.Linear``, and ``F.linear`` everywhere else."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return wide_linear(x, self.weight, self.bias)
+
+
+def mlp(in_dim: int, hidden: Sequence[int], slope: float, first: type[nn.Linear] = nn.Linear) -> nn.Sequential:
+    """Dense LeakyReLU trunk; its output width is ``hidden[-1]``; ``first`` is the first layer's class."""
     layers: list[nn.Module] = []
-    for width in hidden:
-        layers += [nn.Linear(in_dim, width), nn.LeakyReLU(slope)]
+    for i, width in enumerate(hidden):
+        layers += [(first if i == 0 else nn.Linear)(in_dim, width), nn.LeakyReLU(slope)]
         in_dim = width
     return nn.Sequential(*layers)
 
@@ -195,7 +208,7 @@ class Actor(nn.Module):
                  hidden: Sequence[int] = (256, 256, 128), leaky_slope: float = 0.01) -> None:
         super().__init__()
         self.encoder = encoder
-        self.trunk = mlp(encoder.features_dim, hidden, leaky_slope)
+        self.trunk = mlp(encoder.features_dim, hidden, leaky_slope, first=WideLinear)
         self.out = _small_init(nn.Linear(hidden[-1], action_dim))
 
     def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
@@ -227,7 +240,7 @@ class Critic(nn.Module):
         # First trunk layer on concat(obs features, action features), written as two
         # products: W [f; a] = W_f f + W_a a. The actor-loss backward then needs
         # only W_a's side (the obs features carry no gradient there).
-        self.obs_in = nn.Linear(encoder.features_dim, hidden[0])
+        self.obs_in = WideLinear(encoder.features_dim, hidden[0])
         self.action_in = nn.Linear(vector_dim, hidden[0], bias=False)
         _concat_init(self.obs_in, self.action_in)
         self.act = nn.LeakyReLU(leaky_slope)

@@ -33,6 +33,7 @@ import torch.nn.functional as F
 
 from flipper_rl.agents.batch import Batch
 from flipper_rl.agents.common import descend, frozen, make_adam, make_target, soft_update, td_target
+from flipper_rl.agents.gemm import update_kernels
 from flipper_rl.agents.networks import build_actor, build_critic
 from flipper_rl.agents.noise import make_noise
 from flipper_rl.agents.off_policy import OffPolicyAgent, OffPolicyConfig
@@ -106,6 +107,7 @@ class DDPG(OffPolicyAgent):
             action = self.actor(obs)
         return action.float().cpu().numpy()[0]
 
+    @update_kernels
     def gradient_step(self, batch: Batch) -> dict[str, torch.Tensor]:
         """One DDPG gradient step on ``batch``; returns detached scalar diagnostics."""
         # 1. critic towards the TD target of the target networks

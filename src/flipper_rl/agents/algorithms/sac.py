@@ -37,6 +37,7 @@ import torch
 
 from flipper_rl.agents.batch import Batch
 from flipper_rl.agents.common import descend, frozen, make_adam, make_target, soft_update, td_target
+from flipper_rl.agents.gemm import update_kernels
 from flipper_rl.agents.heads import SquashedGaussianActor, Temperature, TwinCritic
 from flipper_rl.agents.obs import obs_to_tensors
 from flipper_rl.agents.off_policy import OffPolicyAgent, OffPolicyConfig
@@ -102,6 +103,7 @@ class SAC(OffPolicyAgent):
         return Policy(self.actor.mean_actor, self.spec, self.low, self.high, self.cfg.network, "sac",
                       self.env_id, device=self.device)
 
+    @update_kernels
     def gradient_step(self, batch: Batch) -> dict[str, torch.Tensor]:
         """One SAC gradient step on ``batch``; returns detached scalar diagnostics."""
         alpha = self.temperature.alpha

@@ -48,6 +48,7 @@ from gymnasium import spaces
 
 from flipper_rl.agents.batch import Batch
 from flipper_rl.agents.common import descend, frozen, make_adam, make_target, soft_update, td_target
+from flipper_rl.agents.gemm import update_kernels
 from flipper_rl.agents.heads import TwinCritic
 from flipper_rl.agents.networks import build_actor
 from flipper_rl.agents.noise import GaussianNoise
@@ -153,6 +154,7 @@ class TD3(OffPolicyAgent):
             noise = (noise * self.cfg.target_noise_std).clamp(-self.cfg.target_noise_clip, self.cfg.target_noise_clip)
             return (a + noise).clamp(-1.0, 1.0)
 
+    @update_kernels
     def gradient_step(self, batch: Batch) -> dict[str, torch.Tensor]:
         """One TD3 gradient step on ``batch``; returns detached scalar diagnostics."""
         # 1.-2. clipped double-Q target on smoothed target actions
