@@ -21,6 +21,7 @@ import numpy as np
 import torch
 from gymnasium import spaces
 
+from flipper_rl.agents import gemm
 from flipper_rl.agents.common import set_torch_threads
 from flipper_rl.agents.net_config import NetConfig
 from flipper_rl.agents.obs import ObsSpec
@@ -133,7 +134,10 @@ def bench_update(repeats: int = 12, block_updates: int = 15, warmup_updates: int
 
     Returns:
         ``updates_per_s``, ``sb3_updates_per_s``, ``ratio`` (medians; the ratio
-        of per-repeat ratios), ``ratios``, ``replay_bytes_per_transition``,
+        of per-repeat ratios), ``ratios``; ``cpu_ms_per_update``, ``sb3_cpu_ms_per_update``, ``cpu_ratio``,
+        ``cpu_ratios``: the same by the process's CPU time (a steadier figure where other jobs share the
+        cores: time spent descheduled does not count; with several threads, their spin-waits do);
+        ``update_gemm`` (the kernel of our wide layers, :mod:`flipper_rl.agents.gemm`), ``replay_bytes_per_transition``,
         ``replay_mb_45000`` (MB = 1e6 bytes), ``params_actor``, ``params_critic``,
         ``threads``, ``batch_size``, ``amp_bf16``.
     """
@@ -168,21 +172,28 @@ def bench_update(repeats: int = 12, block_updates: int = 15, warmup_updates: int
     for run in runners.values():
         run(warmup_updates)
     rates: dict[str, list[float]] = {k: [] for k in runners}
+    cpu_ms: dict[str, list[float]] = {k: [] for k in runners}  # process CPU time per update
     names = list(runners)
     for r in range(repeats):
         for name in names[r % len(names):] + names[: r % len(names)]:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             runners[name](block_updates)
             rates[name].append(block_updates / (time.perf_counter() - t0))
-    out: dict[str, Any] = {"updates_per_s": statistics.median(rates["ours"])}
+            cpu_ms[name].append((time.process_time() - c0) * 1e3 / block_updates)
+    out: dict[str, Any] = {"updates_per_s": statistics.median(rates["ours"]),
+                           "cpu_ms_per_update": round(statistics.median(cpu_ms["ours"]), 2)}
     if include_sb3:
         ratios = [a / b for a, b in zip(rates["ours"], rates["sb3"], strict=True)]
+        cpu_ratios = [b / a for a, b in zip(cpu_ms["ours"], cpu_ms["sb3"], strict=True)]
         out.update(sb3_updates_per_s=statistics.median(rates["sb3"]),
-                   ratio=statistics.median(ratios), ratios=[round(x, 3) for x in ratios])
+                   ratio=statistics.median(ratios), ratios=[round(x, 3) for x in ratios],
+                   sb3_cpu_ms_per_update=round(statistics.median(cpu_ms["sb3"]), 2),
+                   cpu_ratio=statistics.median(cpu_ratios), cpu_ratios=[round(x, 3) for x in cpu_ratios])
     bpt = buffer.bytes_per_transition
     out.update(replay_bytes_per_transition=round(bpt, 1), replay_mb_45000=round(bpt * 45000 / 1e6, 1),
                params_actor=sum(p.numel() for p in agent.actor.parameters()),
                params_critic=sum(p.numel() for p in agent.critic.parameters()),
                threads=threads, batch_size=batch_size, amp_bf16=amp_bf16,
+               update_gemm="onednn" if gemm.USE_ONEDNN else "blas",
                twin_shared_encoder=shared_twin_encoder if algo in TWIN_CRITICS else None)
     return out
