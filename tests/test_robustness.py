@@ -234,10 +234,25 @@ def test_cli_resumes_the_matrix_and_prints_json(base, tmp_path):
 @pytest.mark.parametrize(("argv", "message"), [
     (["--matrix", "no-such-matrix"], "no-such-matrix"), (["--episodes", "0"], "episodes=0"),
     (["--controllers", " , "], "names no controller"), (["--controllers", "nope"], "controller 'nope'"),
+    (["--robot", "no-such-robot"], "--robot"), (["--map", "m.toml"], "--map 'm.toml' applies to a URDF robot only"),
 ])
 def test_cli_errors(tmp_path, argv, message):
     result = CliRunner().invoke(_app(), ["robustness", "--out", str(tmp_path / "o"), *argv])
     assert result.exit_code == 2 and "error:" in result.output and message in result.output, result.output
+
+
+def test_cli_robot_puts_every_cell_on_that_robot(tmp_path):
+    cells = [{"name": c.name, "terrain": c.terrain, "env_kwargs": {**c.env_kwargs, "max_episode_steps": 5},
+              "label": c.label} for c in CELLS]
+    (tmp_path / "cells.json").write_text(json.dumps(cells))
+    result = CliRunner().invoke(_app(), [
+        "robustness", "--matrix", str(tmp_path / "cells.json"), "--controllers", "flat", "--episodes", "1",
+        "--workers", "1", "--robot", "tracked-chair", "--out", str(tmp_path / "out"), "--no-progress", "--json"])
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.output.strip().splitlines()[-1])
+    assert [c["env_kwargs"]["robot"] for c in report["spec"]["matrix"]] == ["tracked-chair"] * len(CELLS)
+    assert [c["name"] for c in report["spec"]["matrix"]] == [c.name for c in CELLS]
+    assert all(c["label"].endswith(", on tracked-chair") for c in report["results"])
 
 
 def _speed_policy(tmp_path: Path) -> Path:
