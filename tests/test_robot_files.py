@@ -24,10 +24,10 @@ from flipper_rl.sim.robot_text import differences, to_toml
 PRESET_FINGERPRINTS = {"b-free": "a4f66275642b", "b-free-cushion": "a4f66275642b",
                        "tracked-chair": "b2996f81658f", "tracked-chair-cushion": "b2996f81658f",
                        "markhor": "149f95e9b531", "b-free-four": "a49b24642f47",
-                       "markhor-four": "207daea2d35e"}
+                       "markhor-four": "207daea2d35e", "tracked-chair-cushion-tilt45": "62f9e23f96be"}
 """Each preset's fingerprint: the first four as recorded before issue 30's changes, the Markhor's as
 imported on 2026-12-24 (docs/robots.md), b-free-four's and markhor-four's as added with flipper
-topologies; none must move."""
+topologies, tracked-chair-cushion-tilt45's as added on 2026-12-25 (its cameras alone differ); none must move."""
 runner = CliRunner()
 
 
@@ -59,6 +59,8 @@ def _refused(tmp_path: Path, text: str | bytes) -> str:
 def test_the_presets_keep_their_descriptions_and_fingerprints():
     assert {name: load_robot(name).fingerprint() for name in robot_presets()} == PRESET_FINGERPRINTS
     assert differences(load_robot("b-free"), load_robot("b-free-cushion")) == []  # the cushion is not the machine
+    assert differences(load_robot("tracked-chair-cushion"), load_robot("tracked-chair-cushion-tilt45")) == [
+        "cameras.tilt_deg=20.0 vs 45.0"]  # only the cameras
 
 
 @pytest.mark.parametrize("text", ["", "# a robot\n# (to be written)\n", "\n\n"], ids=["empty", "comments", "blank"])
