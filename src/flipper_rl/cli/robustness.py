@@ -15,16 +15,6 @@ import typer
 from flipper_rl.cli.common import MapOpt, fail, robot_kwargs
 
 
-def on_robot(cells, robot: dict) -> tuple:
-    """``cells`` with their robot (and a URDF robot's map file) replaced by ``robot``'s env kwargs; the names
-    stay (the output folder tells the matrices apart), the labels say which robot."""
-    import dataclasses
-
-    return tuple(dataclasses.replace(c, env_kwargs={**{k: v for k, v in c.env_kwargs.items() if k != "robot_map"},
-                                                    **robot}, label=f"{c.label or c.name}, on {robot['robot']}")
-                 for c in cells)
-
-
 def register(app: typer.Typer) -> None:
     """Add ``robustness`` to ``app``."""
 
@@ -57,7 +47,7 @@ def register(app: typer.Typer) -> None:
         robot_map: MapOpt = None,
     ) -> None:
         """Success and flip rates (Wilson 95 % intervals) of controllers across conditions."""
-        from flipper_rl.experiments.robustness import resolve_matrix, run_matrix
+        from flipper_rl.experiments.robustness import on_robot, resolve_matrix, run_matrix
         from flipper_rl.experiments.robustness_report import markdown
         from flipper_rl.storage import RunDirError, StorageError
         from flipper_rl.training.rundir import refuse_run_dirs

@@ -30,6 +30,7 @@ from flipper_rl.experiments.robustness_cells import (  # noqa: F401  (re-exporte
     Cell,
     check_cells,
     grid,
+    on_robot,
     passenger_cells,
     resolve_matrix,
 )

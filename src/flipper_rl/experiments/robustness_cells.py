@@ -172,6 +172,15 @@ def check_cells(cells: Sequence[Cell]) -> tuple[Cell, ...]:
     return cells
 
 
+def on_robot(cells: Sequence[Cell], robot: dict[str, Any]) -> tuple[Cell, ...]:
+    """``cells`` with their robot (and a URDF robot's map file) replaced by ``robot``, env kwargs naming
+    ``robot`` and, for a URDF, ``robot_map``: the matrix's conditions on another machine. The names stay (the
+    output folder tells the matrices apart); the labels say which robot."""
+    return tuple(dataclasses.replace(c, env_kwargs={**{k: v for k, v in c.env_kwargs.items() if k != "robot_map"},
+                                                    **robot}, label=f"{c.label or c.name}, on {robot['robot']}")
+                 for c in cells)
+
+
 def resolve_matrix(matrix: str | Path) -> tuple[str, tuple[Cell, ...]]:
     """(name, cells) of a named matrix or of a ``.json`` / ``.toml`` file of cells.
 
