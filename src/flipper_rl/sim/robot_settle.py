@@ -90,8 +90,11 @@ def _run(d: RobotDescription, timestep_s: float) -> str:
 
     from flipper_rl.sim.divergence import physics_failed
 
-    model = mujoco.MjModel.from_xml_string(FLAT_FLOOR.format(timestep=timestep_s),
-                                           {"robot.xml": robot_mjcf(d).encode()})
+    try:
+        model = mujoco.MjModel.from_xml_string(FLAT_FLOOR.format(timestep=timestep_s),
+                                               {"robot.xml": robot_mjcf(d).encode()})
+    except ValueError as exc:  # in range field by field, and still no model (a mass below MuJoCo's mjMINVAL)
+        return f"MuJoCo does not compile it ({' '.join(str(exc).split())})"
     model.geom_surfacevel[:] = 0.0  # belts still
     data = mujoco.MjData(model)
     flippers = [model.actuator(servo.name).id for servo in d.flipper_servos]
