@@ -14,8 +14,9 @@ steps count). ``--target flights`` (target 1): ``standard`` success >= 0.95 with
 flights (``heldout``) >= 0.90. ``--target multi`` (target 2): held-out mixed courses >= 0.90 and each
 kind's held-out terrain >= 0.95; a snapshot's terrains are evaluated in that order and the rest skipped
 once one misses (their entries say so). The teacher (from ``last.pt``, on the privileged state) is
-evaluated on the same episodes, for what the student could copy. The training clock is the run's own
-(``wall_s``), the evaluations here are not in it.
+evaluated on the same episodes, for what the student could copy, and so is the snapshot the run kept as
+its best (``best.pt``, what a user takes: ``kept_best``). The training clock is the run's own (``wall_s``),
+the evaluations here are not in it.
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ from flipper_rl.agents.policies.actor import PolicyController
 from flipper_rl.agents.policies.load import load_controller, own_robot_kwargs
 from flipper_rl.control.evaluation import evaluate
 from flipper_rl.sim.terrain.catalogue import env_id_for
-from flipper_rl.storage import EVALS, LAST, SUMMARY, load_checkpoint
+from flipper_rl.storage import BEST, EVALS, LAST, SUMMARY, load_checkpoint
 from flipper_rl.training.config import RunConfig, make_config
 from flipper_rl.training.envs import make_env
 from flipper_rl.training.logger import CSV_NAME
@@ -133,6 +134,12 @@ def main() -> None:
             if row["met"]:
                 entry["first_met"] = row
                 break
+        # what a user gets: the snapshot the run itself kept as its best (best.pt)
+        kept = f"step_{load_checkpoint(run / BEST, require=('step',))['step']:09d}"
+        scored = {row["snapshot"]: row for row in entry["snapshots"]}
+        entry["kept_best"] = scored.get(kept) or evaluate_snapshot(run / EVALS / f"{kept}.pt", args.episodes,
+                                                                   args.target)
+        print(json.dumps({"seed": seed, "kept_best": entry["kept_best"]}), flush=True)
         result["seeds"].append(entry)
     text = json.dumps(result, indent=1)
     print(text)

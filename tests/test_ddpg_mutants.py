@@ -16,8 +16,8 @@ from gymnasium import spaces
 
 from flipper_rl.agents.algorithms.ddpg import DDPG, DDPGConfig
 from flipper_rl.agents.batch import Batch
+from flipper_rl.agents.encoder import input_memory_format
 from flipper_rl.agents.net_config import NetConfig
-from flipper_rl.agents.networks import input_memory_format
 from flipper_rl.agents.noise import GaussianNoise, OUNoise
 from flipper_rl.agents.obs import BOX_KEY, PRIVILEGED_KEY, ObsSpec
 from flipper_rl.agents.protocol import Transition

@@ -11,8 +11,9 @@ import torch
 from gymnasium import spaces
 from torch import nn
 
+from flipper_rl.agents.encoder import ConvBranch, ObsEncoder
 from flipper_rl.agents.net_config import NetConfig
-from flipper_rl.agents.networks import ConvBranch, ObsEncoder, build_actor, build_critic
+from flipper_rl.agents.networks import build_actor, build_critic
 from flipper_rl.agents.obs import ObsSpec, obs_to_tensors
 
 
@@ -137,3 +138,45 @@ def test_twin_critics_with_a_shared_encoder_encode_once_and_keep_sharing_through
     fresh.load_state_dict(shared.state_dict())
     assert fresh.q1.encoder is fresh.q2.encoder
     assert all(torch.equal(a, b) for a, b in zip(fresh.parameters(), shared.parameters(), strict=True))
+
+
+def _privileged_space(dim: int) -> spaces.Dict:
+    return spaces.Dict({"imu": spaces.Box(-1, 1, (6,), np.float32),
+                        "privileged": spaces.Box(-100, 100, (dim,), np.float32)})
+
+
+@pytest.mark.parametrize(("dim", "topology"), [(23, "pairs"), (27, "four")])
+def test_a_privileged_actor_does_not_read_the_fields_it_drops(dim, topology):
+    from flipper_rl.sim.flipper_topology import TOPOLOGIES
+    from flipper_rl.sim.privileged import OBSTACLE_FIELDS, privileged_fields
+
+    names = privileged_fields(tuple(s.name for s in TOPOLOGIES[topology]))
+    assert len(names) == dim
+    space = _privileged_space(dim)
+    cfg = NetConfig(actor_privileged=True, critic_depth=False, hidden=(16,), vector_dim=8,
+                    actor_privileged_drop=OBSTACLE_FIELDS)
+    torch.manual_seed(0)
+    actor = build_actor(ObsSpec.from_space(space), 2, cfg)
+    with torch.no_grad():
+        actor.out.weight.mul_(100.0)  # actions far from 0: a change of input shows
+    obs = {k: torch.as_tensor(v)[None] for k, v in space.sample().items()}
+    base = actor(obs)
+    for i, name in enumerate(names):
+        moved = {**obs, "privileged": obs["privileged"].clone()}
+        moved["privileged"][0, i] += 5.0
+        changed = not torch.equal(actor(moved), base)
+        assert changed == (name not in OBSTACLE_FIELDS), name
+
+
+def test_dropping_privileged_fields_is_refused_with_the_names_allowed():
+    from flipper_rl.sim.privileged import privileged_keep
+
+    with pytest.raises(ValueError, match="without actor_privileged"):
+        NetConfig(actor_privileged_drop=("rise_m",))
+    with pytest.raises(ValueError, match=r"privileged field\(s\) \['rise'\]; allowed: \['x_m'"):
+        privileged_keep(("rise",), 23)
+    with pytest.raises(ValueError, match="a privileged vector of 5 entries; allowed: \\[23, 27\\]"):
+        privileged_keep(("rise_m",), 5)
+    cfg = NetConfig(actor_privileged=True, critic_depth=False, actor_privileged_drop=("rise",))
+    with pytest.raises(ValueError, match="'rise'"):
+        build_actor(ObsSpec.from_space(_privileged_space(23)), 2, cfg)

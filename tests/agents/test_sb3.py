@@ -12,7 +12,7 @@ sb3 = pytest.importorskip("stable_baselines3")
 
 
 def test_sb3_sac_with_the_extractor_builds_a_small_cnn_and_trains():
-    from flipper_rl.agents.networks import ConvBranch
+    from flipper_rl.agents.encoder import ConvBranch
     from flipper_rl.integrations.sb3.extractor import FlipperFeaturesExtractor
 
     env = gym.make(flipper_rl.ENV_ID, max_episode_steps=20)

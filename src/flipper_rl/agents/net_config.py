@@ -45,6 +45,11 @@ class NetConfig:
     the RL teacher of teacher-student training (``distil``). Such a policy runs only in the simulator
     (the env made with ``privileged=True``); the deployable actor (False) never sees the privileged state."""
 
+    actor_privileged_drop: tuple[str, ...] = ()
+    """Privileged fields a privileged actor does not read (names of
+    :func:`~flipper_rl.sim.privileged.privileged_fields`, for example ``OBSTACLE_FIELDS``: the rise,
+    tread, steps and friction over which held-out terrain is split). The critics still read them all."""
+
     twin_shared_encoder: bool = False
     """Twin critics (TD3, SAC) share one encoder, trained by both critics' losses, and encode each
     batch once (Stable-Baselines3's and DrQ-v2's layout). False: each critic has its own encoder,
@@ -52,6 +57,9 @@ class NetConfig:
 
     def __post_init__(self) -> None:
         validate_fields(self)
+        if self.actor_privileged_drop and not self.actor_privileged:
+            raise ValueError(f"actor_privileged_drop={self.actor_privileged_drop!r} without actor_privileged; "
+                             "allowed: () unless the actor reads the privileged state")
 
     def to_json(self) -> dict[str, Any]:
         """JSON-able dict (tuples become lists)."""

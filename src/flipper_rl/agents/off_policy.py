@@ -39,9 +39,9 @@ from torch import nn
 from flipper_rl.agents.augment import augment_batch
 from flipper_rl.agents.batch import Batch
 from flipper_rl.agents.common import check_batch_fits
+from flipper_rl.agents.encoder import input_memory_format
 from flipper_rl.agents.heads import UpdateSchedule, run_updates
 from flipper_rl.agents.net_config import NetConfig
-from flipper_rl.agents.networks import input_memory_format
 from flipper_rl.agents.obs import ObsSpec, obs_to_tensors
 from flipper_rl.agents.policies.actor import action_bounds
 from flipper_rl.agents.protocol import Transition

@@ -44,7 +44,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from flipper_rl.sim.flipper_topology import PAIR_NAMES
+from flipper_rl.sim.flipper_topology import PAIR_NAMES, TOPOLOGIES
 from flipper_rl.sim.robot import TRACK_HALF_LENGTH_M, RobotHandles
 from flipper_rl.sim.terrain.base import Feature
 
@@ -61,6 +61,28 @@ def privileged_fields(flippers: tuple[str, ...] = PAIR_NAMES) -> tuple[str, ...]
 
 PRIVILEGED_FIELDS = privileged_fields()
 """Names of the entries of the privileged vector of a two-pair robot, in order."""
+OBSTACLE_FIELDS = _TERRAIN[:4]
+"""The obstacle's own parameters (rise, tread, number of steps, friction): the axes over which the terrain's
+held-out split is drawn, so an actor that reads them can fail on held-out flights it has never seen the
+values of (``NetConfig.actor_privileged_drop``)."""
+
+
+def privileged_keep(drop: tuple[str, ...], dim: int) -> tuple[int, ...]:
+    """Indices of the privileged vector of length ``dim`` that remain once the fields ``drop`` are left out.
+
+    Raises:
+        ValueError: A ``dim`` no flipper topology gives, or a name that is not one of its fields.
+    """
+    by_dim = {len(f): f for f in (privileged_fields(tuple(s.name for s in servos)) for servos in TOPOLOGIES.values())}
+    if dim not in by_dim:
+        raise ValueError(f"a privileged vector of {dim} entries; allowed: {sorted(by_dim)} (one per flipper topology)")
+    names = by_dim[dim]
+    bad = [n for n in drop if n not in names]
+    if bad:
+        raise ValueError(f"privileged field(s) {bad!r}; allowed: {list(names)}")
+    return tuple(i for i, n in enumerate(names) if n not in drop)
+
+
 PRIVILEGED_BOUND = 100.0
 """Every entry is clipped to +-this (all are far inside it in a sane episode)."""
 

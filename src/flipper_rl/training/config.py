@@ -44,6 +44,10 @@ class EnvConfig:
     """Extra keyword arguments for ``gymnasium.make`` (JSON on the command line)."""
     eval_env_kwargs: dict[str, Any] = field(default_factory=dict)
     """Overrides of ``env_kwargs`` for the evaluation env (e.g. ``{"terrain": "standard"}``)."""
+    eval_also_terrains: tuple[str, ...] = ()
+    """More terrains each in-run evaluation scores (the eval env with only its terrain changed), each on
+    the same episodes; the best snapshot is then the best on the worst of them
+    (:mod:`~flipper_rl.training.evaluation`). For example ``("heldout",)`` beside ``standard``."""
     reward: Literal["paper", "shaped", "comfort"] | None = "paper"
     """Reward variant passed as ``reward=`` to the flipper env only (None: env default)."""
     max_episode_steps: int | None = field(default=None, metadata=bounds(ge=1, le=1_000_000))

@@ -31,11 +31,12 @@ from flipper_rl.agents.obs import ObsSpec
 from flipper_rl.agents.policies.actor import PolicyController, env_action_fn
 from flipper_rl.agents.protocol import Agent
 from flipper_rl.agents.registry import algorithm
-from flipper_rl.control.evaluation import FLIP_KEYS, SUCCESS_KEYS, evaluate_env, info_flag
+from flipper_rl.control.evaluation import FLIP_KEYS, SUCCESS_KEYS, info_flag
 from flipper_rl.storage import BEST, EVALS, LAST, SUMMARY, save_checkpoint, write_json, writing
 from flipper_rl.training.collect import SingleEnv, VectorEnvs
 from flipper_rl.training.config import RunConfig
 from flipper_rl.training.envs import make_env
+from flipper_rl.training.evaluation import RunEvaluator
 from flipper_rl.training.logger import RunLogger
 from flipper_rl.training.runahead import RunAheadEnvs
 from flipper_rl.training.rundir import RunDirLock, claim_run_dir, open_run_dir
@@ -123,12 +124,12 @@ class Run:
     def __init__(self, cfg: RunConfig, out: Path, agent_cls: type, ckpt: dict[str, Any] | None) -> None:
         self.cfg, self.out = cfg, out
         self.logger: RunLogger | None = None
-        self.collector, self.eval_env = None, None
+        self.collector, self.evaluator = None, None
         self.env = make_env(cfg.env)
         try:
             # Built now, not at the first evaluation: eval_env_kwargs the env refuses are a refusal of
             # the request, before the run has written anything, not a crash after its first steps.
-            self.eval_env = make_env(cfg.env, evaluation=True)
+            self.evaluator = RunEvaluator(cfg.env)
             self._build(agent_cls, ckpt)
         except BaseException:
             self.close()
@@ -252,22 +253,22 @@ class Run:
         cfg, state = self.cfg, self.state
         self._clock()
         deployed = self.policy()
-        result, _ = evaluate_env(self.eval_env, PolicyController(deployed), cfg.loop.eval_episodes,
-                                 cfg.loop.eval_seed)
+        result, also, key = self.evaluator.evaluate(PolicyController(deployed), cfg.loop.eval_episodes,
+                                                    cfg.loop.eval_seed)
         row = {"eval/return": result["mean_return"], "eval/length": result["mean_episode_steps"],
                "perf/wall_s": state.wall_s}
-        for key, name in (("success_rate", "success_rate"), ("flip_rate", "flip_rate"),
-                          ("mean_sq_gyro", "sq_gyro"), ("mean_time_to_goal_s", "time_to_goal_s")):
-            if result[key] is not None:
-                row[f"eval/{name}"] = result[key]
+        for stat, name in (("success_rate", "success_rate"), ("flip_rate", "flip_rate"),
+                           ("mean_sq_gyro", "sq_gyro"), ("mean_time_to_goal_s", "time_to_goal_s")):
+            for prefix, scored in (("eval", result), *((f"eval/{t}", r) for t, r in also.items())):
+                if scored[stat] is not None:
+                    row[f"{prefix}/{name}"] = scored[stat]
         self.logger.log(state.step, row)
         state.last_eval, state.last_eval_step = result, state.step
         payload = {"policy": deployed.to_payload(), "eval": result, "step": state.step,
-                   "wall_s": state.wall_s, "episodes": state.episode}
+                   "wall_s": state.wall_s, "episodes": state.episode, **({"eval_also": also} if also else {})}
         with writing(self.out / EVALS, "evaluation snapshots"):
             (self.out / EVALS).mkdir(exist_ok=True)
         save_checkpoint(self.out / EVALS / f"step_{state.step:09d}.pt", {"kind": "eval", **payload})
-        key = [result["success_rate"] or 0.0, -(result["flip_rate"] or 0.0), result["mean_return"]]
         if state.best_key is None or key > state.best_key:
             state.best_key = key
             save_checkpoint(self.out / BEST, {"kind": "best", **payload})
@@ -287,8 +288,8 @@ class Run:
                 self.logger.close()  # may fail (a full disk): the envs and their workers are closed anyway
         finally:
             (self.collector or self.env).close()
-            if self.eval_env is not None:
-                self.eval_env.close()
+            if self.evaluator is not None:
+                self.evaluator.close()
 
 
 def _finite(data: Any) -> Any:

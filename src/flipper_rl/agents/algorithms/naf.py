@@ -30,8 +30,9 @@ from torch import nn
 
 from flipper_rl.agents.batch import Batch
 from flipper_rl.agents.common import descend, make_adam, make_target, soft_update, td_target
+from flipper_rl.agents.encoder import build_encoder
 from flipper_rl.agents.net_config import NetConfig
-from flipper_rl.agents.networks import build_actor, build_encoder, mlp
+from flipper_rl.agents.networks import build_actor, mlp
 from flipper_rl.agents.noise import GaussianNoise
 from flipper_rl.agents.obs import PRIVILEGED_KEY, ObsSpec
 from flipper_rl.agents.off_policy import OffPolicyAgent, OffPolicyConfig

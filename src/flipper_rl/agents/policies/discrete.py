@@ -17,8 +17,9 @@ import torch
 from gymnasium import spaces
 from torch import nn
 
+from flipper_rl.agents.encoder import ObsEncoder, build_encoder
 from flipper_rl.agents.net_config import NetConfig
-from flipper_rl.agents.networks import ObsEncoder, build_encoder, mlp
+from flipper_rl.agents.networks import mlp
 from flipper_rl.agents.obs import PRIVILEGED_KEY, ObsSpec, obs_to_tensors
 
 

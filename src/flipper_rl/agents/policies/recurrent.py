@@ -25,8 +25,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from flipper_rl.agents.encoder import build_encoder
 from flipper_rl.agents.net_config import NetConfig
-from flipper_rl.agents.networks import Actor, build_actor, build_encoder
+from flipper_rl.agents.networks import Actor, build_actor
 from flipper_rl.agents.obs import PRIVILEGED_KEY, KeySpec, ObsSpec, obs_to_tensors
 from flipper_rl.agents.policies.actor import Policy, scale_action
 

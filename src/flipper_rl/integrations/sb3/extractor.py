@@ -27,8 +27,8 @@ import torch
 from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
+from flipper_rl.agents.encoder import build_encoder
 from flipper_rl.agents.net_config import NetConfig
-from flipper_rl.agents.networks import build_encoder
 from flipper_rl.agents.obs import PRIVILEGED_KEY, ObsSpec
 
 

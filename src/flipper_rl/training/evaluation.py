@@ -1,0 +1,58 @@
+"""A run's own evaluations: the eval env, the terrains scored beside it, and which snapshot is best.
+
+The eval env is the training env with ``eval_env_kwargs`` on top (:func:`~flipper_rl.training.envs.make_env`);
+``EnvConfig.eval_also_terrains`` adds one env per named terrain, the eval env with only its terrain changed,
+each scored on the same ``eval_episodes`` and seeds. The best snapshot is the one whose *worst* success
+rate over all of them is highest (then the fewest flips on the worst terrain, then the eval env's return):
+a run that keeps its best by one terrain alone can keep a snapshot that fails another (docs/results.md,
+"Teacher-student from scratch"). With no terrains beside it the key is the eval env's success, flips and
+return, as it always was.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+from flipper_rl.control.evaluation import evaluate_env
+from flipper_rl.training.config import EnvConfig
+from flipper_rl.training.envs import make_env
+
+
+class RunEvaluator:
+    """The envs a run's evaluations use (built at once, so that a terrain the env refuses is refused before
+    the run writes anything).
+
+    Args:
+        cfg: The run's env section.
+    """
+
+    def __init__(self, cfg: EnvConfig) -> None:
+        self.envs: dict[str, Any] = {}
+        try:
+            self.envs[""] = make_env(cfg, evaluation=True)
+            for terrain in cfg.eval_also_terrains:
+                also = dataclasses.replace(cfg, eval_env_kwargs={**cfg.eval_env_kwargs, "terrain": terrain})
+                self.envs[terrain] = make_env(also, evaluation=True)
+        except BaseException:
+            self.close()
+            raise
+
+    def evaluate(self, controller, episodes: int, seed: int) -> tuple[dict, dict[str, dict], list[float]]:
+        """Score ``controller`` on every env.
+
+        Returns:
+            The eval env's summary, the other terrains' summaries by name, and the snapshot's key (greater
+            is better).
+        """
+        results = {name: evaluate_env(env, controller, episodes, seed)[0] for name, env in self.envs.items()}
+        main = results.pop("")
+        if not results:
+            return main, {}, [main["success_rate"] or 0.0, -(main["flip_rate"] or 0.0), main["mean_return"]]
+        every = [main, *results.values()]
+        worst = min(every, key=lambda r: (r["success_rate"] or 0.0, -(r["flip_rate"] or 0.0)))
+        return main, results, [worst["success_rate"] or 0.0, -(worst["flip_rate"] or 0.0), main["mean_return"]]
+
+    def close(self) -> None:
+        for env in self.envs.values():
+            env.close()
