@@ -2,15 +2,18 @@
 
 Run: .venv/bin/python benchmarks/teacher_student.py --seeds 0 1 2 --out runs/teacher_student
      [--preset teacher-student] [--target flights|multi] [--episodes 100] [--set NAME=VALUE ...]
-     [--json docs/runs/teacher_student/result.json]
+     [--json docs/runs/teacher_student/result.json] [--no-teacher]
 
 For each seed: trains ``flipper-rl train --preset PRESET --seed S`` into ``OUT/seed_S`` (a finished run is
 kept, an unfinished one, or one asked for more student rounds, resumed), one seed after the other so
 that each has the machine to itself.
-Then evaluates the student's snapshots (one per DAgger round, ``evals/step_*.pt``) in order on
-``--episodes`` seeded episodes of the target's terrains, and reports the first snapshot that meets the
-target with the env steps and the wall-clock the run had used by then (both phases: the teacher's
-steps count). ``--target flights`` (target 1): ``standard`` success >= 0.95 with no flips, held-out
+Then walks the student's snapshots (one per DAgger round, ``evals/step_*.pt``) in order as the run chose
+its ``best.pt``: each snapshot that became the run's best by its own in-run evaluations
+(:func:`~flipper_rl.training.evaluation.snapshot_key`) is scored on ``--episodes`` seeded episodes of the
+target's terrains, and the first of them that meets the target is reported with the env steps and the
+wall-clock the run had used by then (both phases: the teacher's steps count): from that moment the run's
+``best.pt`` is at the target (before 2026-12-25 the first snapshot at the target was reported, whether
+the run kept it or not). ``--target flights`` (target 1): ``standard`` success >= 0.95 with no flips, held-out
 flights (``heldout``) >= 0.90. ``--target multi`` (target 2): held-out mixed courses >= 0.90 and each
 kind's held-out terrain >= 0.95; a snapshot's terrains are evaluated in that order and the rest skipped
 once one misses (their entries say so). The teacher (from ``last.pt``, on the privileged state) is
@@ -37,6 +40,7 @@ from flipper_rl.sim.terrain.catalogue import env_id_for
 from flipper_rl.storage import BEST, EVALS, LAST, SUMMARY, load_checkpoint
 from flipper_rl.training.config import RunConfig, make_config
 from flipper_rl.training.envs import make_env
+from flipper_rl.training.evaluation import snapshot_key
 from flipper_rl.training.logger import CSV_NAME
 from flipper_rl.training.run import train
 
@@ -113,6 +117,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--set", dest="sets", action="append", default=[])
     parser.add_argument("--json", type=Path, default=None, help="Also write the result here.")
+    parser.add_argument("--no-teacher", action="store_true", help="Do not evaluate the teachers (200 episodes each).")
     args = parser.parse_args()
     result = {"preset": args.preset, "target": args.target, "sets": args.sets, "episodes": args.episodes,
               "seeds": []}
@@ -125,16 +130,26 @@ def main() -> None:
         summary = json.loads((run / SUMMARY).read_text())
         entry = {"seed": seed, "run": str(run), "total_env_steps": summary["steps"], "total_wall_s": summary["wall_s"],
                  "hand_over": hand_over(run), "snapshots": [], "first_met": None}
-        entry["teacher"] = evaluate_teacher(run, args.episodes, args.target)
-        print(json.dumps({"seed": seed, "teacher": entry["teacher"]}), flush=True)
+        if not args.no_teacher:
+            entry["teacher"] = evaluate_teacher(run, args.episodes, args.target)
+            print(json.dumps({"seed": seed, "teacher": entry["teacher"]}), flush=True)
+        # The run keeps as best.pt the evaluation with the greatest key (its own 10-30 episodes): walk its
+        # rounds in order as it did, score each snapshot that became its best, and stop at the first that
+        # meets the target: from then on what the run hands a user is at the target.
+        best_key = None
         for path in sorted((run / EVALS).glob("step_*.pt")):
+            meta = load_checkpoint(path, require=("eval",))
+            key = snapshot_key(meta["eval"], meta.get("eval_also", {}))
+            if best_key is not None and not key > best_key:
+                continue
+            best_key = key
             row = evaluate_snapshot(path, args.episodes, args.target)
             print(json.dumps({"seed": seed, **row}), flush=True)
             entry["snapshots"].append(row)
             if row["met"]:
                 entry["first_met"] = row
                 break
-        # what a user gets: the snapshot the run itself kept as its best (best.pt)
+        # and the run's final best.pt, what a user takes once it has ended
         kept = f"step_{load_checkpoint(run / BEST, require=('step',))['step']:09d}"
         scored = {row["snapshot"]: row for row in entry["snapshots"]}
         entry["kept_best"] = scored.get(kept) or evaluate_snapshot(run / EVALS / f"{kept}.pt", args.episodes,

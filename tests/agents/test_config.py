@@ -74,7 +74,7 @@ def test_presets():
     assert make_config("climb").agent.expert == "scripted"
     assert set(PRESETS) == {"paper", "fast", "climb", "scratch", "scratch-fast", "climb-multi", "climb-passenger",
                             "climb-comfort", "finetune", "finetune-qf", "finetune-comfort", "finetune-comfort-speed",
-                            "recurrent", "teacher-student", "teacher-student-multi",
+                            "recurrent", "teacher-student", "teacher-student-noparams", "teacher-student-multi",
                             "teacher-student-multi-kinds", "carry-teacher", "carry-teacher-all", "carry-student",
                             "carry-student-recurrent", "carry-finetune"}
     assert make_config() == fast  # no preset and no algo: fast

@@ -19,6 +19,13 @@ from flipper_rl.training.config import EnvConfig
 from flipper_rl.training.envs import make_env
 
 
+def snapshot_key(main: dict, also: dict[str, dict]) -> list[float]:
+    """How good an evaluation is (greater is better): the worst success rate over the eval env's summary
+    ``main`` and the summaries ``also``, then minus that terrain's flip rate, then ``main``'s mean return."""
+    worst = min([main, *also.values()], key=lambda r: (r["success_rate"] or 0.0, -(r["flip_rate"] or 0.0)))
+    return [worst["success_rate"] or 0.0, -(worst["flip_rate"] or 0.0), main["mean_return"]]
+
+
 class RunEvaluator:
     """The envs a run's evaluations use (built at once, so that a terrain the env refuses is refused before
     the run writes anything).
@@ -47,11 +54,7 @@ class RunEvaluator:
         """
         results = {name: evaluate_env(env, controller, episodes, seed)[0] for name, env in self.envs.items()}
         main = results.pop("")
-        if not results:
-            return main, {}, [main["success_rate"] or 0.0, -(main["flip_rate"] or 0.0), main["mean_return"]]
-        every = [main, *results.values()]
-        worst = min(every, key=lambda r: (r["success_rate"] or 0.0, -(r["flip_rate"] or 0.0)))
-        return main, results, [worst["success_rate"] or 0.0, -(worst["flip_rate"] or 0.0), main["mean_return"]]
+        return main, results, snapshot_key(main, results)
 
     def close(self) -> None:
         for env in self.envs.values():
