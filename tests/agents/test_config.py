@@ -75,8 +75,8 @@ def test_presets():
     assert set(PRESETS) == {"paper", "fast", "climb", "scratch", "scratch-fast", "climb-multi", "climb-passenger",
                             "climb-comfort", "finetune", "finetune-qf", "finetune-comfort", "finetune-comfort-speed",
                             "recurrent", "teacher-student", "teacher-student-noparams", "teacher-student-multi",
-                            "teacher-student-multi-kinds", "carry-teacher", "carry-teacher-all", "carry-student",
-                            "carry-student-recurrent", "carry-finetune"}
+                            "teacher-student-multi-kinds", "teacher-student-multi-checked", "carry-teacher",
+                            "carry-teacher-all", "carry-student", "carry-student-recurrent", "carry-finetune"}
     assert make_config() == fast  # no preset and no algo: fast
     assert make_config(algo="ddpg").agent.actor_lr == 1e-4
 

@@ -208,3 +208,58 @@ def test_a_checkpoint_from_before_the_per_kind_windows_loads_as_one_window():
     again = _agent(env, _config(teacher_steps=10_000, switch_window=3))
     again.load_state_dict({**state, "recent": [False, True]})  # the older layout: one list
     assert {k: list(d) for k, d in again.recent.items()} == {"all": [False, True]} and again.teacher_success == 0.5
+
+
+# --- the hand-over check: the teacher on evaluation episodes of named terrains (real physics) ---------
+def _ramp_env():
+    from flipper_rl import TERRAIN_ENV_ID
+
+    return gym.make(TERRAIN_ENV_ID, terrain="ramp-up", proprioception=True, privileged=True, max_episode_steps=5)
+
+
+def _reached(episode: int) -> dict:  # every training episode counts as a success: the window passes
+    return {"goal_reached": True}
+
+
+def _ramp_agent(env, **changes) -> Distil:
+    from flipper_rl import TERRAIN_ENV_ID
+
+    torch.manual_seed(0)
+    cfg = _config(**{"teacher_steps": 10_000, "switch_window": 1, "switch_success": 0.9, **changes})
+    return Distil(cfg, ObsSpec.from_space(env.observation_space), env.action_space, np.random.SeedSequence(0),
+                  TERRAIN_ENV_ID)
+
+
+def test_a_teacher_that_passes_its_check_hands_over_after_the_window():
+    # an untrained teacher drives up the gentle ramp (measured: 2 of 2): the check passes at once
+    env = _ramp_env()
+    agent = _ramp_agent(env, switch_eval_terrains=("ramp-up",), switch_eval_episodes=2)
+    phases = _drive(agent, env, 10, seed=0, episode_info=_reached)
+    assert phases[:5] == ["teacher"] * 5 and set(phases[5:]) == {"student"}
+    assert agent.checks == 1 and agent.last_check == {"ramp-up": 1.0}
+    assert agent.update()["phase"] == 1.0
+
+
+def test_a_teacher_that_fails_its_check_trains_on_and_is_checked_again_on_fresh_episodes(monkeypatch):
+    import flipper_rl.agents.algorithms.distil as distil
+
+    seeds, real = [], distil.evaluate_env
+    monkeypatch.setattr(distil, "evaluate_env", lambda env, c, n, seed: seeds.append(seed) or real(env, c, n, seed))
+    env = _ramp_env()
+    # nothing climbs a flight too slippery to climb; the ramp after it is not run once the flight misses
+    agent = _ramp_agent(env, switch_window=2, switch_eval_terrains=("beyond-slippery-heldout", "ramp-up"),
+                        switch_eval_episodes=1, switch_eval_seed=7)
+    phases = _drive(agent, env, 20, seed=0, episode_info=_reached)
+    assert set(phases) == {"teacher"}
+    assert seeds == [7, 8]  # one check each two episodes, each on the next seeds
+    assert agent.checks == 2 and agent.last_check == {"beyond-slippery-heldout": 0.0}
+    assert agent.update()["teacher_check"] == 0.0
+    state = agent.state_dict()
+    again = _ramp_agent(env, switch_window=2, switch_eval_terrains=("beyond-slippery-heldout", "ramp-up"))
+    again.load_state_dict(state)
+    assert (again.checks, again.since_check, again.last_check) == (2, 0, {"beyond-slippery-heldout": 0.0})
+
+
+def test_a_check_terrain_that_does_not_exist_is_refused_by_name():
+    with pytest.raises(ValueError, match=r"\['stairs-sideways'\] are not terrains; allowed: .*'heldout'"):
+        _config(switch_eval_terrains=("heldout", "stairs-sideways"))

@@ -138,6 +138,16 @@ PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
     # episodes at 0.9), so that the easy kinds cannot hand over a teacher that fails the mixed courses.
     "teacher-student-multi-kinds": ("distil", {**_TEACHER_STUDENT_MULTI, "agent.teacher_steps": 150_000,
                                                "agent.switch_per_kind": True}),
+    # `teacher-student-multi-kinds` whose teacher leaves the obstacle's parameters unread and hands over only once
+    # its deterministic policy passes 20 fresh held-out episodes of every kind at 0.9 without a flip (its
+    # training window said 0.9 where held-out flights up were at 0.47-0.58: docs/results.md); the students'
+    # rounds scored on mixed courses and held-out flights up, 10 episodes each, best.pt the best on the worse.
+    "teacher-student-multi-checked": ("distil", {
+        **_TEACHER_STUDENT_MULTI, "agent.teacher_steps": 150_000, "agent.switch_per_kind": True,
+        "agent.teacher.network.actor_privileged_drop": OBSTACLE_FIELDS, "eval_episodes": 10,
+        "eval_also_terrains": ("heldout",),
+        "agent.switch_eval_terrains": ("heldout", "stairs-down-heldout", "curb-heldout", "ramp-heldout",
+                                       "mixed-heldout")}),
     "finetune": ("td3", _FINETUNE),
     # `finetune` with the Q-filter on its BC term, twice the exploration noise and in-run evaluations
     # on the training flights (docs/results-history.md: two tries, both collapse).

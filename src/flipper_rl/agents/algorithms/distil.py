@@ -11,7 +11,12 @@ No scripted controller takes part. Read top to bottom:
    ``switch_window`` training episodes reached the goal at a rate of at least ``switch_success``
    without a flip (with ``switch_per_kind``, the last ``switch_window`` of every terrain kind it has
    met, each at that rate: on a mixture of kinds the easy ones would otherwise carry the rate), or
-   ``teacher_steps`` env steps are spent.
+   ``teacher_steps`` env steps are spent. With ``switch_eval_terrains`` the window only calls a check:
+   the teacher's deterministic policy on ``switch_eval_episodes`` fresh episodes of each of those terrains
+   (each on its own env, the training env's arguments with the terrain changed), and the hand-over waits
+   until every one of them reaches ``switch_success`` without a flip; after a failed check the teacher
+   trains ``switch_window`` more episodes before the next one. Exploring training episodes overrate a
+   teacher on terrain it has not seen (docs/results.md: 0.9 in its window, 0.47-0.58 on held-out flights).
 2. **The student** is :class:`~flipper_rl.agents.algorithms.dagger.DAgger` with the teacher's
    deterministic action tanh(mu(s)) as the expert: the paper's camera actor, which sees only what a
    robot has (depth, IMU, proprioception), learns to act like the teacher in the states it visits
@@ -31,6 +36,7 @@ from collections import deque
 from dataclasses import dataclass, field
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
@@ -39,9 +45,10 @@ from flipper_rl.agents.algorithms.dagger import DAgger, DAggerConfig
 from flipper_rl.agents.algorithms.sac import SAC, SACConfig
 from flipper_rl.agents.net_config import NetConfig
 from flipper_rl.agents.obs import ObsSpec, obs_to_tensors
-from flipper_rl.agents.policies.actor import Policy
+from flipper_rl.agents.policies.actor import Policy, PolicyController
 from flipper_rl.agents.protocol import Transition
-from flipper_rl.control.evaluation import FLIP_KEYS, SUCCESS_KEYS, info_flag
+from flipper_rl.control.evaluation import FLIP_KEYS, SUCCESS_KEYS, evaluate_env, info_flag
+from flipper_rl.sim.terrain.catalogue import TERRAINS, env_id_for
 from flipper_rl.validation import bounds, validate_fields
 
 
@@ -73,11 +80,22 @@ class DistilConfig:
     switch_per_kind: bool = False
     """Measure the hand-over rate per terrain kind (the step info's ``terrain_kind``): the teacher hands
     over once its last ``switch_window`` episodes of every kind it has met reached ``switch_success``."""
+    switch_eval_terrains: tuple[str, ...] = ()
+    """Terrains the teacher is checked on before it hands over (empty: the training window decides alone)."""
+    switch_eval_episodes: int = field(default=20, metadata=bounds(ge=1, le=10_000))
+    """Episodes of each ``switch_eval_terrains`` terrain per check."""
+    switch_eval_seed: int = field(default=20_000_000, metadata=bounds(ge=0, le=2**31 - 1))
+    """Seed of the first check's first episode; each check takes the next ``switch_eval_episodes`` seeds
+    (fresh episodes every time, so that repeated checks do not select a teacher for one set of episodes)."""
     student: DAggerConfig = field(default_factory=DAggerConfig)
     """The camera student (DAgger, with the teacher as its expert)."""
 
     def __post_init__(self) -> None:
         validate_fields(self)  # a teacher or student of another config type is refused here, by name
+        bad = [t for t in self.switch_eval_terrains if t not in TERRAINS]
+        if bad:
+            raise ValueError(f"switch_eval_terrains={list(self.switch_eval_terrains)!r}: {bad} are not terrains; "
+                             f"allowed: {sorted(TERRAINS)}")
         if self.student.network.actor_privileged:
             raise ValueError("student.network.actor_privileged=True: the student is the deployable camera policy "
                              "and may not read the privileged state; allowed: False")
@@ -133,6 +151,13 @@ class Distil:
         """Outcomes of the teacher's last training episodes, by terrain kind ("all" unless per kind)."""
         self.hand_over_due = False
         self._milestone = False
+        self.checks = 0
+        """Hand-over checks run so far (each on its own seeds)."""
+        self.since_check = 0
+        """Teacher episodes since the last check."""
+        self.last_check: dict[str, float] = {}
+        """The last check's success without a flip, by terrain (terrains after a miss are not run)."""
+        self._env_spec: Any = None  # the training env's spec: the checks' envs are built from its arguments
 
     @property
     def current(self) -> SAC | DAgger:
@@ -165,6 +190,8 @@ class Distil:
         return self.current.begin_episode()
 
     def act(self, obs: Any, env: Any) -> np.ndarray:
+        if self._env_spec is None:
+            self._env_spec = getattr(env, "spec", None)
         return self.current.act(obs, env)
 
     def observe(self, t: Transition) -> None:
@@ -173,10 +200,32 @@ class Distil:
             kind = str(t.info.get("terrain_kind")) if self.cfg.switch_per_kind else "all"
             window = self.recent.setdefault(kind, deque(maxlen=self.cfg.switch_window))
             window.append(bool(info_flag(t.info, SUCCESS_KEYS)) and not info_flag(t.info, FLIP_KEYS))
+            self.since_check += 1
             full = all(len(d) == d.maxlen for d in self.recent.values())
             good_enough = full and self.teacher_success >= self.cfg.switch_success
+            if good_enough and self.cfg.switch_eval_terrains:
+                good_enough = self.since_check >= self.cfg.switch_window and self._teacher_passes_check()
             if self.teacher.steps >= self.cfg.teacher_steps or good_enough:
                 self.hand_over_due = True  # at the next episode's start: this one is logged first
+
+    def _teacher_passes_check(self) -> bool:
+        """Score the teacher's deterministic policy on each check terrain, in order, until one misses."""
+        kwargs = dict(self._env_spec.kwargs) if self._env_spec is not None else {}
+        controller = PolicyController(self.teacher_policy())
+        episodes = self.cfg.switch_eval_episodes
+        seed = self.cfg.switch_eval_seed + self.checks * episodes
+        self.checks, self.since_check, self.last_check = self.checks + 1, 0, {}
+        for terrain in self.cfg.switch_eval_terrains:
+            env = gym.make(env_id_for(terrain), **{**kwargs, "terrain": terrain})
+            try:
+                _, results = evaluate_env(env, controller, episodes, seed)
+            finally:
+                env.close()
+            rate = sum(bool(r.success) and not r.flipped for r in results) / episodes
+            self.last_check[terrain] = rate
+            if rate < self.cfg.switch_success:
+                return False
+        return True
 
     def update(self) -> dict[str, float]:
         if self.phase == "student":
@@ -185,6 +234,8 @@ class Distil:
         metrics = {} if self.hand_over_due else self.teacher.update()
         if self.recent:
             metrics = {**metrics, "teacher_success": self.teacher_success}
+        if self.last_check:  # the worst terrain of the last check (a missed one ends it)
+            metrics = {**metrics, "teacher_check": min(self.last_check.values()), "teacher_checks": float(self.checks)}
         return {**metrics, "phase": 0.0}
 
     def policy(self) -> Policy:
@@ -205,6 +256,7 @@ class Distil:
             "actor": self.teacher.actor.state_dict(), "steps": self.teacher.steps}
         return {"phase": self.phase, "hand_over_due": self.hand_over_due,
                 "recent": {kind: list(d) for kind, d in self.recent.items()},
+                "checks": self.checks, "since_check": self.since_check, "last_check": dict(self.last_check),
                 "teacher": teacher, "student": self.student.state_dict()}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -214,6 +266,9 @@ class Distil:
             recent = {"all": recent} if recent else {}
         self.recent = {str(kind): deque((bool(v) for v in d), maxlen=self.cfg.switch_window)
                        for kind, d in recent.items()}
+        # checkpoints from before the hand-over checks hold none
+        self.checks, self.since_check = int(state.get("checks", 0)), int(state.get("since_check", 0))
+        self.last_check = {str(k): float(v) for k, v in state.get("last_check", {}).items()}
         if self.phase == "teacher":
             self.teacher.load_state_dict(state["teacher"])
         else:
