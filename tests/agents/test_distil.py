@@ -253,7 +253,9 @@ def test_a_teacher_that_fails_its_check_trains_on_and_is_checked_again_on_fresh_
     assert set(phases) == {"teacher"}
     assert seeds == [7, 8]  # one check each two episodes, each on the next seeds
     assert agent.checks == 2 and agent.last_check == {"beyond-slippery-heldout": 0.0}
-    assert agent.update()["teacher_check"] == 0.0
+    metrics = agent.update()
+    assert metrics["teacher_check"] == 0.0 and metrics["teacher_check/beyond-slippery-heldout"] == 0.0
+    assert "teacher_check/ramp-up" not in metrics
     state = agent.state_dict()
     again = _ramp_agent(env, switch_window=2, switch_eval_terrains=("beyond-slippery-heldout", "ramp-up"))
     again.load_state_dict(state)

@@ -125,13 +125,15 @@ PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
     # the axes of the held-out split; on them a teacher fails the held-out cells it never saw, 0.70 held
     # out on seed 1) and whose runs keep the snapshot that is best on the worse of `standard` and held-out
     # flights, 30 episodes each (at 10, 10 of 10 held out picked a round at 0.84 on 100: docs/results.md,
-    # "Teacher-student on every seed").
+    # "Teacher-student on every seed"). Three student rounds: with five, on seeds 0-4, no round after the
+    # second was ever the best and held-out success fell in the later rounds (0.73-0.93 at round 5), while
+    # the run took 323-432 s.
     "teacher-student-noparams": ("distil", dict(
         env_kwargs={"terrain": "train", "proprioception": True, "privileged": True},
         eval_env_kwargs={"terrain": "standard"}, eval_also_terrains=("heldout",), reward="shaped",
         total_steps=None, eval_every=None, checkpoint_every=None, checkpoint_every_s=300, eval_episodes=30,
         eval_seed=10_000_000, log_every=500, torch_threads=1,
-        **{"agent.student.iterations": 5, "agent.teacher.network.actor_privileged_drop": OBSTACLE_FIELDS})),
+        **{"agent.student.iterations": 3, "agent.teacher.network.actor_privileged_drop": OBSTACLE_FIELDS})),
     # `teacher-student` on every terrain kind, evaluated on the mixed course (docs/results.md).
     "teacher-student-multi": ("distil", _TEACHER_STUDENT_MULTI),
     # `teacher-student-multi` with the hand-over judged per terrain kind (each kind's last 20 training

@@ -234,8 +234,9 @@ class Distil:
         metrics = {} if self.hand_over_due else self.teacher.update()
         if self.recent:
             metrics = {**metrics, "teacher_success": self.teacher_success}
-        if self.last_check:  # the worst terrain of the last check (a missed one ends it)
-            metrics = {**metrics, "teacher_check": min(self.last_check.values()), "teacher_checks": float(self.checks)}
+        if self.last_check:  # the last check: its worst terrain (a missed one ends it) and each one it ran
+            metrics = {**metrics, "teacher_check": min(self.last_check.values()), "teacher_checks": float(self.checks),
+                       **{f"teacher_check/{name}": rate for name, rate in self.last_check.items()}}
         return {**metrics, "phase": 0.0}
 
     def policy(self) -> Policy:
