@@ -44,6 +44,19 @@ def test_each_terrain_is_scored_as_its_own_eval_env_and_the_key_is_the_worst():
         evaluator.close()
 
 
+def test_on_the_terrain_env_a_flight_up_beside_it_runs_in_the_ascents_150_steps():
+    from flipper_rl import ENV_ID, TERRAIN_ENV_ID
+
+    cfg = _env_cfg(env_id=TERRAIN_ENV_ID, env_kwargs={"terrain": "multi-train"},
+                   eval_env_kwargs={"terrain": "mixed-heldout"}, eval_also_terrains=("heldout", "curb-heldout"))
+    evaluator = RunEvaluator(cfg)
+    try:
+        limits = {name: (env.spec.id, env.spec.max_episode_steps) for name, env in evaluator.envs.items()}
+    finally:
+        evaluator.close()
+    assert limits == {"": (TERRAIN_ENV_ID, 400), "heldout": (ENV_ID, 150), "curb-heldout": (TERRAIN_ENV_ID, 400)}
+
+
 def test_without_terrains_beside_it_the_key_is_the_eval_envs_own():
     evaluator = RunEvaluator(_env_cfg())
     try:

@@ -62,9 +62,9 @@ def privileged_fields(flippers: tuple[str, ...] = PAIR_NAMES) -> tuple[str, ...]
 PRIVILEGED_FIELDS = privileged_fields()
 """Names of the entries of the privileged vector of a two-pair robot, in order."""
 OBSTACLE_FIELDS = _TERRAIN[:4]
-"""The obstacle's own parameters (rise, tread, number of steps, friction): the axes over which the terrain's
-held-out split is drawn, so an actor that reads them can fail on held-out flights it has never seen the
-values of (``NetConfig.actor_privileged_drop``)."""
+"""The obstacle's own parameters (rise, tread, number of steps, friction). Rise, tread and friction (as a ratio
+to the slope) are the axes the held-out split is cut along, so an actor that reads them meets held-out
+combinations it has never seen (``NetConfig.actor_privileged_drop``)."""
 
 
 def privileged_keep(drop: tuple[str, ...], dim: int) -> tuple[int, ...]:

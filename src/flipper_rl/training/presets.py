@@ -122,12 +122,12 @@ PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
                                        eval_episodes=10, eval_seed=10_000_000, log_every=500, torch_threads=1,
                                        **{"agent.student.iterations": 5})),
     # `teacher-student` whose teacher does not read the obstacle's parameters (rise, tread, steps, friction:
-    # the axes of the held-out split; on them a teacher fails the held-out cells it never saw, 0.70 held
-    # out on seed 1) and whose runs keep the snapshot that is best on the worse of `standard` and held-out
-    # flights, 30 episodes each (at 10, 10 of 10 held out picked a round at 0.84 on 100: docs/results.md,
-    # "Teacher-student on every seed"). Three student rounds: with five, on seeds 0-4, no round after the
-    # second was ever the best and held-out success fell in the later rounds (0.73-0.93 at round 5), while
-    # the run took 323-432 s.
+    # rise, tread and friction are the axes of the held-out split; a teacher reading them fails the held-out
+    # cells it never saw, 0.70 held out on seed 1) and whose runs keep the snapshot that is best on the worse
+    # of `standard` and held-out flights, 30 episodes each (at 10, 10 of 10 held out picked a round at 0.84
+    # on 100: docs/results.md, "Teacher-student on every seed"). Three student rounds: with five, on seeds
+    # 0-4, no round after the second was ever the best and held-out success fell in the later rounds
+    # (0.73-0.93 at round 5), while the run took 323-432 s.
     "teacher-student-noparams": ("distil", dict(
         env_kwargs={"terrain": "train", "proprioception": True, "privileged": True},
         eval_env_kwargs={"terrain": "standard"}, eval_also_terrains=("heldout",), reward="shaped",
@@ -143,11 +143,13 @@ PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
     # `teacher-student-multi-kinds` whose teacher leaves the obstacle's parameters unread and hands over only once
     # its deterministic policy passes 20 fresh held-out episodes of every kind at 0.9 without a flip (its
     # training window said 0.9 where held-out flights up were at 0.47-0.58: docs/results.md); the students'
-    # rounds scored on mixed courses and held-out flights up, 10 episodes each, best.pt the best on the worse.
+    # rounds scored on 10 random held-out mixed courses and 10 held-out flights up, best.pt the best on the worse
+    # (on the one `mixed` preset course every round of seed 1 scored 10 of 10 and the first, 0.75 on 100 held-out
+    # courses, was kept over the sixth, 0.9x).
     "teacher-student-multi-checked": ("distil", {
         **_TEACHER_STUDENT_MULTI, "agent.teacher_steps": 150_000, "agent.switch_per_kind": True,
         "agent.teacher.network.actor_privileged_drop": OBSTACLE_FIELDS, "eval_episodes": 10,
-        "eval_also_terrains": ("heldout",),
+        "eval_env_kwargs": {"terrain": "mixed-heldout"}, "eval_also_terrains": ("heldout",),
         "agent.switch_eval_terrains": ("heldout", "stairs-down-heldout", "curb-heldout", "ramp-heldout",
                                        "mixed-heldout")}),
     "finetune": ("td3", _FINETUNE),
