@@ -265,3 +265,13 @@ def test_a_teacher_that_fails_its_check_trains_on_and_is_checked_again_on_fresh_
 def test_a_check_terrain_that_does_not_exist_is_refused_by_name():
     with pytest.raises(ValueError, match=r"\['stairs-sideways'\] are not terrains; allowed: .*'heldout'"):
         _config(switch_eval_terrains=("heldout", "stairs-sideways"))
+
+
+def test_a_check_without_the_training_envs_arguments_says_so():
+    env = _ramp_env()
+    agent = _ramp_agent(env, switch_eval_terrains=("ramp-up",))
+    obs, _ = env.reset(seed=0)
+    action = agent.teacher.act(obs, None)  # the teacher's own act: the agent never saw the env
+    nxt, reward, _, _, info = env.step(action)
+    with pytest.raises(RuntimeError, match="act\\(\\) was never given an env"):
+        agent.observe(Transition(obs, action, reward, nxt, False, True, {**info, "goal_reached": True}))

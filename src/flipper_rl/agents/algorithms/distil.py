@@ -210,7 +210,10 @@ class Distil:
 
     def _teacher_passes_check(self) -> bool:
         """Score the teacher's deterministic policy on each check terrain, in order, until one misses."""
-        kwargs = dict(self._env_spec.kwargs) if self._env_spec is not None else {}
+        if self._env_spec is None:  # needs_env: every collector passes the env to act, so this is a caller's bug
+            raise RuntimeError("switch_eval_terrains: the checks build their envs from the training env's arguments, "
+                               "but act() was never given an env with a Gymnasium spec")
+        kwargs = dict(self._env_spec.kwargs)
         controller = PolicyController(self.teacher_policy())
         episodes = self.cfg.switch_eval_episodes
         seed = self.cfg.switch_eval_seed + self.checks * episodes
