@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from flipper_rl.sim.privileged import OBSTACLE_FIELDS
+from flipper_rl.sim.privileged_fields import OBSTACLE_FIELDS
 
 # TD3+BC fine-tuning from the shipped DAgger controller, asymmetric critic, gyro term weighted up:
 # `pretrained-finetune` (docs/results.md). actor_lr is small on purpose: at 3e-4 ten actor steps
