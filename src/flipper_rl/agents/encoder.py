@@ -145,6 +145,8 @@ class ObsEncoder(nn.Module):
         return torch.cat([branch(obs[name]) for name, branch in self.branches.items()], dim=1)
 
 
-def build_encoder(spec: ObsSpec, cfg: NetConfig, channels_last: bool = True) -> ObsEncoder:
-    """An observation encoder with the architecture of ``cfg`` (draws from torch's global RNG)."""
-    return ObsEncoder(spec, cfg.net, cfg.conv_filters, cfg.vector_dim, cfg.leaky_slope, channels_last)
+def build_encoder(spec: ObsSpec, cfg: NetConfig, channels_last: bool = True,
+                  keep: dict[str, tuple[int, ...]] | None = None) -> ObsEncoder:
+    """An observation encoder with the architecture of ``cfg`` (draws from torch's global RNG); ``keep`` as
+    :class:`ObsEncoder`'s."""
+    return ObsEncoder(spec, cfg.net, cfg.conv_filters, cfg.vector_dim, cfg.leaky_slope, channels_last, keep)

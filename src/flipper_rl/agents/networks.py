@@ -46,7 +46,7 @@ from flipper_rl.agents.encoder import ObsEncoder, build_encoder, dense_branch
 from flipper_rl.agents.gemm import wide_linear
 from flipper_rl.agents.net_config import NetConfig
 from flipper_rl.agents.obs import PRIVILEGED_KEY, ObsSpec
-from flipper_rl.sim.privileged import privileged_keep
+from flipper_rl.sim.privileged_fields import privileged_keep
 
 
 class WideLinear(nn.Linear):
@@ -161,8 +161,7 @@ def build_actor(spec: ObsSpec, action_dim: int, cfg: NetConfig) -> Actor:
     if cfg.actor_privileged_drop:
         dim = next(k.shape[0] for k in view.keys if k.name == PRIVILEGED_KEY)
         keep = {PRIVILEGED_KEY: privileged_keep(cfg.actor_privileged_drop, dim)}
-    encoder = ObsEncoder(view, cfg.net, cfg.conv_filters, cfg.vector_dim, cfg.leaky_slope, keep=keep)
-    return Actor(encoder, action_dim, cfg.hidden, cfg.leaky_slope)
+    return Actor(build_encoder(view, cfg, keep=keep), action_dim, cfg.hidden, cfg.leaky_slope)
 
 
 def actor_view(spec: ObsSpec, cfg: NetConfig) -> ObsSpec:
