@@ -157,8 +157,8 @@ def test_a_privileged_actor_does_not_read_the_fields_it_drops(dim, topology):
                     actor_privileged_drop=OBSTACLE_FIELDS)
     torch.manual_seed(0)
     actor = build_actor(ObsSpec.from_space(space), 2, cfg)
-    with torch.no_grad():
-        actor.out.weight.mul_(100.0)  # actions far from 0: a change of input shows
+    # no scaling of the output layer: a tanh pushed to +-1 in float32 hides a changed input (it flaked so)
+    space.seed(0)
     obs = {k: torch.as_tensor(v)[None] for k, v in space.sample().items()}
     base = actor(obs)
     for i, name in enumerate(names):
