@@ -262,6 +262,18 @@ def test_a_teacher_that_fails_its_check_trains_on_and_is_checked_again_on_fresh_
     assert (again.checks, again.since_check, again.last_check) == (2, 0, {"beyond-slippery-heldout": 0.0})
 
 
+def test_the_check_has_its_own_bar_where_one_is_given():
+    # the window's bar stays switch_success (0.9, met by every training episode here); the check is judged
+    # by switch_eval_success: at 0 a flight nothing climbs passes it, at None the window's 0.9 fails it
+    env = _ramp_env()
+    for bar, hands_over in ((0.0, True), (None, False)):
+        agent = _ramp_agent(env, switch_eval_terrains=("beyond-slippery-heldout",), switch_eval_episodes=1,
+                            switch_eval_success=bar)
+        phases = _drive(agent, env, 8, seed=0, episode_info=_reached)
+        assert agent.last_check == {"beyond-slippery-heldout": 0.0}
+        assert ("student" in phases) is hands_over
+
+
 def test_a_check_terrain_that_does_not_exist_is_refused_by_name():
     with pytest.raises(ValueError, match=r"\['stairs-sideways'\] are not terrains; allowed: .*'heldout'"):
         _config(switch_eval_terrains=("heldout", "stairs-sideways"))

@@ -84,6 +84,10 @@ class DistilConfig:
     """Terrains the teacher is checked on before it hands over (empty: the training window decides alone)."""
     switch_eval_episodes: int = field(default=20, metadata=bounds(ge=1, le=10_000))
     """Episodes of each ``switch_eval_terrains`` terrain per check."""
+    switch_eval_success: float | None = field(default=None, metadata=bounds(ge=0, le=1))
+    """The share of each check terrain's episodes that must reach the goal without a flip (None:
+    ``switch_success``): a margin over the bar a user scores the student by, since a check of a few tens of
+    episodes passes a teacher a few points below its bar (docs/results.md: 19 of 20 for a teacher at 0.87)."""
     switch_eval_seed: int = field(default=20_000_000, metadata=bounds(ge=0, le=2**31 - 1))
     """Seed of the first check's first episode; each check takes the next ``switch_eval_episodes`` seeds
     (fresh episodes every time, so that repeated checks do not select a teacher for one set of episodes)."""
@@ -218,6 +222,7 @@ class Distil:
         episodes = self.cfg.switch_eval_episodes
         seed = self.cfg.switch_eval_seed + self.checks * episodes
         self.checks, self.since_check, self.last_check = self.checks + 1, 0, {}
+        bar = self.cfg.switch_success if self.cfg.switch_eval_success is None else self.cfg.switch_eval_success
         for terrain in self.cfg.switch_eval_terrains:
             env = gym.make(env_id_for(terrain), **{**kwargs, "terrain": terrain})
             try:
@@ -226,7 +231,7 @@ class Distil:
                 env.close()
             rate = sum(bool(r.success) and not r.flipped for r in results) / episodes
             self.last_check[terrain] = rate
-            if rate < self.cfg.switch_success:
+            if rate < bar:
                 return False
         return True
 
