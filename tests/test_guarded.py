@@ -9,7 +9,7 @@ import pytest
 import flipper_rl
 from flipper_rl.agents.policies.load import controller_factory
 from flipper_rl.control.evaluation import run_episode, summarize
-from flipper_rl.control.guarded import CARRY_GUARD, GuardedController, split_guard
+from flipper_rl.control.guarded import CARRY_GUARD, GuardedController, StepMeanImu, split_guard
 
 CHAIR = {"robot": "tracked-chair-cushion", "passenger_kg": 120.0, "passenger_com_above_seat_m": 0.36,
          "actions": ["flippers", "seat", "speed"]}
@@ -88,7 +88,7 @@ def test_a_new_guard_per_episode_leaves_one_hook_on_the_env():
         factory, _ = controller_factory("scripted", flipper_rl.ENV_ID)
         for seed in range(3):
             run_episode(gym.wrappers.TimeLimit(env.unwrapped, 3), GuardedController(factory(seed), CARRY_GUARD), seed)
-        hooks = [h for h in env.unwrapped.physics_hooks if isinstance(getattr(h, "__self__", None), GuardedController)]
+        hooks = [h for h in env.unwrapped.physics_hooks if isinstance(getattr(h, "__self__", None), StepMeanImu)]
         assert len(hooks) == 1
     finally:
         env.close()

@@ -47,6 +47,56 @@ def guarded_factory(factory, config: GuardConfig | None):
     return lambda seed: GuardedController(factory(seed), config)
 
 
+class StepMeanImu:
+    """The IMU's reading of the chassis' mean motion over each control step (module docstring), for one
+    controller wrapper at a time on an env: a physics hook sums the chassis' gyro and specific force, and
+    :meth:`read` puts their mean through the env's IMU once, from this reader's own random stream.
+
+    Args:
+        stream: Mixed with the episode's seed: the stream of its samples (one per kind of wrapper).
+    """
+
+    def __init__(self, stream: int) -> None:
+        self.stream = stream
+        self._env = None
+        self._sum, self._samples = np.zeros(6), 0
+        self._rng = np.random.default_rng([stream])
+
+    def reset(self, seed: int | None) -> None:
+        """A new episode: detach from the last env; the samples' stream restarts from the episode's seed (the
+        env's generator is the episode's, and drawing from it would change it)."""
+        self._detach()
+        self._rng = np.random.default_rng(None if seed is None else [self.stream, seed])
+
+    def _detach(self) -> None:
+        if self._env is not None and self._sample in self._env.physics_hooks:
+            self._env.physics_hooks.remove(self._sample)
+        self._env, self._sum, self._samples = None, np.zeros(6), 0
+
+    def _sample(self, env) -> None:
+        self._sum[:3] += env.robot.gyro
+        self._sum[3:] += env.robot.accel
+        self._samples += 1
+
+    def read(self, env) -> np.ndarray:
+        """Gyro (3,) and specific force (3,) as the IMU reads the mean since the last call (the env's own
+        reading before the first)."""
+        if self._env is not env:
+            self._detach()
+            self._env = env
+            # a reader of this stream that drove this env before and was not reset since (a new wrapper per
+            # episode) left its hook there: one controller drives an env at a time, so that hook goes
+            env.physics_hooks[:] = [h for h in env.physics_hooks
+                                    if getattr(getattr(h, "__self__", None), "stream", None) != self.stream]
+            env.physics_hooks.append(self._sample)
+        if not self._samples:
+            return np.asarray(env.latest_imu, dtype=np.float64)
+        mean = self._sum / self._samples
+        self._sum, self._samples = np.zeros(6), 0
+        gyro, accel = env.chair.sensors.imu(mean[:3], mean[3:], self._rng)
+        return env.imu.read(gyro, accel, self._rng).astype(np.float64)
+
+
 class GuardedController:
     """``inner`` with the tip-over guard (module docstring).
 
@@ -60,51 +110,20 @@ class GuardedController:
         self.config = config or GuardConfig()
         self.guard: TipGuard | None = None
         self.active_steps = 0
-        self._env = None
-        self._sum, self._samples = np.zeros(6), 0
+        self.imu = StepMeanImu(IMU_STREAM)
 
     def reset(self, seed: int | None = None) -> None:
         self.inner.reset(seed)
-        self._detach()
+        self.imu.reset(seed)
         self.guard = None
         self.active_steps = 0
-        # the IMU samples' own stream: the env's generator is the episode's, and drawing from it would change it
-        self._rng = np.random.default_rng(None if seed is None else [IMU_STREAM, seed])
-
-    def _detach(self) -> None:
-        if self._env is not None and self._sample in self._env.physics_hooks:
-            self._env.physics_hooks.remove(self._sample)
-        self._env, self._sum, self._samples = None, np.zeros(6), 0
-
-    def _sample(self, env) -> None:
-        self._sum[:3] += env.robot.gyro
-        self._sum[3:] += env.robot.accel
-        self._samples += 1
-
-    def _step_mean_imu(self, env) -> np.ndarray:
-        """The IMU's reading of the chassis' mean motion since the last control step (the env's own reading
-        before the first)."""
-        if self._env is not env:
-            self._detach()
-            self._env = env
-            # a guard that drove this env before and was not reset since (a new wrapper per episode) left
-            # its hook there: one controller drives an env at a time, so every other guard's hook goes
-            env.physics_hooks[:] = [h for h in env.physics_hooks
-                                    if not isinstance(getattr(h, "__self__", None), GuardedController)]
-            env.physics_hooks.append(self._sample)
-        if not self._samples:
-            return np.asarray(env.latest_imu, dtype=np.float64)
-        mean = self._sum / self._samples
-        self._sum, self._samples = np.zeros(6), 0
-        gyro, accel = env.chair.sensors.imu(mean[:3], mean[3:], self._rng)
-        return env.imu.read(gyro, accel, self._rng).astype(np.float64)
 
     def act(self, obs, env) -> np.ndarray:
         if self.guard is None:  # the first step of an episode: the env's limits, control period and belt speed
             self.guard = TipGuard(self.config, env.chair.flipper_limit_rad, env.control_dt_s)
             self._belts = BeltDriver(env)
         action = np.array(self.inner.act(obs, env), dtype=np.float64)
-        imu = self._step_mean_imu(env)
+        imu = self.imu.read(env)
         limit = self.guard.limit_rad
         decision = self.guard.step(imu[:3], imu[3:], action[:2] * limit)
         if decision.active or decision.belt_scale != 1.0:

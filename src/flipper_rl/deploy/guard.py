@@ -100,8 +100,34 @@ class GuardDecision:
         return self.belt_scale > 0
 
 
+class PitchFilter:
+    """The chassis' pitch from the step's mean gyro and specific force: the gyro's integral pulled towards the
+    accelerometer's pitch by ``1 - gain`` each step (module docstring). A non-finite reading leaves the
+    estimate to the gyro alone, or as it was.
+
+    Attributes:
+        pitch_rad: The estimate (> 0 nose up). rate_rad_s: The last step's pitch rate.
+    """
+
+    def __init__(self, gain: float, dt_s: float) -> None:
+        self.gain, self.dt_s = float(gain), float(dt_s)
+        self.pitch_rad, self.rate_rad_s = 0.0, 0.0
+
+    def update(self, gyro_rad_s: np.ndarray, accel_mps2: np.ndarray) -> float:
+        """Update with one step's means, gyro (3,) and specific force (3,); return the pitch (rad)."""
+        gyro = np.asarray(gyro_rad_s, dtype=np.float64)
+        accel = np.asarray(accel_mps2, dtype=np.float64)
+        self.rate_rad_s = -float(gyro[1]) if np.all(np.isfinite(gyro)) else 0.0
+        if np.all(np.isfinite(accel)) and (accel[0] != 0.0 or accel[2] != 0.0):
+            measured = math.atan2(float(accel[0]), float(accel[2]))
+            self.pitch_rad = self.gain * (self.pitch_rad + self.rate_rad_s * self.dt_s) + (1 - self.gain) * measured
+        else:
+            self.pitch_rad += self.rate_rad_s * self.dt_s
+        return self.pitch_rad
+
+
 class TipGuard:
-    """The guard's state across one episode (module docstring).
+    """The guard's state across one episode (module docstring). ``pitch_rad``: its pitch estimate.
 
     Args:
         config: When it takes over and hands back.
@@ -117,7 +143,7 @@ class TipGuard:
 
     def reset(self) -> None:
         """A new episode: level, not engaged."""
-        self.pitch_rad = 0.0
+        self.filter = PitchFilter(self.config.filter_gain, self.dt_s)
         self.active = False
         self._towards = 0.0
         self._calm_s = 0.0
@@ -125,19 +151,17 @@ class TipGuard:
         self.refused = False
         self._held = (0.0, 0.0)
 
+    @property
+    def pitch_rad(self) -> float:
+        return self.filter.pitch_rad
+
     def step(self, gyro_rad_s: np.ndarray, accel_mps2: np.ndarray, policy_flippers_rad: np.ndarray) -> GuardDecision:
         """Update with the step's mean gyro (3,) and specific force (3,), and decide on the policy's
         flipper command (2,). A non-finite reading leaves the estimate as it was (the runtime's own
         fault handling deals with dead sensors)."""
         c = self.config
-        gyro = np.asarray(gyro_rad_s, dtype=np.float64)
-        accel = np.asarray(accel_mps2, dtype=np.float64)
-        rate = -float(gyro[1]) if np.all(np.isfinite(gyro)) else 0.0
-        if np.all(np.isfinite(accel)) and (accel[0] != 0.0 or accel[2] != 0.0):
-            measured = math.atan2(float(accel[0]), float(accel[2]))
-            self.pitch_rad = c.filter_gain * (self.pitch_rad + rate * self.dt_s) + (1 - c.filter_gain) * measured
-        else:
-            self.pitch_rad += rate * self.dt_s
+        self.filter.update(gyro_rad_s, accel_mps2)
+        rate = self.filter.rate_rad_s
         predicted = self.pitch_rad + rate * c.horizon_s
         if not self.active and (predicted > math.radians(c.engage_deg)
                                 or -predicted > math.radians(c.engage_down_deg)):

@@ -106,9 +106,10 @@ def controller_factory(spec: str, env_id: str = ENV_ID, robot=None, allow_robot_
     """(controller factory from a seed, env kwargs it needs) for a reference controller name,
     ``"pretrained"``, a run directory, a checkpoint file or an exported model directory (through the
     deploy runtime, :func:`~flipper_rl.control.deployed.deployed_factory`; any of them with ``+guard``: behind the
-    tip-over guard, :data:`~flipper_rl.control.guarded.GUARD_SUFFIX`), checked against the env it will run in
-    and, for a learned policy, against the ``robot`` (name, file or description; a URDF with its map file
-    ``robot_map``; None = the robot it was trained on, which the returned env kwargs then name, with its
+    tip-over guard, :data:`~flipper_rl.control.guarded.GUARD_SUFFIX`; with ``+edge``: behind the edge governor,
+    :data:`~flipper_rl.control.edge_governed.EDGE_SUFFIX`, and ``+edge+guard`` behind both), checked against the
+    env it will run in and, for a learned policy, against the ``robot`` (name, file or description; a URDF with
+    its map file ``robot_map``; None = the robot it was trained on, which the returned env kwargs then name, with its
     map file if it has one, when it is not the default).
 
     Raises:
@@ -117,6 +118,7 @@ def controller_factory(spec: str, env_id: str = ENV_ID, robot=None, allow_robot_
             another robot than it was trained on, unless ``allow_robot_mismatch``).
     """
     from flipper_rl.control.deployed import deployed_factory, is_exported
+    from flipper_rl.control.edge_governed import edge_factory, split_edge
     from flipper_rl.control.guarded import guarded_factory, split_guard
     from flipper_rl.control.reference import REFERENCE_CONTROLLERS, make_controller
 
@@ -124,6 +126,10 @@ def controller_factory(spec: str, env_id: str = ENV_ID, robot=None, allow_robot_
     if guard is not None:  # the controller behind the tip-over guard (control/guarded.py)
         factory, needs = controller_factory(spec, env_id, robot, allow_robot_mismatch, robot_map)
         return guarded_factory(factory, guard), needs
+    spec, edge = split_edge(spec)
+    if edge is not None:  # the controller behind the edge governor (control/edge_governed.py)
+        factory, needs = controller_factory(spec, env_id, robot, allow_robot_mismatch, robot_map)
+        return edge_factory(factory, edge), needs
     if is_exported(spec):  # an exported model: through the on-robot runtime (control/deployed.py)
         return deployed_factory(spec, robot, allow_robot_mismatch, robot_map)
     if spec in REFERENCE_CONTROLLERS:
