@@ -1,3 +1,4 @@
+import math
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -121,3 +122,25 @@ def tumbling_box():
     """``tumbling_box(cone, condim)``: (model, every 10th state) of a box thrown onto a plane and a step,
     the contact sets the stability meter's and the step's contact tests run on."""
     return _tumbling_box
+
+
+def _edge_frame(camera, edge_m: float | None, drop_m: float = 0.17, pitch_rad: float = 0.0) -> np.ndarray:
+    """The z-depth image of level floor that ends ``edge_m`` ahead of the chassis centre in a drop of ``drop_m``
+    (None: floor everywhere), by intersecting each pixel's ray with the floor (a step down's riser faces away)."""
+    a = math.radians(camera.tilt_down_deg) - pitch_rad
+    up = np.tan(math.radians(camera.vfov_deg) / 2) * (1 - 2 * (np.arange(camera.height_px) + 0.5) / camera.height_px)
+    falls = math.sin(a) - up * math.cos(a)  # height lost per metre of z-depth
+    ahead = math.cos(a) + up * math.sin(a)  # forward per metre of z-depth
+    with np.errstate(divide="ignore"):
+        z = np.where(falls > 0, camera.height_m / falls, np.inf)
+        if edge_m is not None:
+            past = z * ahead + camera.forward_m > edge_m
+            z = np.where(past & (falls > 0), (camera.height_m + drop_m) / falls, z)
+    z = np.where(z <= 4.5, z, 0.0)
+    return np.repeat(z[:, None], camera.width_px, axis=1)
+
+
+@pytest.fixture(scope="session")
+def edge_frame():
+    """The z-depth frame of a drop ahead for a camera (tests of the edge governor): :func:`_edge_frame`."""
+    return _edge_frame

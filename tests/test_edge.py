@@ -16,58 +16,41 @@ from flipper_rl.control.edge_governed import edge_camera, split_edge
 from flipper_rl.control.evaluation import run_episode
 from flipper_rl.deploy.edge import EdgeCamera, EdgeConfig, EdgeGovernor
 
-
-def _frame(camera: EdgeCamera, edge_m: float | None, drop_m: float = 0.17, pitch_rad: float = 0.0) -> np.ndarray:
-    """The z-depth image of level floor that ends ``edge_m`` ahead of the chassis centre in a drop of ``drop_m``
-    (None: floor everywhere), by intersecting each pixel's ray with the floor (a step down's riser faces away)."""
-    a = math.radians(camera.tilt_down_deg) - pitch_rad
-    up = np.tan(math.radians(camera.vfov_deg) / 2) * (1 - 2 * (np.arange(camera.height_px) + 0.5) / camera.height_px)
-    falls = math.sin(a) - up * math.cos(a)  # height lost per metre of z-depth
-    ahead = math.cos(a) + up * math.sin(a)  # forward per metre of z-depth
-    with np.errstate(divide="ignore"):
-        z = np.where(falls > 0, camera.height_m / falls, np.inf)
-        if edge_m is not None:
-            past = z * ahead + camera.forward_m > edge_m
-            z = np.where(past & (falls > 0), (camera.height_m + drop_m) / falls, z)
-    z = np.where(z <= 4.5, z, 0.0)
-    return np.repeat(z[:, None], camera.width_px, axis=1)
-
-
 CAMERAS = {"20 deg": EdgeCamera(tilt_down_deg=20.0), "45 deg": EdgeCamera(tilt_down_deg=45.0)}
 
 
 @pytest.mark.parametrize("name", sorted(CAMERAS))
-def test_level_floor_is_no_edge(name):
+def test_level_floor_is_no_edge(name, edge_frame):
     governor = EdgeGovernor(EdgeConfig(), CAMERAS[name])
-    assert governor.see(_frame(CAMERAS[name], None), 0.0) is None
-    assert governor.step(_frame(CAMERAS[name], None), 0.0, 0.05) == 1.0 and governor.edge_m is None
+    assert governor.see(edge_frame(CAMERAS[name], None), 0.0) is None
+    assert governor.step(edge_frame(CAMERAS[name], None), 0.0, 0.05) == 1.0 and governor.edge_m is None
 
 
 @settings(max_examples=40, deadline=None)
 @given(name=st.sampled_from(sorted(CAMERAS)), edge_m=st.floats(0.0, 1.0), drop_m=st.floats(0.1, 0.6),
        pitch_deg=st.floats(-5.0, 5.0))
-def test_an_edge_in_view_is_found_just_short_of_where_it_is(name, edge_m, drop_m, pitch_deg):
+def test_an_edge_in_view_is_found_just_short_of_where_it_is(name, edge_m, drop_m, pitch_deg, edge_frame):
     camera = CAMERAS[name]
     governor = EdgeGovernor(EdgeConfig(), camera)
     pitch = math.radians(pitch_deg)
     near = governor.nearest_view_m(pitch)
     edge_m = near + 0.1 + edge_m * (0.7 if name == "45 deg" else 0.9)  # in view, the floor before it too
-    seen = governor.see(_frame(camera, edge_m, drop_m, pitch), pitch)
+    seen = governor.see(edge_frame(camera, edge_m, drop_m, pitch), pitch)
     assert seen is not None and edge_m - 0.2 <= seen <= edge_m + 1e-9
 
 
-def test_an_edge_nearer_than_the_view_is_taken_where_the_view_starts():
+def test_an_edge_nearer_than_the_view_is_taken_where_the_view_starts(edge_frame):
     camera = CAMERAS["20 deg"]
     governor = EdgeGovernor(EdgeConfig(), camera)
-    frame = _frame(camera, 0.3)  # every ray lands past it
+    frame = edge_frame(camera, 0.3)  # every ray lands past it
     assert governor.see(frame, 0.0) == -math.inf
     assert governor.step(frame, 0.0, 0.0) == 1.0 and governor.edge_m == pytest.approx(governor.nearest_view_m(0.0))
 
 
-def test_an_edge_that_left_the_view_is_carried_by_odometry_and_slowed_for_until_passed():
+def test_an_edge_that_left_the_view_is_carried_by_odometry_and_slowed_for_until_passed(edge_frame):
     camera, cfg = CAMERAS["20 deg"], EdgeConfig(slow_before_m=0.5, slow_after_m=0.5, slow_fraction=0.25)
     governor = EdgeGovernor(cfg, camera)
-    assert governor.step(_frame(camera, 1.5), 0.0, 0.0) == 1.0
+    assert governor.step(edge_frame(camera, 1.5), 0.0, 0.0) == 1.0
     first = governor.edge_m
     blind = np.zeros((camera.height_px, camera.width_px))  # no readings: nothing new to see
     caps, edges = [], []
@@ -85,19 +68,19 @@ def test_an_edge_that_left_the_view_is_carried_by_odometry_and_slowed_for_until_
     assert governor.slowed_steps == sum(c < 1 for c in caps) > 0
 
 
-def test_an_edge_that_should_be_in_view_and_is_not_is_forgotten():
+def test_an_edge_that_should_be_in_view_and_is_not_is_forgotten(edge_frame):
     camera = CAMERAS["20 deg"]
     governor = EdgeGovernor(EdgeConfig(), camera)
-    governor.step(_frame(camera, 2.2), 0.0, 0.0)
+    governor.step(edge_frame(camera, 2.2), 0.0, 0.0)
     assert governor.edge_m is not None
-    governor.step(_frame(camera, None), 0.0, 0.0)  # the floor goes on where it was seen to end
+    governor.step(edge_frame(camera, None), 0.0, 0.0)  # the floor goes on where it was seen to end
     assert governor.edge_m is None
 
 
-def test_it_does_not_look_while_the_chassis_is_pitched():
+def test_it_does_not_look_while_the_chassis_is_pitched(edge_frame):
     camera = CAMERAS["20 deg"]
     governor = EdgeGovernor(EdgeConfig(level_deg=8.0), camera)
-    assert governor.step(_frame(camera, 1.5), math.radians(12.0), 0.0) == 1.0 and governor.edge_m is None
+    assert governor.step(edge_frame(camera, 1.5), math.radians(12.0), 0.0) == 1.0 and governor.edge_m is None
 
 
 def test_a_frame_of_another_size_and_bad_settings_are_refused_by_name():

@@ -27,6 +27,7 @@ from flipper_rl.deploy import inputs
 from flipper_rl.deploy.camera import CameraModel, DepthResampler
 from flipper_rl.deploy.contract import Contract, load_contract
 from flipper_rl.deploy.imu import ImuAverager
+from flipper_rl.deploy.runtime_edge import RuntimeEdge
 from flipper_rl.deploy.runtime_guard import guarded, make_guard
 from flipper_rl.deploy.runtime_types import JOINT_RANGE_RAD, STATUSES, Command, RuntimeConfig
 from flipper_rl.validation import check_choice
@@ -88,6 +89,7 @@ class Runtime:
         self._encoders = inputs.Channel("flipper encoders")
         self._refused = 0
         self._guard = make_guard(self.contract, self.config.guard, self.limits, self.n_flippers)
+        self._edge = None if self.config.edge is None else RuntimeEdge(self.contract, self.config.edge)
         self.reset()
 
     @property
@@ -113,6 +115,8 @@ class Runtime:
         self.imu_gate.reset()
         if self._guard is not None:
             self._guard.reset()
+        if self._edge is not None:
+            self._edge.reset()
 
     def depth(self, camera: str, image, stamp_s: float) -> bool:
         """A depth image of camera ``"front"`` or ``"back"`` at the robot camera's resolution and units;
@@ -157,9 +161,15 @@ class Runtime:
         self._last_step_s = t
         if not faults and not self._safe:
             command = self._act(t, imu)
+            if command is not None and self._edge is not None:
+                frame = self._cameras["front"].valid[1]
+                command = self._edge.apply(command, frame, imu, self._action_of, self._offset + self._scale)
             if command is not None and self._guard is not None:
                 command = guarded(self._guard, command, imu, self._action_of, self._offset + self._scale)
+            if command is not None and (self._guard is not None or self._edge is not None):
                 self._prev_action = command.action  # fed back as the chair was sent it
+                if self._edge is not None:
+                    self._edge.ran(command)
             if command is not None:
                 self._fault_since = None
                 self._last = command

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from flipper_rl.deploy.edge import EdgeConfig
 from flipper_rl.deploy.guard import GuardConfig
 from flipper_rl.deploy.imu import MODES
 from flipper_rl.validation import bounds, check_choice, validate_fields
@@ -31,6 +32,8 @@ class RuntimeConfig:
             trained with them: the front camera saw nothing for up to 9 s of a scripted climb.
         encoder_margin_rad: How far outside the flipper limits an encoder reading is still taken.
         guard: The tip-over guard on the ``ok`` steps (None: none; :mod:`flipper_rl.deploy.runtime_guard`).
+        edge: The edge governor on the ``ok`` steps, before the guard (None: none;
+            :mod:`flipper_rl.deploy.runtime_edge`).
     """
 
     depth_timeout_s: float = field(default=0.3, metadata=bounds(gt=0, le=60))
@@ -47,6 +50,7 @@ class RuntimeConfig:
     imu_mode: str = "period_mean"
     threads: int = field(default=1, metadata=bounds(ge=1, le=256))
     guard: GuardConfig | None = None
+    edge: EdgeConfig | None = None
 
     def __post_init__(self) -> None:
         validate_fields(self)
