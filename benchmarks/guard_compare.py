@@ -1,10 +1,13 @@
-"""A robustness matrix with and without the tip-over guard, episode by episode on the same seeds.
+"""A robustness matrix with and without the tip-over guard (or the edge governor), episode by episode on the
+same seeds.
 
 Give the matrix's run folder of the controller alone and that of the same controller behind the guard
-(``NAME+guard``, :mod:`flipper_rl.control.guarded`), run with the same matrix, seed and episodes. Per
+(``NAME+guard``, :mod:`flipper_rl.control.guarded`; ``--suffix +edge``: behind the edge governor,
+:mod:`flipper_rl.control.edge_governed`), run with the same matrix, seed and episodes. Per
 cell it counts the flips and successes of both (Wilson 95 % intervals), the stops, the episodes the guard
 took over, its **false alarms** (it took over where the controller alone did not tip over), the flips it
-prevented and any it caused, and the successes it cost. Writes ``--out`` (JSON, with the seeds of every
+prevented and any it caused, the successes it cost, and the control steps to the goal of the episodes both
+reached (their means, without and with). Writes ``--out`` (JSON, with the seeds of every
 such episode) and prints a Markdown table::
 
     .venv/bin/python benchmarks/guard_compare.py --plain runs/robustness/carry-full-carry-200 \\
@@ -49,6 +52,9 @@ def compare(plain: dict[int, dict], guarded: dict[int, dict]) -> dict:
             "caused_seeds": [s for s in seeds if guarded[s]["flipped"] and not plain[s]["flipped"]],
             "kept_flip_seeds": [s for s in seeds if guarded[s]["flipped"] and plain[s]["flipped"]],
             "successes_lost_seeds": [s for s in seeds if plain[s]["success"] and not guarded[s]["success"]]}
+    both = [s for s in seeds if plain[s]["success"] and guarded[s]["success"]]
+    out |= {"both_reached": len(both), "mean_steps_both": sum(plain[s]["steps"] for s in both) / max(len(both), 1),
+            "guard_mean_steps_both": sum(guarded[s]["steps"] for s in both) / max(len(both), 1)}
     return out
 
 
@@ -57,15 +63,19 @@ def main() -> None:
     parser.add_argument("--plain", type=Path, required=True, help="The matrix run folder without the guard.")
     parser.add_argument("--plain-controller", required=True, help="The controller's name in that matrix.")
     parser.add_argument("--guarded", type=Path, required=True, help="The run folder with NAME+guard.")
+    parser.add_argument("--suffix", default=GUARD_SUFFIX, help="The wrapper's suffix (+guard, +edge).")
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
     plain = rows_by_cell(args.plain, args.plain_controller)
-    guarded = rows_by_cell(args.guarded, args.plain_controller + GUARD_SUFFIX)
+    guarded = rows_by_cell(args.guarded, args.plain_controller + args.suffix)
     cells = {c: compare(plain[c], guarded[c]) for c in guarded if c in plain}
     if not cells:
         raise SystemExit(f"no cell of {args.guarded} is in {args.plain}")
     total = {k: sum(r[k] for r in cells.values()) for k in ("episodes", "flips", "guard_flips", "successes",
-                                                           "guard_successes", "took_over", "false_alarms")}
+                                                           "guard_successes", "took_over", "false_alarms",
+                                                           "both_reached")}
+    for key in ("mean_steps_both", "guard_mean_steps_both"):
+        total[key] = sum(r[key] * r["both_reached"] for r in cells.values()) / max(total["both_reached"], 1)
     total["flip_ci95"] = list(wilson_interval(total["flips"], total["episodes"]))
     total["guard_flip_ci95"] = list(wilson_interval(total["guard_flips"], total["episodes"]))
     total["false_alarm_ci95"] = list(wilson_interval(total["false_alarms"], total["episodes"]))
@@ -74,14 +84,15 @@ def main() -> None:
                                     "controller": args.plain_controller, "total": total, "cells": cells},
                                    indent=1) + "\n")
     pct = lambda ci: f"{100 * ci[0]:.2f}-{100 * ci[1]:.2f} %"  # noqa: E731
-    print("| cell | episodes | flips without [95 %] | flips with the guard [95 %] | successes without / with "
-          "| stopped with | took over | false alarms [95 %] |")
-    print("|---|---|---|---|---|---|---|---|")
+    print(f"| cell | episodes | flips without [95 %] | flips with {args.suffix} [95 %] | successes without / with "
+          "| stopped with | took over | false alarms [95 %] | steps to the goal, both reached: without / with |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for name, r in [*cells.items(), ("all", total)]:
         stops = r.get("guard_stops", "")
         print(f"| {name} | {r['episodes']} | {r['flips']} [{pct(r['flip_ci95'])}] | {r['guard_flips']} "
               f"[{pct(r['guard_flip_ci95'])}] | {r['successes']} / {r['guard_successes']} | {stops} | "
-              f"{r['took_over']} | {r['false_alarms']} [{pct(r['false_alarm_ci95'])}] |")
+              f"{r['took_over']} | {r['false_alarms']} [{pct(r['false_alarm_ci95'])}] | "
+              f"{r['mean_steps_both']:.1f} / {r['guard_mean_steps_both']:.1f} |")
 
 
 if __name__ == "__main__":

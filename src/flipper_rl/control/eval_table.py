@@ -20,7 +20,7 @@ def format_table(summary: dict, title: str, physics_dt_s: float | None = None) -
         ("  roll-over rate (roll took it over)", summary.get("roll_over_rate"), "{:.2f}"),
         ("  pitch-over rate (pitch took it over)", summary.get("pitch_over_rate"), "{:.2f}"),
         ("physics failure rate (diverged, not flips)", summary.get("physics_failure_rate") or None, "{:.2f}"),
-        ("tip-over guard took over (share of episodes)", summary.get("guard_rate"), "{:.2f}"),
+        ("guard took over / governor slowed (share of episodes)", summary.get("guard_rate"), "{:.2f}"),
         ("mean return", summary["mean_return"], "{:.1f}"),
         ("mean climbed fraction", summary.get("mean_climbed_fraction"), "{:.2f}"),
         ("mean time to goal (s)", summary.get("mean_time_to_goal_s"), "{:.2f}"),

@@ -66,8 +66,9 @@ class EpisodeResult:
             separates a pivot over a nosing from a chair going over (:mod:`flipper_rl.sim.costs`).
         physics_failure: The simulation diverged and ended the episode (stairs env only): neither a
             success nor a flip, counted apart.
-        guard_steps: Control steps a tip-over guard held the chair (``active_steps`` of a guarded
-            controller, :mod:`flipper_rl.control.guarded`; None without a guard).
+        guard_steps: Control steps a tip-over guard held the chair or the edge governor capped its belts
+            (``active_steps`` of the outermost wrapper, :mod:`flipper_rl.control.guarded`,
+            :mod:`flipper_rl.control.edge_governed`; None without either).
         comfort_av_mps2: ISO 2631-1 point vibration total value at the seat (weighted RMS of the three
             axes, :mod:`flipper_rl.sim.comfort`; stairs env only). comfort_vdv_z_mps175: vertical VDV.
         comfort_crest_factor: Largest crest factor of the three weighted axes.
@@ -209,8 +210,8 @@ def summarize(results: list[EpisodeResult]) -> dict:
 
     Rates and means the env gives no data for are None. ``roll_over_rate`` and ``pitch_over_rate`` split
     ``flip_rate`` by the angle that took the chassis over (:attr:`EpisodeResult.flip_axis`); they come
-    last, so that every earlier key stays where it was. ``guard_rate`` (behind a tip-over guard only): the
-    share of episodes in which the guard took over.
+    last, so that every earlier key stays where it was. ``guard_rate`` (behind a tip-over guard or the edge
+    governor only): the share of episodes in which it took over (the governor: slowed the belts).
     """
     if not results:
         raise ValueError("summarize needs at least one episode result")

@@ -10,9 +10,11 @@ reached the goal on 6 of those 8 courses.
 Each control step, with the chassis level (the IMU's pitch within ``level_deg``; on a flight the view
 is of the flight itself), it looks for the edge in the front camera's newest frame: every pixel's depth
 is put back into a level frame at the camera (the mount's tilt and the chassis' pitch), and in each
-column of the band the chair will drive over, read from the nearest row outwards, the edge lies at the
+column, over the band the chair will drive over (the points within ``band_m`` of its centre line: past a
+course's side the floor drops too), read from the nearest row outwards, the edge lies at the
 farthest ground point (within ``ground_tol_m`` of the floor the chair stands on) before the first point
-more than ``drop_m`` below it. Half the band's columns must agree (their median is the edge). Between
+more than ``drop_m`` below it. Half the columns whose band reaches that far must agree (their median is
+the edge). Between
 views it carries the edge along by dead reckoning: the distance the belts were commanded to run (a
 robot's track encoders), so that an edge that left the camera's view (for a camera 0.6 m up, tilted 20
 deg down, 1.1 m before the centre reaches it) is still where it was. An edge seen before that should be
@@ -55,7 +57,7 @@ class EdgeConfig:
     band_m: float = _setting(0.3, gt=0.0, le=5.0)
     """Half-width of the band ahead it looks at (m either side of the centre line: the tracks' span)."""
     min_columns: float = _setting(0.5, gt=0.0, le=1.0)
-    """Share of the band's columns that must see the edge."""
+    """Share of the columns whose band reaches as far as the edge that must see it."""
 
     def __post_init__(self) -> None:
         validate_fields(self)
@@ -128,26 +130,30 @@ class EdgeGovernor:
                              f"{(self.camera.height_px, self.camera.width_px)}")
         cfg = self.config
         forward, height, lateral = self._points(depth_m, pitch_rad)
-        valid = np.isfinite(depth_m) & (depth_m > 0)
+        # only the points of the band the tracks will run over: past the course's side the floor drops too
+        valid = np.isfinite(depth_m) & (depth_m > 0) & (np.abs(lateral) <= cfg.band_m)
         ground = valid & (np.abs(height) <= cfg.ground_tol_m)
         low = valid & (height < -cfg.drop_m)
         # rows from the nearest (the image's bottom) outwards; per column the first point below the floor,
         # and the last floor point before it
         low, ground, valid = low[::-1], ground[::-1], valid[::-1]
-        forward, lateral = forward[::-1], lateral[::-1]
+        forward = forward[::-1]
         rows = np.arange(depth_m.shape[0])[:, None]
         first_low = np.where(low.any(axis=0), low.argmax(axis=0), depth_m.shape[0])
         last_ground = np.where(ground & (rows < first_low[None, :]), rows, -1).max(axis=0)
-        counts = valid.sum(axis=0)
-        side = np.where(valid, lateral, 0.0).sum(axis=0) / np.maximum(counts, 1)
-        in_band = (counts > 0) & (np.abs(side) <= cfg.band_m)
+        in_band = valid.any(axis=0)
         found = in_band & (first_low < depth_m.shape[0]) & (last_ground >= 0)
         bands = in_band.sum()
         if bands == 0:
             return None
-        if found.sum() >= cfg.min_columns * bands:
+        if found.any():
             cols = np.flatnonzero(found)
-            return float(np.median(forward[last_ground[cols], cols]))
+            edge = float(np.median(forward[last_ground[cols], cols]))
+            # of the columns whose band reaches that far (a column at the image's side leaves the band
+            # nearer), the share that see it
+            reach = (np.where(valid, forward, -np.inf).max(axis=0) >= edge) & in_band
+            if found.sum() >= cfg.min_columns * reach.sum():
+                return edge
         # the nearest point already below the floor: the edge is nearer than the camera sees
         nearest = np.where(valid, rows, depth_m.shape[0]).min(axis=0)
         below = in_band & (nearest < depth_m.shape[0]) & (first_low == nearest)
