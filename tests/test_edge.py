@@ -27,16 +27,42 @@ def test_level_floor_is_no_edge(name, edge_frame):
 
 
 @settings(max_examples=40, deadline=None)
-@given(name=st.sampled_from(sorted(CAMERAS)), edge_m=st.floats(0.0, 1.0), drop_m=st.floats(0.1, 0.6),
+@given(name=st.sampled_from(sorted(CAMERAS)), edge_m=st.floats(0.0, 1.0), drop_m=st.floats(0.12, 0.25),
        pitch_deg=st.floats(-5.0, 5.0))
 def test_an_edge_in_view_is_found_just_short_of_where_it_is(name, edge_m, drop_m, pitch_deg, edge_frame):
+    # a flight's first tread below (rises of 0.12-0.20 m), within the range where the camera sees the fall
+    # steeper than min_slope_deg (farther out the rays graze the edge and its shadow looks like a gentle slope)
     camera = CAMERAS[name]
     governor = EdgeGovernor(EdgeConfig(), camera)
     pitch = math.radians(pitch_deg)
     near = governor.nearest_view_m(pitch)
-    edge_m = near + 0.1 + edge_m * (0.7 if name == "45 deg" else 0.9)  # in view, the floor before it too
+    edge_m = near + 0.1 + edge_m * (0.8 if name == "45 deg" else 0.35)
     seen = governor.see(edge_frame(camera, edge_m, drop_m, pitch), pitch)
     assert seen is not None and edge_m - 0.2 <= seen <= edge_m + 1e-9
+
+
+def test_a_gentle_ramp_down_is_no_edge_and_a_steep_one_is():
+    camera = CAMERAS["20 deg"]
+    governor = EdgeGovernor(EdgeConfig(min_slope_deg=20.0), camera)
+    forward = np.linspace(0.0, 5.0, 2001)
+    for slope_deg, is_edge in ((7.0, False), (30.0, True)):
+        ramp = lambda x, s=slope_deg: np.where(x < 1.4, 0.0, -(x - 1.4) * math.tan(math.radians(s)))  # noqa: E731
+        frame = _ramp_frame(camera, forward, ramp(forward))
+        assert (governor.see(frame, 0.0) is not None) is is_edge
+
+
+def _ramp_frame(camera, forward, height):
+    """The z-depth of each pixel's ray onto a floor of ``height`` (m) at ``forward`` (m ahead of the centre)."""
+    a = math.radians(camera.tilt_down_deg)
+    up = np.tan(math.radians(camera.vfov_deg) / 2) * (1 - 2 * (np.arange(camera.height_px) + 0.5) / camera.height_px)
+    z = np.zeros(camera.height_px)
+    for i, u in enumerate(up):
+        falls, ahead = math.sin(a) - u * math.cos(a), math.cos(a) + u * math.sin(a)
+        ray_z = (forward - camera.forward_m) / ahead  # z-depth at each floor sample's forward distance
+        below = camera.height_m - ray_z * falls <= height  # the ray is at or below the floor there
+        if falls > 0 and below.any():
+            z[i] = ray_z[np.argmax(below)] if ray_z[np.argmax(below)] <= 4.5 else 0.0
+    return np.repeat(z[:, None], camera.width_px, axis=1)
 
 
 def test_an_edge_nearer_than_the_view_is_taken_where_the_view_starts(edge_frame):
@@ -69,9 +95,9 @@ def test_an_edge_that_left_the_view_is_carried_by_odometry_and_slowed_for_until_
 
 
 def test_an_edge_that_should_be_in_view_and_is_not_is_forgotten(edge_frame):
-    camera = CAMERAS["20 deg"]
+    camera = CAMERAS["45 deg"]  # its view starts 0.69 m ahead: an edge 1.5 m ahead is well inside it
     governor = EdgeGovernor(EdgeConfig(), camera)
-    governor.step(edge_frame(camera, 2.2), 0.0, 0.0)
+    governor.step(edge_frame(camera, 1.5), 0.0, 0.0)
     assert governor.edge_m is not None
     governor.step(edge_frame(camera, None), 0.0, 0.0)  # the floor goes on where it was seen to end
     assert governor.edge_m is None

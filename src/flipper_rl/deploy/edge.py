@@ -13,9 +13,9 @@ is put back into a level frame at the camera (the mount's tilt and the chassis' 
 column, over the band the chair will drive over (the points within ``band_m`` of its centre line: past a
 course's side the floor drops too), read from the nearest row outwards, the edge lies at the
 farthest ground point (within ``ground_tol_m`` of the floor the chair stands on) before the first point
-more than ``drop_m`` below it. Half the columns whose band reaches that far must agree (their median is
-the edge). Between
-views it carries the edge along by dead reckoning: the distance the belts were commanded to run (a
+more than ``drop_m`` below it, where the fall between the two is steeper than ``min_slope_deg`` (a
+gentle ramp down is no edge). Half the columns whose band reaches that far must agree (their median is
+the edge). Between views it carries the edge along by dead reckoning: the distance the belts were commanded to run (a
 robot's track encoders), so that an edge that left the camera's view (for a camera 0.6 m up, tilted 20
 deg down, 1.1 m before the centre reaches it) is still where it was. An edge seen before that should be
 in view and is not was a misreading: it is forgotten.
@@ -52,6 +52,9 @@ class EdgeConfig:
     """A point this far below the floor the chair stands on is past an edge (m; a flight's rise is 0.12-0.20)."""
     ground_tol_m: float = _setting(0.04, gt=0.0, le=1.0)
     """A point within this of that floor is floor (m)."""
+    min_slope_deg: float = _setting(20.0, ge=0.0, lt=90.0)
+    """A drop counts only as steep as this, from the last floor point to the first one below it (deg): the
+    flights and the steeper ramps, not a gentle ramp down (ramps here are 5-30 deg)."""
     level_deg: float = _setting(8.0, ge=0.0, le=45.0)
     """It looks for edges only while the IMU's pitch is within this of level (deg)."""
     band_m: float = _setting(0.3, gt=0.0, le=5.0)
@@ -143,6 +146,12 @@ class EdgeGovernor:
         last_ground = np.where(ground & (rows < first_low[None, :]), rows, -1).max(axis=0)
         in_band = valid.any(axis=0)
         found = in_band & (first_low < depth_m.shape[0]) & (last_ground >= 0)
+        # steep enough to be an edge: from the last floor point to the first one below, a gentle ramp is not
+        cols = np.arange(depth_m.shape[1])
+        low_at, ground_at = np.minimum(first_low, depth_m.shape[0] - 1), np.maximum(last_ground, 0)
+        run = np.maximum(forward[low_at, cols] - forward[ground_at, cols], 1e-9)
+        fall = height[::-1][ground_at, cols] - height[::-1][low_at, cols]
+        found &= fall >= run * math.tan(math.radians(cfg.min_slope_deg))
         bands = in_band.sum()
         if bands == 0:
             return None
