@@ -68,7 +68,8 @@ def _ramp_frame(camera, forward, height):
 def test_an_edge_nearer_than_the_view_is_taken_where_the_view_starts(edge_frame):
     camera = CAMERAS["20 deg"]
     governor = EdgeGovernor(EdgeConfig(), camera)
-    frame = edge_frame(camera, 0.3)  # every ray lands past it
+    assert governor.see(edge_frame(camera, 0.3, drop_m=0.12), 0.0) is None  # one rise down, 0.7 m on: a gentle fall
+    frame = edge_frame(camera, 0.3, drop_m=0.5)  # every ray lands past it, on a floor three rises down
     assert governor.see(frame, 0.0) == -math.inf
     assert governor.step(frame, 0.0, 0.0) == 1.0 and governor.edge_m == pytest.approx(governor.nearest_view_m(0.0))
 

@@ -147,10 +147,10 @@ class EdgeGovernor:
         in_band = valid.any(axis=0)
         found = in_band & (first_low < depth_m.shape[0]) & (last_ground >= 0)
         # steep enough to be an edge: from the last floor point to the first one below, a gentle ramp is not
-        cols = np.arange(depth_m.shape[1])
+        every = np.arange(depth_m.shape[1])
         low_at, ground_at = np.minimum(first_low, depth_m.shape[0] - 1), np.maximum(last_ground, 0)
-        run = np.maximum(forward[low_at, cols] - forward[ground_at, cols], 1e-9)
-        fall = height[::-1][ground_at, cols] - height[::-1][low_at, cols]
+        run = np.maximum(forward[low_at, every] - forward[ground_at, every], 1e-9)
+        fall = height[::-1][ground_at, every] - height[::-1][low_at, every]
         found &= fall >= run * math.tan(math.radians(cfg.min_slope_deg))
         bands = in_band.sum()
         if bands == 0:
@@ -164,8 +164,13 @@ class EdgeGovernor:
             if found.sum() >= cfg.min_columns * reach.sum():
                 return edge
         # the nearest point already below the floor: the edge is nearer than the camera sees
+        # (steeply: the fall to the nearest point, over its distance from the camera's own forward offset, the
+        # farthest back such an edge can lie with the chassis still level, must be steeper than min_slope_deg)
         nearest = np.where(valid, rows, depth_m.shape[0]).min(axis=0)
         below = in_band & (nearest < depth_m.shape[0]) & (first_low == nearest)
+        near_at = np.minimum(nearest, depth_m.shape[0] - 1)
+        run = np.maximum(forward[near_at, every] - self.camera.forward_m, 1e-9)
+        below &= -height[::-1][near_at, every] >= run * math.tan(math.radians(cfg.min_slope_deg))
         if below.sum() >= cfg.min_columns * bands:
             return -math.inf
         return None
