@@ -31,8 +31,8 @@ EDGE_SUFFIX = "+edge"
 """A controller name with this suffix (``pretrained-carry+edge``) is that controller behind
 :data:`CARRY_EDGE`, wherever a controller is named (before ``+guard`` where both are wanted)."""
 CARRY_EDGE = EdgeConfig()
-"""The governor of the chair that carries a person: the slowest belt speed from 0.5 m before an edge to
-0.5 m past it (docs/guard.md)."""
+"""The governor of the chair that carries a person: the slowest belt speed from 0.2 m before an edge to
+0.4 m past it (docs/guard.md)."""
 
 
 def split_edge(spec: str) -> tuple[str, EdgeConfig | None]:

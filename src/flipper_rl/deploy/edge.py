@@ -1,8 +1,9 @@
 """An edge governor on what a robot has: the front depth camera, the IMU's pitch and the belts' odometry.
 
-It caps the belt speed over the top edge of a drop (a flight down, a ramp down, a curb) reached across
+It caps the belt speed over the top edge of a drop (a flight down, a steep ramp down) reached across
 level ground, from ``slow_before_m`` before the chassis centre reaches the edge to ``slow_after_m`` past
-it. Why (docs/carry-mixed.md): the camera students' tip-overs with a driver were nose first at the top
+it (0.2 and 0.4 m: of the zones tried on development courses, docs/guard.md, the one that kept the most
+of the chairs upright for the least time lost). Why (docs/carry-mixed.md): the camera students' tip-overs with a driver were nose first at the top
 edge of a flight down reached across a landing at 0.66-0.97 of the belt speed; the privileged teacher
 slows there, and a chair held at the slowest belt speed from 0.5 m before the edge to 0.5 m past it
 reached the goal on 6 of those 8 courses.
@@ -42,9 +43,9 @@ def _setting(default: float, **limits: float) -> float:
 class EdgeConfig:
     """Where the governor slows the belts, and what it calls an edge."""
 
-    slow_before_m: float = _setting(0.5, ge=0.0, le=5.0)
+    slow_before_m: float = _setting(0.2, ge=0.0, le=5.0)
     """It slows once the chassis centre is this close to an edge ahead (m)..."""
-    slow_after_m: float = _setting(0.5, ge=0.0, le=5.0)
+    slow_after_m: float = _setting(0.4, ge=0.0, le=5.0)
     """...until the centre is this far past it (m)."""
     slow_fraction: float = _setting(0.25, ge=0.0, le=1.0)
     """Belt speed there, as a fraction of the chair's belt speed (0.25: the slowest the speed lever gives)."""
