@@ -152,3 +152,13 @@ def test_on_a_flight_down_it_slows_the_chair_and_where_it_never_slows_the_episod
     assert governed_up.active_steps == 0
     assert (up_governed.steps, up_governed.episode_return, up_governed.success) == (
         up.steps, up.episode_return, up.success)
+
+
+def test_both_wrappers_compose_by_name_the_guard_outside():
+    from flipper_rl.agents.policies.load import controller_factory
+    from flipper_rl.control.edge_governed import EdgeGovernedController
+    from flipper_rl.control.guarded import GuardedController
+
+    factory, _ = controller_factory("scripted+edge+guard", flipper_rl.PASSENGER_ENV_ID)
+    controller = factory(0)
+    assert isinstance(controller, GuardedController) and isinstance(controller.inner, EdgeGovernedController)
