@@ -141,7 +141,7 @@ class EdgeGovernor:
         # rows from the nearest (the image's bottom) outwards; per column the first point below the floor,
         # and the last floor point before it
         low, ground, valid = low[::-1], ground[::-1], valid[::-1]
-        forward = forward[::-1]
+        forward, height = forward[::-1], height[::-1]
         rows = np.arange(depth_m.shape[0])[:, None]
         first_low = np.where(low.any(axis=0), low.argmax(axis=0), depth_m.shape[0])
         last_ground = np.where(ground & (rows < first_low[None, :]), rows, -1).max(axis=0)
@@ -151,7 +151,7 @@ class EdgeGovernor:
         every = np.arange(depth_m.shape[1])
         low_at, ground_at = np.minimum(first_low, depth_m.shape[0] - 1), np.maximum(last_ground, 0)
         run = np.maximum(forward[low_at, every] - forward[ground_at, every], 1e-9)
-        fall = height[::-1][ground_at, every] - height[::-1][low_at, every]
+        fall = height[ground_at, every] - height[low_at, every]
         found &= fall >= run * math.tan(math.radians(cfg.min_slope_deg))
         bands = in_band.sum()
         if bands == 0:
@@ -171,7 +171,7 @@ class EdgeGovernor:
         below = in_band & (nearest < depth_m.shape[0]) & (first_low == nearest)
         near_at = np.minimum(nearest, depth_m.shape[0] - 1)
         run = np.maximum(forward[near_at, every] - self.camera.forward_m, 1e-9)
-        below &= -height[::-1][near_at, every] >= run * math.tan(math.radians(cfg.min_slope_deg))
+        below &= -height[near_at, every] >= run * math.tan(math.radians(cfg.min_slope_deg))
         if below.sum() >= cfg.min_columns * bands:
             return -math.inf
         return None
