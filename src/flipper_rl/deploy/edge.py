@@ -3,10 +3,12 @@
 It caps the belt speed over the top edge of a drop (a flight down, a steep ramp down) reached across
 level ground, from ``slow_before_m`` before the chassis centre reaches the edge to ``slow_after_m`` past
 it (0.2 and 0.4 m: of the zones tried on development courses, docs/guard.md, the one that kept the most
-of the chairs upright for the least time lost). Why (docs/carry-mixed.md): the camera students' tip-overs with a driver were nose first at the top
-edge of a flight down reached across a landing at 0.66-0.97 of the belt speed; the privileged teacher
-slows there, and a chair held at the slowest belt speed from 0.5 m before the edge to 0.5 m past it
-reached the goal on 6 of those 8 courses.
+of the chairs upright for the least time lost). Why (docs/carry-mixed.md): the camera students' tip-overs
+with a driver were nose first at the top edge of a flight down reached across a landing at 0.66-0.97 of
+the belt speed; the privileged teacher slows there, and a chair held at the slowest belt speed from 0.5 m
+before the edge to 0.5 m past it reached the goal on 6 of those 8 courses. Measured on fresh courses it
+does not make the chair safer (13 tip-overs in 1,000 against 14 without it, docs/guard.md): an option,
+not part of any shipped figure.
 
 Each control step, with the chassis level (the IMU's pitch within ``level_deg``; on a flight the view
 is of the flight itself), it looks for the edge in the front camera's newest frame: every pixel's depth
