@@ -13,15 +13,17 @@ loses). Prints one line; writes every episode's outcome to ``--out``.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 from pathlib import Path
 
 import gymnasium as gym
 
+from flipper_rl.agents.policies.load import controller_factory
 from flipper_rl.control.edge_governed import EdgeGovernedController
 from flipper_rl.control.evaluation import evaluate_env
 from flipper_rl.deploy.edge import EdgeConfig
-from flipper_rl.experiments.robustness import _factory, with_needs
+from flipper_rl.experiments.robustness import with_needs
 from flipper_rl.experiments.robustness_cells import MATRICES
 
 FLIP_COURSES = ((100004, 120), (100060, 120), (100102, 100), (100102, 120), (100158, 100), (100158, 120),
@@ -31,10 +33,15 @@ ORDINARY = (700000, 20, 120)
 """First seed, episodes and passenger kg of the ordinary courses."""
 
 
+@functools.cache
+def _cell_and_factory(controller: str, kg: int):
+    """The matrix's held-out mixed cell at ``kg`` and the controller's factory for it (loaded once)."""
+    cell = next(c for c in MATRICES["carry-mixed-steered"] if c.name == f"mixed-heldout_{kg}kg_carry_steered")
+    return cell, *controller_factory(controller, cell.env_id, cell.env_kwargs.get("robot"))
+
+
 def run(controller: str, config: EdgeConfig | None, seed: int, kg: int, episodes: int = 1) -> list:
-    cells = {c.name: c for c in MATRICES["carry-mixed-steered"]}
-    cell = cells[f"mixed-heldout_{kg}kg_carry_steered"]
-    factory, needs = _factory(controller, cell.env_id, cell.env_kwargs, False)
+    cell, factory, needs = _cell_and_factory(controller, kg)
     env = gym.make(cell.env_id, terrain=cell.terrain, **with_needs(needs, cell.env_kwargs, cell.name))
     try:
         inner = factory(seed)

@@ -29,6 +29,11 @@ import numpy as np
 _BOUNDS = "flipper_rl.bounds"
 
 
+def setting(default: Any, **limits: float) -> Any:
+    """A dataclass field with its default and the :func:`bounds` ``limits`` that ``validate_fields`` checks."""
+    return dataclasses.field(default=default, metadata=bounds(**limits))
+
+
 def bounds(ge: float | None = None, gt: float | None = None, le: float | None = None,
            lt: float | None = None, min_len: int | None = None, max_len: int | None = None) -> dict:
     """Field metadata: inclusive (``ge``/``le``) or exclusive (``gt``/``lt``) numeric limits.

@@ -30,39 +30,35 @@ nose up (as :mod:`flipper_rl.deploy.guard`). Distances are along the chassis' he
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from flipper_rl.validation import bounds, validate_fields
-
-
-def _setting(default: float, **limits: float) -> float:
-    return field(default=default, metadata=bounds(**limits))
+from flipper_rl.validation import setting, validate_fields
 
 
 @dataclass(frozen=True)
 class EdgeConfig:
     """Where the governor slows the belts, and what it calls an edge."""
 
-    slow_before_m: float = _setting(0.2, ge=0.0, le=5.0)
+    slow_before_m: float = setting(0.2, ge=0.0, le=5.0)
     """It slows once the chassis centre is this close to an edge ahead (m)..."""
-    slow_after_m: float = _setting(0.4, ge=0.0, le=5.0)
+    slow_after_m: float = setting(0.4, ge=0.0, le=5.0)
     """...until the centre is this far past it (m)."""
-    slow_fraction: float = _setting(0.25, ge=0.0, le=1.0)
+    slow_fraction: float = setting(0.25, ge=0.0, le=1.0)
     """Belt speed there, as a fraction of the chair's belt speed (0.25: the slowest the speed lever gives)."""
-    drop_m: float = _setting(0.08, gt=0.0, le=2.0)
+    drop_m: float = setting(0.08, gt=0.0, le=2.0)
     """A point this far below the floor the chair stands on is past an edge (m; a flight's rise is 0.12-0.20)."""
-    ground_tol_m: float = _setting(0.04, gt=0.0, le=1.0)
+    ground_tol_m: float = setting(0.04, gt=0.0, le=1.0)
     """A point within this of that floor is floor (m)."""
-    min_slope_deg: float = _setting(20.0, ge=0.0, lt=90.0)
+    min_slope_deg: float = setting(20.0, ge=0.0, lt=90.0)
     """A drop counts only as steep as this, from the last floor point to the first one below it (deg): the
     flights and the steeper ramps, not a gentle ramp down (ramps here are 5-30 deg)."""
-    level_deg: float = _setting(8.0, ge=0.0, le=45.0)
+    level_deg: float = setting(8.0, ge=0.0, le=45.0)
     """It looks for edges only while the IMU's pitch is within this of level (deg)."""
-    band_m: float = _setting(0.3, gt=0.0, le=5.0)
+    band_m: float = setting(0.3, gt=0.0, le=5.0)
     """Half-width of the band ahead it looks at (m either side of the centre line: the tracks' span)."""
-    min_columns: float = _setting(0.5, gt=0.0, le=1.0)
+    min_columns: float = setting(0.5, gt=0.0, le=1.0)
     """Share of the columns whose band reaches as far as the edge that must see it."""
 
     def __post_init__(self) -> None:
@@ -81,13 +77,13 @@ class EdgeCamera:
         tilt_down_deg: Its optical axis below the chassis' forward axis (deg).
     """
 
-    width_px: int = field(default=34, metadata=bounds(ge=1, le=4096))
-    height_px: int = field(default=34, metadata=bounds(ge=1, le=4096))
-    hfov_deg: float = field(default=57.0, metadata=bounds(gt=0, lt=180))
-    vfov_deg: float = field(default=43.0, metadata=bounds(gt=0, lt=180))
-    forward_m: float = field(default=0.42, metadata=bounds(ge=-10, le=10))
-    height_m: float = field(default=0.6, metadata=bounds(gt=0, le=10))
-    tilt_down_deg: float = field(default=20.0, metadata=bounds(ge=-90, le=90))
+    width_px: int = setting(34, ge=1, le=4096)
+    height_px: int = setting(34, ge=1, le=4096)
+    hfov_deg: float = setting(57.0, gt=0, lt=180)
+    vfov_deg: float = setting(43.0, gt=0, lt=180)
+    forward_m: float = setting(0.42, ge=-10, le=10)
+    height_m: float = setting(0.6, gt=0, le=10)
+    tilt_down_deg: float = setting(20.0, ge=-90, le=90)
 
     def __post_init__(self) -> None:
         validate_fields(self)

@@ -25,40 +25,35 @@ angle > 0 raises its tips, so pressing a pair down is its negative limit.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from flipper_rl.validation import bounds, validate_fields
-
-
-def _setting(default: float, **limits: float) -> float:
-    """A guard setting with its default and its range (checked by ``validate_fields``)."""
-    return field(default=default, metadata=bounds(**limits))
+from flipper_rl.validation import setting, validate_fields
 
 
 @dataclass(frozen=True)
 class GuardConfig:
     """When the guard takes over and hands back."""
 
-    engage_deg: float = _setting(45.0, gt=0.0, le=90.0)
+    engage_deg: float = setting(45.0, gt=0.0, le=90.0)
     """Predicted pitch nose up beyond which it takes over (deg)."""
-    engage_down_deg: float = _setting(45.0, gt=0.0, le=90.0)
+    engage_down_deg: float = setting(45.0, gt=0.0, le=90.0)
     """Predicted pitch nose down beyond which it takes over (deg; 90: never before the chair is vertical)."""
-    horizon_s: float = _setting(0.25, ge=0.0, le=5.0)
+    horizon_s: float = setting(0.25, ge=0.0, le=5.0)
     """How far ahead it predicts the pitch from its rate (s)."""
-    release_deg: float = _setting(15.0, ge=0.0, le=90.0)
+    release_deg: float = setting(15.0, ge=0.0, le=90.0)
     """It hands back below this pitch (deg)..."""
-    release_rate_deg_s: float = _setting(10.0, gt=0.0, le=1000.0)
+    release_rate_deg_s: float = setting(10.0, gt=0.0, le=1000.0)
     """...turning slower than this (deg/s)..."""
-    hold_s: float = _setting(0.5, ge=0.0, le=60.0)
+    hold_s: float = setting(0.5, ge=0.0, le=60.0)
     """...for this long (s)."""
-    filter_gain: float = _setting(0.85, ge=0.0, le=1.0)
+    filter_gain: float = setting(0.85, ge=0.0, le=1.0)
     """Weight of the gyro's integral against the accelerometer's pitch per step, 0-1 (1: gyro only, which
     drifts; 0: accelerometer only, which reads the chair's own acceleration too)."""
     stop_belts: bool = False
     """Stop the belts while it holds the chair."""
-    reverse_fraction: float = _setting(0.0, ge=0.0, le=1.0)
+    reverse_fraction: float = setting(0.0, ge=0.0, le=1.0)
     """While it holds a chair tipping backwards (nose up), run the belts backwards at this fraction of their
     speed, 0-1 (0: as ``stop_belts`` says). Measured: on flights too steep for the chair every climb went over
     backwards while the pitch rose 3-4 deg a control step past 40 deg (docs/carry-beyond.md)."""
