@@ -30,15 +30,26 @@ def test_level_floor_is_no_edge(name, edge_frame):
 @given(name=st.sampled_from(sorted(CAMERAS)), edge_m=st.floats(0.0, 1.0), drop_m=st.floats(0.12, 0.25),
        pitch_deg=st.floats(-5.0, 5.0))
 def test_an_edge_in_view_is_found_just_short_of_where_it_is(name, edge_m, drop_m, pitch_deg, edge_frame):
-    # a flight's first tread below (rises of 0.12-0.20 m), within the range where the camera sees the fall
-    # steeper than min_slope_deg (farther out the rays graze the edge and its shadow looks like a gentle slope)
+    # a flight's first tread below (rises of 0.12-0.20 m), 0.1 m inside the floor the camera sees at this pitch,
+    # and no farther than 1.55 m: past that the 20 deg camera's rays graze the edge of a 0.12 m drop and its
+    # shadow looks like a gentle slope, not a fall steeper than min_slope_deg
     camera = CAMERAS[name]
     governor = EdgeGovernor(EdgeConfig(), camera)
     pitch = math.radians(pitch_deg)
-    near = governor.nearest_view_m(pitch)
-    edge_m = near + 0.1 + edge_m * (0.8 if name == "45 deg" else 0.35)
+    nearest_m = governor.nearest_view_m(pitch) + 0.1
+    farthest_m = min(_farthest_floor_m(camera, pitch) - 0.1, 1.55)
+    edge_m = nearest_m + edge_m * (farthest_m - nearest_m)
     seen = governor.see(edge_frame(camera, edge_m, drop_m, pitch), pitch)
     assert seen is not None and edge_m - 0.2 <= seen <= edge_m + 1e-9
+
+
+def _farthest_floor_m(camera, pitch_rad: float, range_m: float = 4.5) -> float:
+    """How far ahead of the chassis centre the camera's top row meets level floor, within its range (m)."""
+    a = math.radians(camera.tilt_down_deg) - pitch_rad
+    up = math.tan(math.radians(camera.vfov_deg) / 2) * (1 - 1 / camera.height_px)  # the top row's centre
+    falls, ahead = math.sin(a) - up * math.cos(a), math.cos(a) + up * math.sin(a)
+    z = min(camera.height_m / falls, range_m) if falls > 0 else range_m
+    return z * ahead + camera.forward_m
 
 
 def test_a_gentle_ramp_down_is_no_edge_and_a_steep_one_is():
