@@ -118,6 +118,14 @@ def test_set_parses_types():
     assert cfg.loop.checkpoint_every_s == 30.0
 
 
+def test_set_takes_a_tuple_as_commas_or_a_json_list_with_spaces_stripped():
+    for text in ("heldout, stairs-down-heldout", '["heldout", "stairs-down-heldout"]'):
+        cfg = make_config("teacher-student", sets=[f"agent.switch_eval_terrains={text}",
+                                                      "agent.teacher.network.hidden=[64, 32]"])
+        assert cfg.agent.switch_eval_terrains == ("heldout", "stairs-down-heldout")
+        assert cfg.agent.teacher.network.hidden == (64, 32)
+
+
 @pytest.mark.parametrize(("item", "names"), [
     ("taux=1", ["taux", "allowed"]),
     ("tau=fast", ["tau", "'fast'", "number"]),
@@ -126,6 +134,8 @@ def test_set_parses_types():
     ("batch_size=3.5", ["batch_size", "whole number"]),
     ("random_warmup=maybe", ["random_warmup", "true or false"]),
     ("hidden=a,b", ["hidden", "integers"]),
+    ("hidden=[64, [32]]", ["hidden", "integers"]),
+    ("hidden=[64, 32", ["hidden", "integers"]),
     ("env_kwargs=[1]", ["env_kwargs", "JSON object"]),
     ("gamma=1.5", ["gamma", "<= 1"]),
     ("batch_size=50000", ["batch_size", "buffer_size"]),

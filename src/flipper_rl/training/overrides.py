@@ -116,8 +116,12 @@ def parse_value(name: str, tp: Any, text: str) -> Any:
         if tp is float:
             return float(text)
         if is_tuple(tp):
+            # "a,b" or a JSON list ["a", "b"] (what the run's config.json writes), items stripped of spaces
             elem = typing.get_args(tp)[0] if typing.get_args(tp) else int
-            return tuple(elem(x) for x in text.split(",") if x.strip())
+            items = json.loads(text) if text.lstrip().startswith("[") else text.split(",")
+            if not isinstance(items, list) or any(isinstance(x, (list, dict, bool)) for x in items):
+                raise ValueError
+            return tuple(elem(x.strip() if isinstance(x, str) else x) for x in items if str(x).strip())
         if tp is dict or typing.get_origin(tp) is dict:
             value = json.loads(text)
             if not isinstance(value, dict):
