@@ -31,6 +31,7 @@ from flipper_rl.sim.terrain.catalogue import (
     MIXTURES,
     RAMP_FRICTION_RATIO,
     RAMP_SLOPE_DEG,
+    SIDED_KINDS,
     TERRAINS,
     random_curb,
     random_flights,
@@ -197,6 +198,19 @@ def test_flights_draw_up_and_down_each_from_its_split():
         assert len(colours[split]) == 1
     assert colours["train"] != colours["heldout"]
     assert TERRAINS["flights-heldout"].kind == "flights" and MIXTURES["flights"][0] is random_flights
+
+
+def test_asymmetric_draws_each_sided_kind_exactly_as_its_own_terrain_would_from_the_split():
+    kinds = set()
+    for split in ("train", "heldout"):
+        for seed in range(30):
+            spec = TERRAINS[f"asymmetric-{split}"].sample(np.random.default_rng(seed))
+            again = np.random.default_rng(seed)
+            kind = tuple(SIDED_KINDS)[int(again.integers(len(SIDED_KINDS)))]
+            assert spec.kind == kind and spec == SIDED_KINDS[kind](again, split)  # the kind's own draw and split
+            kinds.add(kind)
+    assert kinds == set(SIDED_KINDS) == {"stairs-yaw", "side-step", "side-slope"}
+    assert TERRAINS["asymmetric-heldout"].kind == "asymmetric" and MIXTURES["asymmetric"][1] == tuple(SIDED_KINDS)
 
 
 @settings(max_examples=25, deadline=None)

@@ -24,15 +24,15 @@ from dataclasses import replace
 
 import numpy as np
 
-from flipper_rl.sim.terrain.angled import ANGLED_TERRAINS
+from flipper_rl.sim.terrain.angled import ANGLED_TERRAINS, random_angled_stairs
 from flipper_rl.sim.terrain.base import LIMITS, checker_cell, in_split
 from flipper_rl.sim.terrain.beyond import BEYOND_TERRAINS
 from flipper_rl.sim.terrain.course import CourseSpec
 from flipper_rl.sim.terrain.entries import TerrainEntry, random_entries
-from flipper_rl.sim.terrain.one_side import ONE_SIDE_TERRAINS
+from flipper_rl.sim.terrain.one_side import ONE_SIDE_TERRAINS, random_side_step
 from flipper_rl.sim.terrain.rough import ROUGH_TERRAINS, RoughCourse, with_rough_patch
 from flipper_rl.sim.terrain.sections import Flat, Flight, Ramp, curb
-from flipper_rl.sim.terrain.side_slope import SIDE_SLOPE_TERRAINS
+from flipper_rl.sim.terrain.side_slope import SIDE_SLOPE_TERRAINS, random_side_slope
 from flipper_rl.sim.terrain.stairs import PRESETS, StairDistribution, StairSpec
 
 CURB_HEIGHT_M = (0.05, 0.25)
@@ -149,10 +149,11 @@ _OBSTACLE_KINDS = tuple(kind for kind in KINDS if kind != "mixed")
 """The kinds a random mixed course strings together (every kind but itself)."""
 
 
-def _one_of(kinds: tuple[str, ...], rng: np.random.Generator, split: str) -> StairSpec | CourseSpec:
-    """One of ``kinds`` (uniformly), drawn from its own distribution and split."""
+def _one_of(kinds: tuple[str, ...], rng: np.random.Generator, split: str, draws: dict | None = None):
+    """One of ``kinds`` (uniformly), drawn from its own distribution (in ``draws``, by default the symmetric
+    kinds') and split."""
     kind = kinds[int(rng.integers(len(kinds)))]
-    return _RANDOM_KINDS[kind](rng, split)
+    return (_RANDOM_KINDS if draws is None else draws)[kind](rng, split)
 
 
 def random_multi(rng: np.random.Generator, split: str = "all") -> StairSpec | CourseSpec:
@@ -172,12 +173,16 @@ def random_flights(rng: np.random.Generator, split: str = "all") -> StairSpec | 
 
 CARRY_KINDS = ("stairs-up", "stairs-down", "mixed")
 """The kinds ``carry`` mixes: what a chair carrying a person meets (flights up and down, mixed courses)."""
+SIDED_KINDS = {"stairs-yaw": random_angled_stairs, "side-step": random_side_step, "side-slope": random_side_slope}
+"""The kinds ``asymmetric`` mixes and their draws: the ground that differs left and right under whole tracks
+(rough ground, a kind apart, changes the contact everywhere)."""
 MIXTURES: dict[str, tuple[Callable[[np.random.Generator, str], StairSpec | CourseSpec], tuple[str, ...]]] = {
     "multi": (random_multi, KINDS), "flights": (random_flights, FLIGHT_KINDS),
     "carry": (functools.partial(_one_of, CARRY_KINDS), CARRY_KINDS),
+    "asymmetric": (functools.partial(_one_of, tuple(SIDED_KINDS), draws=SIDED_KINDS), tuple(SIDED_KINDS)),
 }
-"""The draws that mix kinds per episode, and the kinds each gives: every kind, flights up and down, or
-flights and mixed courses."""
+"""The draws that mix kinds per episode, and the kinds each gives: every kind, flights up and down,
+flights and mixed courses, or the sided kinds."""
 
 
 MIXED_PRESET = CourseSpec(
@@ -224,6 +229,8 @@ TERRAINS: dict[str, TerrainEntry] = {
     **_randoms("multi-", "multi", "terrain of a random kind per episode"),
     **_randoms("flights-", "flights", "flights up or down (even odds, the ascent's ranges)"),
     **_randoms("carry-", "carry", "flights up, flights down or mixed courses (a third each)"),
+    **_randoms("asymmetric-", "asymmetric", "angled flights up, steps under one track or side slopes (a third "
+               "each)"),
     **ANGLED_TERRAINS, **ONE_SIDE_TERRAINS, **SIDE_SLOPE_TERRAINS, **BEYOND_TERRAINS, **ROUGH_TERRAINS,
     "mixed-rough": TerrainEntry("mixed-rough", "the mixed preset with a 2 m rough patch between its flights",
                                 spec=MIXED_ROUGH_PRESET),
