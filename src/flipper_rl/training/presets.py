@@ -134,6 +134,20 @@ PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
         total_steps=None, eval_every=None, checkpoint_every=None, checkpoint_every_s=300, eval_episodes=30,
         eval_seed=10_000_000, log_every=500, torch_threads=1,
         **{"agent.student.iterations": 3, "agent.teacher.network.actor_privileged_drop": OBSTACLE_FIELDS})),
+    # `teacher-student-noparams` on flights up and down (`flights-train`, 400-step episodes), the hand-over judged
+    # per direction and only once the teacher's deterministic policy climbs 20 fresh held-out flights up (150
+    # steps, as they are scored) and down at 0.95 without a flip; each round scored on 30 held-out flights down
+    # and 30 up, `best.pt` the best on the worse. Made for a robot of the user's (`--robot`): on the Markhor the
+    # teacher's training window said 0.9 where it climbed 0.85 held out (docs/robots.md).
+    "teacher-student-flights": ("distil", dict(
+        env_id="flipper_rl/FlipperTerrain-v0",
+        env_kwargs={"terrain": "flights-train", "proprioception": True, "privileged": True},
+        eval_env_kwargs={"terrain": "stairs-down-heldout"}, eval_also_terrains=("heldout",), reward="shaped",
+        total_steps=None, eval_every=None, checkpoint_every=None, checkpoint_every_s=300, eval_episodes=30,
+        eval_seed=10_000_000, log_every=500, torch_threads=1,
+        **{"agent.student.iterations": 3, "agent.teacher.network.actor_privileged_drop": OBSTACLE_FIELDS,
+           "agent.switch_per_kind": True, "agent.switch_eval_terrains": ("heldout", "stairs-down-heldout"),
+           "agent.switch_eval_success": 0.95})),
     # `teacher-student` on every terrain kind, evaluated on the mixed course (docs/results.md).
     "teacher-student-multi": ("distil", _TEACHER_STUDENT_MULTI),
     # `teacher-student-multi` with the hand-over judged per terrain kind (each kind's last 20 training
