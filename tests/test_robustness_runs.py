@@ -21,10 +21,12 @@ import pytest
 from test_reliability_sweeps import _end_driver, _left_after_kill, _processes
 from typer.testing import CliRunner
 
-from flipper_rl.control.deployed import deployed_factory
+from flipper_rl.agents.policies.load import controller_factory
+from flipper_rl.control.deployed import NATIVE_SUFFIX, deployed_factory
 from flipper_rl.control.evaluation import evaluate
 from flipper_rl.experiments.ray_tasks import TaskFailure, run_tasks
 from flipper_rl.experiments.robustness import Cell, run_matrix
+from flipper_rl.sim.sensors import RobotCameraSpec
 from flipper_rl.storage import CONFIG, SB3_CONFIG
 
 CELL = Cell("std", "standard", {"max_episode_steps": 20}, "standard, 20 steps")
@@ -88,6 +90,19 @@ def test_an_exported_policy_directory_is_a_controller(tmp_path, exported_small):
     report = run_matrix([chair], [model], 1, 0, tmp_path / "chair", workers=1, progress=False,
                         allow_robot_mismatch=True)
     assert report["results"][0]["episodes"] == 1
+
+
+def test_an_exported_model_with_native_runs_on_the_robots_own_images_and_only_an_exported_one(tmp_path, exported_small):
+    model = str(exported_small["actor-2d"][1])
+    factory, _ = controller_factory(model + NATIVE_SUFFIX)
+    controller = factory(0)
+    assert controller.bridge.camera == RobotCameraSpec()  # 424 x 240 uint16 mm, ray cast at the mounts
+    assert controller_factory(model)[0](0).bridge.camera is None  # parity mode: the policy's own grid
+    short = Cell("std", "standard", {"max_episode_steps": 3}, "standard, 3 steps")
+    report = run_matrix([short], [model + NATIVE_SUFFIX], 1, 0, tmp_path / "out", workers=1, progress=False)
+    assert report["results"][0]["episodes"] == 1 and report["results"][0]["controller"] == model + NATIVE_SUFFIX
+    with pytest.raises(ValueError, match=r"'pretrained\+native': \+native runs an exported model"):
+        controller_factory("pretrained" + NATIVE_SUFFIX)
 
 
 def test_an_unknown_controller_lists_exported_directories_as_allowed(tmp_path):

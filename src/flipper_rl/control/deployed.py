@@ -164,12 +164,25 @@ def is_exported(path) -> bool:
     return (Path(path) / "contract.json").is_file()
 
 
+NATIVE_SUFFIX = "+native"
+"""An exported model's name with this suffix (``exported/m+native``) runs through the runtime on the robot's
+own sensors (:class:`~flipper_rl.sim.sensors.RobotCameraSpec`: 424 x 240 uint16 mm depth, the IMU at the
+physics rate), not in parity mode."""
+
+
+def split_native(spec):
+    """(the model's own name, whether it runs on native sensors) for a controller name."""
+    if isinstance(spec, str) and spec.endswith(NATIVE_SUFFIX) and len(spec) > len(NATIVE_SUFFIX):
+        return spec[:-len(NATIVE_SUFFIX)], True
+    return spec, False
+
+
 def deployed_factory(model_dir, robot: str | None = None, allow_robot_mismatch: bool = False,
-                     robot_map: str | None = None):
+                     robot_map: str | None = None, camera: RobotCameraSpec | None = None):
     """(controller factory from a seed, env kwargs it needs) of an exported model, driving the env
-    through :class:`DeployedController` in parity mode; as ``controller_factory`` for a checkpoint, the
-    robot is the contract's when ``robot`` is None, and another robot is refused unless allowed
-    (``robot_map``: the map file of a URDF ``robot``).
+    through :class:`DeployedController`, in parity mode or, with ``camera``, on native images; as
+    ``controller_factory`` for a checkpoint, the robot is the contract's when ``robot`` is None, and another
+    robot is refused unless allowed (``robot_map``: the map file of a URDF ``robot``).
 
     Raises:
         ContractError: ``model_dir`` is not a model directory the runtime can use.
@@ -177,7 +190,7 @@ def deployed_factory(model_dir, robot: str | None = None, allow_robot_mismatch: 
     """
     from flipper_rl.sim.robot_description import load_robot
 
-    controller = DeployedController(model_dir)
+    controller = DeployedController(model_dir, camera=camera)
     contract = controller.runtime.contract.raw["robot"]
     needs = dict(controller.env_kwargs)
     if robot is None and contract["name"] != "b-free":
