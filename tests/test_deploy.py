@@ -5,6 +5,7 @@ missing or bad input."""
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 
@@ -302,6 +303,23 @@ def test_the_deployed_controller_drives_the_sim_from_a_real_cameras_images(expor
     imu = [m for m in seen if m.kind == "imu"]
     assert len(imu) == 1 + 5 * 100  # t = 0, then every physics step (400 Hz) of 5 control steps
     assert {m.data["image"].shape for m in seen if m.kind == "depth"} == {(48, 64)}
+
+
+def test_the_bridges_imu_runs_at_400_hz_whatever_the_physics_step(exported_small):
+    from flipper_rl.control.deployed import DeployedController, SimSensorBridge
+    from flipper_rl.control.evaluation import run_episode
+    from flipper_rl.sim.sensors import RobotCameraSpec
+
+    controller = DeployedController(exported_small["actor-2d"][1], camera=RobotCameraSpec(width_px=64, height_px=48))
+    env = gym.make(flipper_rl.ENV_ID, **controller.env_kwargs, physics_dt_s=0.00125).unwrapped
+    seen = []
+    controller.listeners.append(seen.append)
+    run_episode(gym.wrappers.TimeLimit(env, 6), controller, seed=0)
+    stamps = np.array([m.stamp_ns for m in seen if m.kind == "imu"])
+    assert len(stamps) == 1 + 5 * 100 and set(np.diff(stamps)) == {2_500_000}  # every other 1.25 ms step
+    for bad in (0.0, -400.0, math.inf, math.nan):
+        with pytest.raises(ValueError, match="imu_hz=.*allowed: a finite rate > 0 Hz"):
+            SimSensorBridge(imu_hz=bad)
 
 
 def test_when_the_runtime_holds_the_simulated_belts_stop(exported_small):

@@ -2,7 +2,7 @@
 
 :class:`SimSensorBridge` turns the simulation into what a robot's drivers publish: depth images at a
 real camera's resolution and units (:class:`~flipper_rl.sim.sensors.RobotCameraSpec`, uint16
-millimetres, ray cast at the robot's camera mounts), IMU samples at the physics rate (400 Hz, the
+millimetres, ray cast at the robot's camera mounts), IMU samples at 400 Hz (at most the physics rate; the
 env's noise model, drawn from the bridge's own generator so the env's episode is untouched) and the
 flipper encoders. :class:`DeployedController` feeds those messages to a
 :class:`~flipper_rl.deploy.Runtime` and drives the env with its commands, so an evaluation through it
@@ -17,6 +17,7 @@ episodes then match the torch policy's step for step.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
@@ -42,11 +43,16 @@ class SimSensorBridge:
 
     Args:
         camera: The robot's depth cameras (both alike); None: the policy's grid from the env's observation.
-        seed: Seed of the IMU noise drawn at the physics rate.
+        seed: Seed of the IMU noise.
+        imu_hz: The IMU's sample rate (Hz): a sample at each physics step at which a period has passed, so at
+            most the physics rate (400 Hz at the env's 2.5 ms step: every step; at 1.25 ms every other one).
     """
 
-    def __init__(self, camera: RobotCameraSpec | None = None, seed: int = 0) -> None:
+    def __init__(self, camera: RobotCameraSpec | None = None, seed: int = 0, imu_hz: float = 400.0) -> None:
+        if not (math.isfinite(imu_hz) and imu_hz > 0):
+            raise ValueError(f"imu_hz={imu_hz!r}; allowed: a finite rate > 0 Hz")
         self.camera = camera
+        self.imu_ns = round(NS / imu_hz)
         self.rng = np.random.default_rng(seed)
         self._cams: dict[str, DepthCamera] = {}
         self._model = None
@@ -61,6 +67,7 @@ class SimSensorBridge:
         self.physics_ns = round(env.physics_dt_s * NS)
         self.now_ns = 0
         self._sub = 0
+        self._next_imu_ns = self.imu_ns
         if self.camera is not None and env.model is not self._model:
             self._model = env.model
             self._cams = {side: DepthCamera(env.model, f"{side}_depth", self.camera) for side in ("front", "back")}
@@ -75,7 +82,11 @@ class SimSensorBridge:
 
     def _on_physics(self, env) -> None:
         self._sub += 1
-        self.pending.append(self._imu(env, self.now_ns + self._sub * self.physics_ns))
+        stamp_ns = self.now_ns + self._sub * self.physics_ns
+        if stamp_ns >= self._next_imu_ns:
+            self.pending.append(self._imu(env, stamp_ns))
+            while self._next_imu_ns <= stamp_ns:
+                self._next_imu_ns += self.imu_ns
 
     def control_instant(self, env, obs: dict, step: int) -> list[Message]:
         """The messages up to control step ``step`` (its depth frames, encoders, the IMU samples since the last).
@@ -166,8 +177,8 @@ def is_exported(path) -> bool:
 
 NATIVE_SUFFIX = "+native"
 """An exported model's name with this suffix (``exported/m+native``) runs through the runtime on the robot's
-own sensors (:class:`~flipper_rl.sim.sensors.RobotCameraSpec`: 424 x 240 uint16 mm depth, the IMU at the
-physics rate), not in parity mode."""
+own sensors (:class:`~flipper_rl.sim.sensors.RobotCameraSpec`: 424 x 240 uint16 mm depth, the IMU at
+400 Hz), not in parity mode."""
 
 
 def split_native(spec):
