@@ -7,7 +7,8 @@ Give the matrix's run folder of the controller alone and that of the same contro
 cell it counts the flips and successes of both (Wilson 95 % intervals), the stops, the episodes the guard
 took over, its **false alarms** (it took over where the controller alone did not tip over), the flips it
 prevented and any it caused, the successes it cost, and the control steps to the goal of the episodes both
-reached (their means, without and with). Writes ``--out`` (JSON, with the seeds of every
+reached (their means, without and with); or, with ``--other-controller``, any two controllers' runs of the same
+episodes (a policy as torch and through the runtime on native images). Writes ``--out`` (JSON, with the seeds of every
 such episode) and prints a Markdown table::
 
     .venv/bin/python benchmarks/guard_compare.py --plain runs/robustness/carry-full-carry-200 \\
@@ -64,10 +65,14 @@ def main() -> None:
     parser.add_argument("--plain-controller", required=True, help="The controller's name in that matrix.")
     parser.add_argument("--guarded", type=Path, required=True, help="The run folder with NAME+guard.")
     parser.add_argument("--suffix", default=GUARD_SUFFIX, help="The wrapper's suffix (+guard, +edge).")
+    parser.add_argument("--other-controller", default=None,
+                        help="The second run's controller by its whole name instead of NAME + suffix: the same "
+                             "policy another way, e.g. exported/pretrained-carry+native through the runtime.")
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
     plain = rows_by_cell(args.plain, args.plain_controller)
-    guarded = rows_by_cell(args.guarded, args.plain_controller + args.suffix)
+    other = args.other_controller or args.plain_controller + args.suffix
+    guarded = rows_by_cell(args.guarded, other)
     cells = {c: compare(plain[c], guarded[c]) for c in guarded if c in plain}
     if not cells:
         raise SystemExit(f"no cell of {args.guarded} is in {args.plain}")
@@ -81,10 +86,11 @@ def main() -> None:
     total["false_alarm_ci95"] = list(wilson_interval(total["false_alarms"], total["episodes"]))
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps({"plain": str(args.plain), "guarded": str(args.guarded),
-                                    "controller": args.plain_controller, "total": total, "cells": cells},
+                                    "controller": args.plain_controller, "other": other, "total": total,
+                                    "cells": cells},
                                    indent=1) + "\n")
     pct = lambda ci: f"{100 * ci[0]:.2f}-{100 * ci[1]:.2f} %"  # noqa: E731
-    print(f"| cell | episodes | flips without [95 %] | flips with {args.suffix} [95 %] | successes without / with "
+    print(f"| cell | episodes | flips without [95 %] | flips, {other} [95 %] | successes without / with "
           "| stopped with | took over | false alarms [95 %] | steps to the goal, both reached: without / with |")
     print("|---|---|---|---|---|---|---|---|---|")
     for name, r in [*cells.items(), ("all", total)]:
