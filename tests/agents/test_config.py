@@ -72,11 +72,19 @@ def test_presets():
     assert student.env.env_kwargs["privileged"] and not student.agent.network.actor_privileged
     assert student.env.env_kwargs["randomization"] == "full:train" and student.agent.standard_fraction == 0.0
     assert make_config("climb").agent.expert == "scripted"
+    flights = make_config("teacher-student-flights")  # checked on the held-out flights it is scored on, both ways
+    assert flights.env.env_id == "flipper_rl/FlipperTerrain-v0" and flights.env.env_kwargs["terrain"] == "flights-train"
+    assert flights.agent.switch_eval_terrains == ("heldout", "stairs-down-heldout")
+    scored = (flights.env.eval_env_kwargs["terrain"], *flights.env.eval_also_terrains)
+    assert scored == ("stairs-down-heldout", "heldout")
+    noparams = make_config("teacher-student-noparams")
+    assert flights.agent.teacher.network.actor_privileged_drop == noparams.agent.teacher.network.actor_privileged_drop
     assert set(PRESETS) == {"paper", "fast", "climb", "scratch", "scratch-fast", "climb-multi", "climb-passenger",
                             "climb-comfort", "finetune", "finetune-qf", "finetune-comfort", "finetune-comfort-speed",
-                            "recurrent", "teacher-student", "teacher-student-noparams", "teacher-student-multi",
-                            "teacher-student-multi-kinds", "teacher-student-multi-checked", "carry-teacher",
-                            "carry-teacher-all", "carry-student", "carry-student-recurrent", "carry-finetune"}
+                            "recurrent", "teacher-student", "teacher-student-noparams", "teacher-student-flights",
+                            "teacher-student-multi", "teacher-student-multi-kinds", "teacher-student-multi-checked",
+                            "carry-teacher", "carry-teacher-all", "carry-student", "carry-student-recurrent",
+                            "carry-finetune"}
     assert make_config() == fast  # no preset and no algo: fast
     assert make_config(algo="ddpg").agent.actor_lr == 1e-4
 
