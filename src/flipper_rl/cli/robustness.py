@@ -25,7 +25,9 @@ def register(app: typer.Typer) -> None:
                  "cells, each with name, terrain, env_kwargs and label.")] = "belt-speed",
         controllers: Annotated[str, typer.Option(
             help="Comma-separated controllers: scripted, flat, pretrained, pretrained-multi, run "
-                 "directories, checkpoint files or exported policy directories (flipper-rl export).")] = "scripted",
+                 "directories, checkpoint files or exported policy directories (flipper-rl export; DIR+native: "
+                 "through the runtime on the robot's own 424 x 240 images); NAME+guard, NAME+edge: behind the "
+                 "tip-over guard, the edge governor.")] = "scripted",
         episodes: Annotated[int, typer.Option(help="Episodes per (controller, cell), on the same seeds.")] = 200,
         seed: Annotated[int, typer.Option(help="Seed of the first episode (episode i uses seed + i).")] = 0,
         out: Annotated[Path | None, typer.Option(
