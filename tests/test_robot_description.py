@@ -402,6 +402,9 @@ def test_a_file_breaking_a_cross_field_rule_is_refused_naming_the_file(tmp_path,
 @pytest.mark.parametrize(("section", "key", "value"), [
     ("flippers", "pair_mass_kg", 1e-13),  # MuJoCo refuses a body this light (mjMINVAL)
     ("flippers", "pair_mass_kg", 0.0),
+    ("chassis", "mass_kg", 2.225073858507203e-309),  # CI's draw: accepted as > 0, then refused by MuJoCo
+    ("tracks", "mass_kg", 7.541889482419967e-104),
+    ("seat", "mass_kg", 1e-13),
     ("seat", "servo_speed_rad_s", 1e-310),  # damping = torque / speed overflows to inf
     ("seat", "servo_speed_rad_s", 0.0),
 ])

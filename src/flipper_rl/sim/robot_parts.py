@@ -63,7 +63,9 @@ class Tracks:
     pulley_radius_m: float = number(0.04, 0.25)
     width_m: float = number(0.04, 0.3)
     gauge_m: float = number(0.3, 1.0)
-    mass_kg: float = number(0, 100, open_lo=True)
+    # a body's mass from 10 g, as a flipper pair's: MuJoCo refuses a moving body under 1e-15 kg, and a
+    # description that merely said > 0 let 1e-309 kg through to that error (the chassis' and seat's alike)
+    mass_kg: float = number(0.01, 100)
 
 
 @_checked
@@ -101,7 +103,7 @@ class Chassis:
     width_m: float = number(0.1, 1.0)
     height_m: float = number(0.02, 1.0)
     z_m: float = number(-0.2, 1.0)
-    mass_kg: float = number(0, 500, open_lo=True)
+    mass_kg: float = number(0.01, 500)
     battery_kg: float = number(0, 200, default=0.0)
     battery_x_m: float = number(-0.8, 0.8, default=0.0)
     battery_z_m: float = number(-0.2, 1.0, default=0.05)
@@ -126,7 +128,7 @@ class Seat:
 
     x_m: float = number(-0.8, 0.8)
     z_m: float = number(0.15, 1.5)
-    mass_kg: float = number(0, 100, open_lo=True)
+    mass_kg: float = number(0.01, 100)
     mechanism: Literal["fixed", "pitch"]
     pitch_limit_deg: float = number(1, 45, default=30.0)
     servo_torque_nm: float = number(0, 1e5, open_lo=True, default=1500.0)
