@@ -144,6 +144,8 @@ def test_set_takes_a_tuple_as_commas_or_a_json_list_with_spaces_stripped():
     ("hidden=a,b", ["hidden", "integers"]),
     ("hidden=[64, [32]]", ["hidden", "integers"]),
     ("hidden=[64, 32", ["hidden", "integers"]),
+    ("hidden=[64.5, 32]", ["hidden", "integers"]),
+    ("hidden=[null]", ["hidden", "integers"]),
     ("env_kwargs=[1]", ["env_kwargs", "JSON object"]),
     ("gamma=1.5", ["gamma", "<= 1"]),
     ("batch_size=50000", ["batch_size", "buffer_size"]),

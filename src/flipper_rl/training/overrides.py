@@ -116,12 +116,13 @@ def parse_value(name: str, tp: Any, text: str) -> Any:
         if tp is float:
             return float(text)
         if is_tuple(tp):
-            # "a,b" or a JSON list ["a", "b"] (what the run's config.json writes), items stripped of spaces
+            # "a,b" or a JSON list ["a", "b"] (what the run's config.json writes); each item read from its text,
+            # stripped, as a comma-separated one is (a JSON 64.5 is refused as "64.5" is, not cut to 64)
             elem = typing.get_args(tp)[0] if typing.get_args(tp) else int
             items = json.loads(text) if text.lstrip().startswith("[") else text.split(",")
-            if not isinstance(items, list) or any(isinstance(x, (list, dict, bool)) for x in items):
+            if not isinstance(items, list) or any(x is None or isinstance(x, (list, dict, bool)) for x in items):
                 raise ValueError
-            return tuple(elem(x.strip() if isinstance(x, str) else x) for x in items if str(x).strip())
+            return tuple(elem(str(x).strip()) for x in items if str(x).strip())
         if tp is dict or typing.get_origin(tp) is dict:
             value = json.loads(text)
             if not isinstance(value, dict):
