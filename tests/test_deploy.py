@@ -317,8 +317,8 @@ def test_the_bridges_imu_runs_at_400_hz_whatever_the_physics_step(exported_small
     run_episode(gym.wrappers.TimeLimit(env, 6), controller, seed=0)
     stamps = np.array([m.stamp_ns for m in seen if m.kind == "imu"])
     assert len(stamps) == 1 + 5 * 100 and set(np.diff(stamps)) == {2_500_000}  # every other 1.25 ms step
-    for bad in (0.0, -400.0, math.inf, math.nan):
-        with pytest.raises(ValueError, match="imu_hz=.*allowed: a finite rate > 0 Hz"):
+    for bad in (0.0, -400.0, math.inf, math.nan, 1e300, "400"):
+        with pytest.raises(ValueError, match=r"imu_hz=.* allowed: > 0 and <= 100000$"):
             SimSensorBridge(imu_hz=bad)
 
 

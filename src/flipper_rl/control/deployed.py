@@ -17,7 +17,6 @@ episodes then match the torch policy's step for step.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
@@ -28,6 +27,7 @@ from flipper_rl.control.belts import BeltDriver
 from flipper_rl.deploy import CameraModel, Runtime, RuntimeConfig, load_contract
 from flipper_rl.deploy.messages import NS, Message, feed
 from flipper_rl.sim.sensors import DepthCamera, RobotCameraSpec
+from flipper_rl.validation import check_number
 
 
 def camera_model(spec: RobotCameraSpec | None, contract_camera: dict | None = None) -> CameraModel:
@@ -49,10 +49,10 @@ class SimSensorBridge:
     """
 
     def __init__(self, camera: RobotCameraSpec | None = None, seed: int = 0, imu_hz: float = 400.0) -> None:
-        if not (math.isfinite(imu_hz) and imu_hz > 0):
-            raise ValueError(f"imu_hz={imu_hz!r}; allowed: a finite rate > 0 Hz")
+        # at most 100 kHz: a period of whole nanoseconds (a far higher rate rounded it to 0 ns, and the sampling
+        # loop never ended)
+        self.imu_ns = round(NS / check_number("imu_hz", imu_hz, gt=0, le=100_000))
         self.camera = camera
-        self.imu_ns = round(NS / imu_hz)
         self.rng = np.random.default_rng(seed)
         self._cams: dict[str, DepthCamera] = {}
         self._model = None
@@ -179,13 +179,6 @@ NATIVE_SUFFIX = "+native"
 """An exported model's name with this suffix (``exported/m+native``) runs through the runtime on the robot's
 own sensors (:class:`~flipper_rl.sim.sensors.RobotCameraSpec`: 424 x 240 uint16 mm depth, the IMU at
 400 Hz), not in parity mode."""
-
-
-def split_native(spec):
-    """(the model's own name, whether it runs on native sensors) for a controller name."""
-    if isinstance(spec, str) and spec.endswith(NATIVE_SUFFIX) and len(spec) > len(NATIVE_SUFFIX):
-        return spec[:-len(NATIVE_SUFFIX)], True
-    return spec, False
 
 
 def deployed_factory(model_dir, robot: str | None = None, allow_robot_mismatch: bool = False,

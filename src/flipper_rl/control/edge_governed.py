@@ -21,6 +21,7 @@ import numpy as np
 
 from flipper_rl.control.belts import BeltDriver
 from flipper_rl.control.guarded import StepMeanImu
+from flipper_rl.control.names import split_suffix
 from flipper_rl.deploy.edge import EdgeCamera, EdgeConfig, EdgeGovernor
 from flipper_rl.deploy.guard import GuardConfig, PitchFilter
 from flipper_rl.envs.actions import MIN_SPEED_FRACTION
@@ -37,9 +38,8 @@ CARRY_EDGE = EdgeConfig()
 
 def split_edge(spec: str) -> tuple[str, EdgeConfig | None]:
     """(the controller's own name, the governor it runs behind or None) for a controller name."""
-    if isinstance(spec, str) and spec.endswith(EDGE_SUFFIX) and len(spec) > len(EDGE_SUFFIX):
-        return spec[:-len(EDGE_SUFFIX)], CARRY_EDGE
-    return spec, None
+    name, governed = split_suffix(spec, EDGE_SUFFIX)
+    return name, CARRY_EDGE if governed else None
 
 
 def edge_factory(factory, config: EdgeConfig | None):

@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from flipper_rl.control.belts import BeltDriver
+from flipper_rl.control.names import split_suffix
 from flipper_rl.deploy.guard import GuardConfig, TipGuard
 
 IMU_STREAM = 0x6A7D
@@ -34,9 +35,8 @@ over forwards (docs/guard.md). docs/carry-beyond.md has the figures."""
 
 def split_guard(spec: str) -> tuple[str, GuardConfig | None]:
     """(the controller's own name, the guard it runs behind or None) for a controller name."""
-    if isinstance(spec, str) and spec.endswith(GUARD_SUFFIX) and len(spec) > len(GUARD_SUFFIX):
-        return spec[:-len(GUARD_SUFFIX)], CARRY_GUARD
-    return spec, None
+    name, guarded = split_suffix(spec, GUARD_SUFFIX)
+    return name, CARRY_GUARD if guarded else None
 
 
 def guarded_factory(factory, config: GuardConfig | None):

@@ -118,9 +118,10 @@ def controller_factory(spec: str, env_id: str = ENV_ID, robot=None, allow_robot_
             ``env_id`` (another observation or action space; a reference controller off the stairs;
             another robot than it was trained on, unless ``allow_robot_mismatch``).
     """
-    from flipper_rl.control.deployed import NATIVE_SUFFIX, deployed_factory, is_exported, split_native
+    from flipper_rl.control.deployed import NATIVE_SUFFIX, deployed_factory, is_exported
     from flipper_rl.control.edge_governed import edge_factory, split_edge
     from flipper_rl.control.guarded import guarded_factory, split_guard
+    from flipper_rl.control.names import split_suffix
     from flipper_rl.control.reference import REFERENCE_CONTROLLERS, make_controller
     from flipper_rl.sim.sensors import RobotCameraSpec
 
@@ -132,12 +133,12 @@ def controller_factory(spec: str, env_id: str = ENV_ID, robot=None, allow_robot_
     if edge is not None:  # the controller behind the edge governor (control/edge_governed.py)
         factory, needs = controller_factory(spec, env_id, robot, allow_robot_mismatch, robot_map)
         return edge_factory(factory, edge), needs
-    spec, native = split_native(spec)
-    if native and not is_exported(spec):
-        raise ValueError(f"{spec + NATIVE_SUFFIX!r}: {NATIVE_SUFFIX} runs an exported model (flipper-rl export) on "
-                         f"the robot's own sensors; {spec!r} is not an exported model directory")
+    spec, native = split_suffix(spec, NATIVE_SUFFIX)
     if is_exported(spec):  # an exported model: through the on-robot runtime (control/deployed.py)
         return deployed_factory(spec, robot, allow_robot_mismatch, robot_map, RobotCameraSpec() if native else None)
+    if native:
+        raise ValueError(f"{spec + NATIVE_SUFFIX!r}: {NATIVE_SUFFIX} runs an exported model (flipper-rl export) on "
+                         f"the robot's own sensors; {spec!r} is not an exported model directory")
     if spec in REFERENCE_CONTROLLERS:
         if env_id not in FLIPPER_ENV_IDS:
             raise ValueError(f"the reference controller {spec!r} drives only {', '.join(FLIPPER_ENV_IDS)}, "
